@@ -14,6 +14,8 @@ from collections.abc import Sequence
 
 import torch
 
+from . import random
+
 Bound = float | int | Sequence[float] | torch.Tensor
 
 
@@ -98,10 +100,14 @@ class Box:
         """Clamp ``x (*batch, N, D)`` into the box (the shared repair rule)."""
         return torch.clamp(x, self.lower.unsqueeze(-2), self.upper.unsqueeze(-2))
 
+    def clip_(self, x: torch.Tensor) -> torch.Tensor:
+        """:meth:`clip` in place (for fresh tensors: saves an allocation per move); returns ``x``."""
+        return x.clamp_(self.lower.unsqueeze(-2), self.upper.unsqueeze(-2))
+
     def uniform(self, n: int, generator: torch.Generator) -> torch.Tensor:
         """``n`` points drawn uniformly in the box, ``(*batch, n, D)``."""
         shape = (*self.batch_shape, n, self.dim)
-        u = torch.rand(shape, generator=generator, device=self.lower.device, dtype=self.lower.dtype)
+        u = random.rand(shape, generator, device=self.lower.device, dtype=self.lower.dtype)
         return self.lower.unsqueeze(-2) + u * self.width.unsqueeze(-2)
 
     def to(self, device=None, dtype=None) -> Box:

@@ -81,7 +81,7 @@ class DE(Optimizer):
         cross = cross | (torch.arange(d, device=x.device) == d_rand)
         mutated = self.rand(*batch, n) < p["mutation_rate"]
         cross = cross & mutated.unsqueeze(-1)
-        trial = self.box.clip(torch.where(cross, mutant, x))
+        trial = self.box.clip_(torch.where(cross, mutant, x))
         return trial, {**state, "mutated": mutated}
 
     def _accept(self, state: State, phase: int, x: torch.Tensor, f: torch.Tensor) -> State:

@@ -71,4 +71,4 @@ class GWO(Optimizer):
         if isinstance(a, torch.Tensor):
             a = a[..., None, None, None]
         moves = encircle(leaders.unsqueeze(-2), x.unsqueeze(-3), a, self.generator)
-        return self.box.clip(moves.mean(dim=-3))
+        return self.box.clip_(moves.mean(dim=-3))

@@ -78,7 +78,7 @@ class IGWO(GWO):
         perm = torch.argsort(self.rand(*batch, n), dim=-1)
         x_r = torch.gather(x, -2, perm.unsqueeze(-1).expand(*perm.shape, d))
         r = self.rand(*batch, n, d)
-        return self.box.clip(x + r * (x_n - x_r))
+        return self.box.clip_(x + r * (x_n - x_r))
 
     def _accept(self, state: State, phase: int, x: torch.Tensor, f: torch.Tensor) -> State:
         n = state["x"].shape[-2]

@@ -38,6 +38,7 @@ from .operators import (
     random_partners,
     resolve_last_writer,
     spiral_around,
+    spiral_from,
 )
 from .optimizer import Optimizer, State
 
@@ -79,10 +80,10 @@ class ISO(Optimizer):
         p = self.params
         box, g = self.box, self.generator
         x, f = state["x"], state["f"]
-        x = box.clip(encircle(self.best_x.unsqueeze(-2), x, self.lead_coefficient(), g))
-        x = box.clip(self._interact(x, f))
+        x = box.clip_(encircle(self.best_x.unsqueeze(-2), x, self.lead_coefficient(), g))
+        x = box.clip_(self._interact(x, f))
         step = levy(tuple(x.shape), g, beta=p["levy_beta"], device=x.device, dtype=x.dtype)
-        x = box.clip(x.addcmul_(x, step, value=p["levy_scale"]))
+        x = box.clip_(x.addcmul_(x, step, value=p["levy_scale"]))
         return x, state
 
     def _interact(self, x: torch.Tensor, f: torch.Tensor) -> torch.Tensor:
@@ -98,9 +99,9 @@ class ISO(Optimizer):
             return _interact_sequential(x, j, l, partner_fitter, b)
         r = gather_rows(x, j)
         # the less fit sheep of pair (i, j) spirals around the fitter one: i around j (eq. 20)
-        # if j is fitter, else j around i (eq. 21)
-        fitter = partner_fitter.unsqueeze(-1)
-        proposals = spiral_around(torch.where(fitter, r, x), torch.where(fitter, x, r), l, b)
+        # if j is fitter, else j around i (eq. 21); the radius |r - x| is the same either way
+        centre = torch.where(partner_fitter.unsqueeze(-1), r, x)
+        proposals = spiral_from(r.sub_(x).abs_(), centre, l, b)
         i = torch.arange(n, device=x.device).expand_as(j)
         targets = torch.where(partner_fitter, i, j)
         return resolve_last_writer(x, targets, proposals)

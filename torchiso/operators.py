@@ -2,7 +2,8 @@
 
 - :func:`encircle` — the grey-wolf encircling move, paper eqs. 16-19 (ISO's bellwether lead, and
   every GWO-family update).
-- :func:`spiral_around` — the logarithmic spiral of ISO's sheep interaction, eqs. 20-21.
+- :func:`spiral_around` / :func:`spiral_from` — the logarithmic spiral of ISO's sheep interaction,
+  eqs. 20-21.
 - :func:`levy` / :func:`mantegna_sigma` — Lévy-stable steps by Mantegna's algorithm, eqs. 23-25.
 - :func:`random_partners` — a uniformly random *other* individual for each individual.
 - :func:`distinct_partners` — ``k`` distinct random individuals, all different from ``i`` (DE's
@@ -22,6 +23,8 @@ from __future__ import annotations
 import math
 
 import torch
+
+from . import random
 
 
 def linear_schedule(start: float, end: float, t: int, total: int) -> float:
@@ -47,10 +50,12 @@ def encircle(
     ``r1, r2 ~ U[0, 1]`` are drawn per individual and per coordinate.
     """
     shape = torch.broadcast_shapes(leader.shape, x.shape)
-    r = torch.rand((2, *shape), generator=generator, device=x.device, dtype=x.dtype)
-    # in place on the fresh random tensor: this runs on every individual every generation
-    dist = r[1].mul_(2.0).mul_(leader).sub_(x).abs_()  # |C P - X|
-    return r[0].mul_(2.0 * a).sub_(a).mul_(dist).neg_().add_(leader)  # P - A |C P - X|
+    r = random.rand((2, *shape), generator, device=x.device, dtype=x.dtype)
+    # in place on the fresh random tensor (this runs on every individual every generation), with
+    # the factor 2 of C moved into A: the powers of 2 keep the result bit for bit that of the
+    # formula as written, in fewer passes
+    half_dist = r[1].mul_(leader).sub_(x, alpha=0.5).abs_()  # |C P - X| / 2
+    return half_dist.mul_(r[0].mul_(-4.0 * a).add_(2.0 * a)).add_(leader)  # P - 2 A |C P - X| / 2
 
 
 def spiral_around(
@@ -60,7 +65,12 @@ def spiral_around(
 
     ``|center - x| * exp(b l) * cos(2 pi l) + center``; ``l (*batch, N, 1)`` in ``[-1, 1]``.
     """
-    return (center - x).abs_().mul_(torch.exp(b * l).mul_(torch.cos(2.0 * math.pi * l))).add_(center)
+    return spiral_from((center - x).abs_(), center, l, b)
+
+
+def spiral_from(radius: torch.Tensor, center: torch.Tensor, l: torch.Tensor, b: float) -> torch.Tensor:  # noqa: E741
+    """:func:`spiral_around` from the radius ``|center - x|`` (overwritten with the result)."""
+    return radius.mul_(torch.exp(b * l).mul_(torch.cos(2.0 * math.pi * l))).add_(center)
 
 
 def mantegna_sigma(beta: float) -> float:
@@ -85,7 +95,7 @@ def levy(
     """
     if not 0.0 < beta <= 2.0:
         raise ValueError(f"beta must be in (0, 2], got {beta}")
-    uv = torch.randn((2, *shape), generator=generator, device=device, dtype=dtype)
+    uv = random.randn((2, *shape), generator, device=device, dtype=dtype)
     # |v|^(-1/beta) as exp(-log|v| / beta): several times faster than pow on the CPU
     return uv[0].mul_(mantegna_sigma(beta)).mul_(uv[1].abs_().log_().mul_(-1.0 / beta).exp_())
 

@@ -28,6 +28,7 @@ from typing import Any
 import torch
 from torch.utils.hooks import RemovableHandle
 
+from . import random
 from .bounds import Bound, Box, check_finite_number
 from .operators import best_of
 
@@ -156,7 +157,7 @@ class Optimizer:
         return self.box.lower.dtype
 
     def rand(self, *shape: int) -> torch.Tensor:
-        return torch.rand(shape, generator=self.generator, device=self.device, dtype=self.dtype)
+        return random.rand(shape, self.generator, device=self.device, dtype=self.dtype)
 
     @property
     def best_x(self) -> torch.Tensor:

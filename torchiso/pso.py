@@ -39,7 +39,7 @@ class PSO(Optimizer):
              + p["c2"] * r[1] * (gbest - x))
         vmax = (p["vmax_frac"] * self.box.width).unsqueeze(-2)
         v = torch.clamp(v, -vmax, vmax)
-        return self.box.clip(x + v), {**state, "v": v}
+        return self.box.clip_(x + v), {**state, "v": v}
 
     def _accept(self, state: State, phase: int, x: torch.Tensor, f: torch.Tensor) -> State:
         better = f < state["pbest_f"]

@@ -45,7 +45,7 @@ class SO(Optimizer):
         x = state["x"]
         if phase == 0:
             r = self.rand(*x.shape)
-            return self.box.clip(x + r * (self.best_x.unsqueeze(-2) - x)), state
+            return self.box.clip_(x + r * (self.best_x.unsqueeze(-2) - x)), state
         n = x.shape[-2]
         j = random_partners(tuple(x.shape[:-2]), n, self.generator, x.device)
         xj = gather_rows(x, j)
@@ -60,7 +60,7 @@ class SO(Optimizer):
         # proposal order follows the loop: pair i's two moves, then pair i+1's
         targets = torch.stack([fit_idx, unfit_idx], dim=-1).flatten(-2)
         proposals = torch.stack([fit_new, unfit_new], dim=-2).flatten(-3, -2)
-        return self.box.clip(resolve_last_writer(x, targets, proposals)), state
+        return self.box.clip_(resolve_last_writer(x, targets, proposals)), state
 
     def _accept(self, state: State, phase: int, x: torch.Tensor, f: torch.Tensor) -> State:
         better = f < state["f"]
