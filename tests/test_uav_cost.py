@@ -298,3 +298,21 @@ def test_waypoint_on_the_ground_is_a_collision():
                        [70000.0, 10000.0, 400.0]]], dtype=torch.float64)
     terms = sc.path_terms(p)
     assert terms.collision.item() == pytest.approx(C.COLLISION_MARGIN_M, abs=1e-6)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_threat_and_collision_in_one_pass(dtype, device):
+    sc = Scenario.paper_case(3)
+    enc = sc.encoding()
+    lo, hi = enc.bounds(device, dtype)
+    g = torch.Generator().manual_seed(4)
+    x = lo[:, None] + (hi - lo)[:, None] * torch.rand((sc.n_uavs, 300, enc.dim), generator=g,
+                                                       dtype=dtype).to(device)
+    paths = enc.decode_population(x)
+    both = C.threat_and_collision(paths, sc.terrain, sc.tan_theta, sc.d_t_min, 10, margin=10.0,
+                                  chunk=256)
+    assert both.shape == (2, sc.n_uavs, 300)
+    h, xy, _ = sc.terrain.peak_tensors(device, dtype)
+    torch.testing.assert_close(both[0], C.threat_cost(paths, h, xy, sc.tan_theta, sc.d_t_min, 10))
+    torch.testing.assert_close(both[1], C.collision_cost(paths, sc.terrain, 10, margin=10.0))
+    assert (both[0] > 0).any() and (both[1] > 0).any()  # both terms are exercised

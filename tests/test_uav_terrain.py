@@ -112,3 +112,17 @@ def test_z_is_max_of_parts(x_km, y_km):
     z = t.height(x, y)
     assert z >= t.base(x, y) and z >= t.peaks_height(x, y)
     assert z.item() == pytest.approx(z_numpy(x_km, y_km), rel=1e-9, abs=1e-9)
+
+
+def test_peaks_from_offsets_and_inputs_untouched(device):
+    t = Terrain.paper()
+    g = torch.Generator().manual_seed(0)
+    x = (torch.rand(40, 11, generator=g, dtype=torch.float64) * 100_000).to(device)
+    y = (torch.rand(40, 11, generator=g, dtype=torch.float64) * 100_000).to(device)
+    x0, y0 = x.clone(), y.clone()
+    _, centres, _ = t.peak_tensors(device, torch.float64)
+    col = (-1, 1, 1)
+    z2 = t.peaks_from_offsets(x - centres[:, 0].view(col), y - centres[:, 1].view(col))
+    assert torch.equal(z2, t.peaks_height(x, y))
+    t.height(x, y)
+    assert torch.equal(x, x0) and torch.equal(y, y0)  # only temporaries are written in place

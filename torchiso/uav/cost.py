@@ -80,6 +80,7 @@ __all__ = [
     "height_cost",
     "sample_points",
     "threat_cost",
+    "threat_and_collision",
     "time_windows",
     "coop_from_windows",
     "coop_cost",
@@ -235,32 +236,69 @@ def sample_points(paths: Tensor, m: int) -> Tensor:
     return a.unsqueeze(-2) + frac[:, None] * d.unsqueeze(-2)
 
 
-def _threat_chunk(
-    p: Tensor, peak_h: Tensor, peak_xy: Tensor, cot: float, d_min: float, frac: Tensor,
-    terrain: Terrain | None = None, margin: float = 0.0,
+def _sample_terms(
+    p: Tensor, frac: Tensor, cones: tuple[Tensor, Tensor, float, float] | None,
+    terrain: Terrain | None, margin: float,
 ) -> Tensor:
-    """Threat of each path ``(b,)``; with ``terrain``, ``(2, b)``: threat and the depth below
-    ``margin`` metres above the ground, summed over the same samples."""
+    """Per path of ``p (b, P, 3)``, summed over the threat samples: the cone threat
+    (``cones = (H (K,), centres (K, 2), cot(theta), d_Tmin)``) and, with ``terrain``, the depth
+    below ``margin`` metres above the ground; ``(2, b)`` (a missing term is 0). With both, the
+    cones must stand on the terrain's peaks, whose offsets then serve eqs. (2) and (10) alike."""
     a = p[:, :-1, :]
     d = p[:, 1:, :] - a
-    # (b, S, m) sample coordinates; then (b, S, m, K) against peaks
+    # (b, S, m) sample coordinates; then (K, b, S, m) against peaks, the peak axis first so that
+    # the inner loops run over contiguous samples
     x = torch.addcmul(a[..., 0:1], d[..., 0:1], frac)
     y = torch.addcmul(a[..., 1:2], d[..., 1:2], frac)
     z = torch.addcmul(a[..., 2:3], d[..., 2:3], frac)
-    # (K, b, S, m): the peak axis first keeps the inner loops on contiguous samples
     col = (-1, 1, 1, 1)
-    dx = x.unsqueeze(0) - peak_xy[:, 0].view(col)
-    dy = y.unsqueeze(0) - peak_xy[:, 1].view(col)
-    below = peak_h.view(col) - z.unsqueeze(0)  # H(k) - h
-    # t = R_T(h) + d_Tmin - d_T, built in place in dx
-    t = dx.square_().addcmul_(dy, dy).sqrt_().neg_().add_(d_min).add_(below, alpha=cot)
-    t.clamp_(min=0.0)
-    t.mul_(below > 0)
-    threat = t.sum((0, 2, 3))
+    zero = p.new_zeros(p.shape[0])
+    threat, dx, dy = zero, None, None
+    if cones is not None and cones[0].numel() > 0:
+        peak_h, peak_xy, cot, d_min = cones
+        dx = x.unsqueeze(0) - peak_xy[:, 0].view(col)
+        dy = y.unsqueeze(0) - peak_xy[:, 1].view(col)
+        below = peak_h.view(col) - z.unsqueeze(0)  # H(k) - h
+        compiling = torch.compiler.is_compiling()
+        if not compiling:
+            # -inf above the summit: one pass for the mask, where a multiplication takes two
+            below = torch.nn.functional.threshold_(below, 0.0, -math.inf)
+        # t = R_T(h) + d_Tmin - d_T; dx and dy stay for the peaks of eq. (2)
+        t = torch.rsub(dx.square().addcmul_(dy, dy).sqrt_(), d_min).add_(below, alpha=cot)
+        t = t.clamp_(min=0.0)
+        if compiling:
+            # the compiled loop fuses the mask, and runs much slower with the threshold
+            t = t.mul_(below > 0)
+        threat = t.sum((0, 2, 3))
     if terrain is None:
-        return threat
-    underground = terrain.height(x, y).add_(margin).sub_(z).clamp_(min=0.0).sum((1, 2))
+        return torch.stack([threat, zero])
+    z2 = terrain.peaks_height(x, y) if dx is None else terrain.peaks_from_offsets(dx, dy)
+    ground = torch.maximum(terrain.base(x, y), z2)
+    underground = ground.add_(margin).sub_(z).relu_().sum((1, 2))
     return torch.stack([threat, underground])
+
+
+def _sampled(
+    paths: Tensor, m: int, chunk: int | None,
+    cones: tuple[Tensor, Tensor, float, float] | None, terrain: Terrain | None, margin: float,
+) -> Tensor:
+    """:func:`_sample_terms` over ``paths (*batch, P, 3)`` in chunks of paths: ``(2, *batch)``."""
+    lead = paths.shape[:-2]
+    flat = paths.reshape((-1,) + paths.shape[-2:])
+    b = flat.shape[0]
+    if chunk is None:
+        # on the CPU the (K, chunk, S, m) intermediates then stay in cache
+        chunk = 512 if flat.device.type == "cpu" else 65536
+    frac = (torch.arange(m, dtype=paths.dtype, device=paths.device) + 0.5) / m
+    if b <= chunk:
+        out = _sample_terms(flat, frac, cones, terrain, margin)
+    else:
+        out = torch.cat(
+            [_sample_terms(flat[i : i + chunk], frac, cones, terrain, margin)
+             for i in range(0, b, chunk)],
+            dim=-1,
+        )
+    return out.reshape((2,) + lead)
 
 
 def threat_cost(
@@ -271,13 +309,8 @@ def threat_cost(
     d_t_min: float,
     m: int,
     chunk: int | None = None,
-    terrain: Terrain | None = None,
-    margin: float = 0.0,
 ) -> Tensor:
     """Eqs. (8)-(10): cone threat ``(*batch,)`` (metres).
-
-    With ``terrain``, returns ``(2, *batch)``: the threat and :func:`collision_cost` computed on
-    the same samples (one pass), with the clearance ``margin`` (metres).
 
     Args:
         paths: ``(*batch, P, 3)`` metres.
@@ -288,29 +321,26 @@ def threat_cost(
         m: samples per segment.
         chunk: paths per chunk (default: 512 on CPU, where it measured fastest; 65536 elsewhere).
     """
-    lead = paths.shape[:-2]
-    if peak_h.numel() == 0 and terrain is None:
-        return paths.new_zeros(lead)
-    flat = paths.reshape((-1,) + paths.shape[-2:])
-    b = flat.shape[0]
-    if chunk is None:
-        chunk = 512 if flat.device.type == "cpu" else 65536
-    frac = (torch.arange(m, dtype=paths.dtype, device=paths.device) + 0.5) / m
-    peak_h = peak_h.to(paths)
-    peak_xy = peak_xy.to(paths)
-    cot = 1.0 / tan_theta
-    if b <= chunk:
-        out = _threat_chunk(flat, peak_h, peak_xy, cot, d_t_min, frac, terrain, margin)
-    else:
-        out = torch.cat(
-            [
-                _threat_chunk(flat[i : i + chunk], peak_h, peak_xy, cot, d_t_min, frac, terrain,
-                              margin)
-                for i in range(0, b, chunk)
-            ],
-            dim=-1,
-        )
-    return out.reshape(out.shape[:-1] + lead)
+    if peak_h.numel() == 0:
+        return paths.new_zeros(paths.shape[:-2])
+    cones = (peak_h.to(paths), peak_xy.to(paths), 1.0 / tan_theta, float(d_t_min))
+    return _sampled(paths, m, chunk, cones, None, 0.0)[0]
+
+
+def threat_and_collision(
+    paths: Tensor,
+    terrain: Terrain,
+    tan_theta: float,
+    d_t_min: float,
+    m: int,
+    margin: float = 0.0,
+    chunk: int | None = None,
+) -> Tensor:
+    """:func:`threat_cost` of the cones on ``terrain``'s peaks and :func:`collision_cost`, from
+    one pass over the same samples: ``(2, *batch)`` metres (threat, depth)."""
+    heights, centres, _ = terrain.peak_tensors(paths.device, paths.dtype)
+    cones = (heights, centres, 1.0 / tan_theta, float(d_t_min))
+    return _sampled(paths, m, chunk, cones, terrain, margin)
 
 
 def collision_cost(paths: Tensor, terrain: Terrain, m: int, margin: float = 0.0) -> Tensor:
@@ -319,9 +349,7 @@ def collision_cost(paths: Tensor, terrain: Terrain, m: int, margin: float = 0.0)
     eq. (4): the penalty that makes "collision with the mountain must be avoided" (§1.2) a
     constraint. The planner asks for ``COLLISION_MARGIN_M`` of clearance at the samples so that
     the path also clears the ground *between* them (checked densely by the feasibility check)."""
-    empty = paths.new_zeros((0,))
-    return threat_cost(paths, empty, empty.reshape(0, 2), 1.0, 0.0, m, terrain=terrain,
-                       margin=margin)[1]
+    return _sampled(paths, m, None, None, terrain, margin)[1]
 
 
 def time_windows(lengths: Tensor, v_min: float, v_max: float) -> tuple[Tensor, Tensor]:
@@ -383,8 +411,8 @@ def path_terms(sc: Scenario, paths: Tensor, uav: int | None = None, uav_dim: int
     ang = angle_cost(paths)
     agl = waypoint_clearance(paths, sc.terrain)
     hgt = (agl - safe.unsqueeze(-1)).abs().sum(-1)
-    thr, col = threat_cost(paths, cp.peak_h, cp.peak_xy, sc.tan_theta, cp.d_t_min, cp.samples,
-                           terrain=sc.terrain, margin=COLLISION_MARGIN_M)
+    thr, col = threat_and_collision(paths, sc.terrain, sc.tan_theta, cp.d_t_min, cp.samples,
+                                    margin=COLLISION_MARGIN_M)
     # the samples are section centres, so the waypoints themselves are checked here
     col = col + (COLLISION_MARGIN_M - agl).clamp(min=0.0).sum(-1)
     w = cp.weights

@@ -135,32 +135,49 @@ class Terrain:
 
         ``x_m`` and ``y_m`` broadcast against each other; the result has their broadcast shape.
         """
+        x_m, y_m = torch.broadcast_tensors(torch.as_tensor(x_m), torch.as_tensor(y_m))
         x = x_m * 1e-3
         y = y_m * 1e-3
-        r = torch.sqrt(x * x + y * y)
-        return (
-            torch.sin(y + self.a)
-            + self.b * torch.sin(x)
-            + self.c * torch.cos(self.d * r)
-            + (self.e + self.g) * torch.cos(y)  # e cos(y) + g cos(y)
-            + self.f * torch.sin(self.f * r)
-        )
+        r = (x * x).add_(y * y).sqrt_()
+        # summed left to right as written, in place on temporaries: this runs at every threat
+        # sample of every path
+        z = (y + self.a).sin_()
+        z.add_(x.sin_().mul_(self.b))
+        z.add_((r * self.d).cos_().mul_(self.c))
+        z.add_(y.cos_().mul_(self.e + self.g))  # e cos(y) + g cos(y)
+        return z.add_(r.mul_(self.f).sin_().mul_(self.f))
 
     def peaks_height(self, x_m: Tensor, y_m: Tensor) -> Tensor:
         """Eq. (2): ``z2`` in metres (sum of the Gaussian peaks), broadcast shape of inputs."""
         x_m, y_m = torch.broadcast_tensors(torch.as_tensor(x_m), torch.as_tensor(y_m))
         if not self.peaks:
             return torch.zeros_like(x_m)
-        heights, centres, slopes = self.peak_tensors(x_m.device, x_m.dtype)
-        inv = 1.0 / slopes
-        # (K, ...) with the peak axis first, so the inner loops run over the contiguous sample
-        # axes, and in place: this runs on every threat sample of every path
+        _, centres, _ = self.peak_tensors(x_m.device, x_m.dtype)
+        # (K, ...) with the peak axis first, so the inner loops run over the contiguous points
         col = (-1,) + (1,) * x_m.dim()
-        g = (x_m.unsqueeze(0) - centres[:, 0].view(col)).mul_(inv[:, 0].view(col)).square_()
-        v = (y_m.unsqueeze(0) - centres[:, 1].view(col)).mul_(inv[:, 1].view(col))
+        dx = x_m.unsqueeze(0) - centres[:, 0].view(col)
+        dy = y_m.unsqueeze(0) - centres[:, 1].view(col)
+        return self.peaks_from_offsets(dx, dy)
+
+    def peaks_from_offsets(self, dx_m: Tensor, dy_m: Tensor) -> Tensor:
+        """Eq. (2) from the offsets ``(K, ...)`` (metres) of the points to each peak's centre.
+
+        For callers that need the offsets for something else too (the threat cones of eq. 10
+        stand on the same peaks). ``dx_m`` and ``dy_m`` are overwritten.
+        """
+        heights, _, slopes = self.peak_tensors(dx_m.device, dx_m.dtype)
+        inv = 1.0 / slopes
+        col = (-1,) + (1,) * (dx_m.dim() - 1)
+        q = dx_m.mul_(inv[:, 0].view(col)).square_()
+        v = dy_m.mul_(inv[:, 1].view(col))
         # exponents beyond 80 (a peak's contribution below 1e-34 of its height) are clamped: exp
         # of them would land in the float32 subnormal range, which the CPU computes very slowly
-        return torch.tensordot(heights, g.addcmul_(v, v).clamp_(max=80.0).neg_().exp_(), dims=1)
+        e = q.addcmul_(v, v).clamp_(max=80.0).neg_().exp_()
+        if torch.compiler.is_compiling():
+            # a sum the compiler fuses into the loop, where a matrix product would be a
+            # separate library call
+            return e.mul_(heights.view(col)).sum(0)
+        return torch.tensordot(heights, e, dims=1)
 
     def height(self, x_m: Tensor, y_m: Tensor) -> Tensor:
         """Eq. (3): terrain height ``z = max(z1, z2)`` in metres.
