@@ -42,12 +42,14 @@ def densify(path: Tensor, step: float) -> tuple[Tensor, Tensor]:
 
     Returns ``(points (M, 3), arc length (M,))``.
     """
-    pts = [path[:1]]
-    for a, b in zip(path[:-1], path[1:], strict=True):
-        k = max(1, math.ceil(float(torch.linalg.vector_norm(b - a)) / step))
-        f = torch.arange(1, k + 1, dtype=path.dtype, device=path.device) / k
-        pts.append(a + f[:, None] * (b - a))
-    dense = torch.cat(pts)
+    a, d = path[:-1], path[1:] - path[:-1]  # (S, 3) segment starts and vectors
+    k = torch.ceil(torch.linalg.vector_norm(d, dim=-1) / step).clamp(min=1).long()  # (S,)
+    seg = torch.repeat_interleave(torch.arange(k.numel(), device=path.device), k)  # (M - 1,)
+    # the j-th of the k points of a segment (j = 1..k) sits at the fraction j / k of it
+    first = torch.repeat_interleave(k.cumsum(0) - k, k)
+    j = torch.arange(1, seg.numel() + 1, device=path.device) - first
+    f = j.to(path.dtype) / k[seg].to(path.dtype)
+    dense = torch.cat([path[:1], a[seg] + f[:, None] * d[seg]])
     seg = torch.linalg.vector_norm(dense[1:] - dense[:-1], dim=-1)
     return dense, torch.cat([seg.new_zeros(1), seg.cumsum(0)])
 
