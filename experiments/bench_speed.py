@@ -11,10 +11,9 @@ call below 10^5 paths):
    (``maybe_compile(partial(fleet_fitness, ...), True)``, a fresh static-shape compilation per
    size, compile time reported apart) and compiled on fixed chunks of ``CHUNK_PATHS`` paths looped
    by the caller (as ``Planner(compile=True, chunk_size=...)`` would run it; the last chunk is
-   padded; CPU only). On the CPU the whole-batch compilation stops at ``CPU_COMPILE_MAX_PATHS``:
-   the cost's threat term loops over 512-path chunks in Python, which ``torch.compile`` unrolls,
-   so compile time grows with the batch (minutes at 10^5 paths). ``--quick`` compiles float32
-   only, and on CUDA only the largest size.
+   padded; CPU only). On the CPU the whole-batch compilation stops at ``CPU_COMPILE_MAX_PATHS``
+   (beyond, one compiled call's intermediates grow with the batch; the chunked mode covers the
+   large sizes). ``--quick`` compiles float32 only, and on CUDA only the largest size.
 2. One ``ISO(...).step(sphere)`` generation for ``N x 30`` from 30 to 10^6 individuals.
 3. Wall time of the case-3 default plan (ISO, 50 per UAV, 100 generations), of the Table 3
    protocol (``run_study()`` defaults) and of the comparison protocol
@@ -55,8 +54,8 @@ from torchiso.uav import Scenario
 from torchiso.uav.cost import fleet_fitness
 from torchiso.uav.planner import BYTES_PER_PATH_POINT, Planner, plan
 
-CHUNK_PATHS = 512  # paths per compiled chunk: the CPU threat chunk, so one chunk is one graph
-CPU_COMPILE_MAX_PATHS = 10_000
+CHUNK_PATHS = 10_002  # paths per compiled chunk (1667 per UAV): the fastest compiled size measured
+CPU_COMPILE_MAX_PATHS = 100_000
 TOTAL_PATHS = (100, 1_000, 10_000, 100_000, 1_000_000)
 ISO_SIZES = (30, 1_000, 10_000, 100_000, 1_000_000)
 PLANNER_SIZES = (1_000, 10_000, 100_000, 1_000_000)
@@ -174,9 +173,9 @@ def bench_fitness(device: torch.device, quick: bool, log: Callable[[str], None])
     compile_max = CPU_COMPILE_MAX_PATHS if device.type == "cpu" else max(totals)
     if compile_max < max(totals):
         notes.append(
-            f"compiled (whole batch) skipped above {compile_max} paths on the CPU: threat_cost "
-            "loops over 512-path chunks in Python and torch.compile unrolls the loop, so "
-            "compile time grows with the batch; 'compiled_chunked' covers the large sizes")
+            f"compiled (whole batch) skipped above {compile_max} paths on the CPU, where one "
+            "call's intermediates grow with the batch; 'compiled_chunked' (fixed chunks of "
+            f"{CHUNK_PATHS} paths) covers the large sizes")
     for dtype in (torch.float32, torch.float64):
         dname = str(dtype).removeprefix("torch.")
         chunked = None

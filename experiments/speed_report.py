@@ -18,6 +18,11 @@ TARGETS_CPU = [
 ]
 
 
+def chunk_paths(d: dict) -> str:
+    sizes = {r["chunk_paths"] for r in d["fitness"]["rows"] if "chunk_paths" in r}
+    return ", ".join(f"{c:,}" for c in sorted(sizes)) or "(none)"
+
+
 def main() -> None:
     src = Path(sys.argv[1]) if len(sys.argv) > 1 else HERE / "speed_cpu.json"
     d = json.loads(src.read_text())
@@ -47,10 +52,10 @@ def main() -> None:
     out.append("| path evals/s on an H100 | not measured | 1e+08 | no GPU here |")
     out += ["", "## UAV path evaluations (`fleet_fitness`, case 3, U = 6, D = 20, 12 points, "
             "6 peaks)", "",
-            "`compiled`: `torch.compile` of the whole call (static shapes, compiled per size, "
-            "skipped above 10^4 paths on the CPU where the threat's 512-path chunk loop makes "
-            "compilation grow with the batch); `chunked`: one static compilation on 510-path "
-            "chunks looped by the caller. Compile time is excluded from paths/s.", "",
+            "`compiled`: `torch.compile` of the whole call (static shapes, compiled per size; "
+            + " ".join(d["fitness"].get("notes", [])) + "); `compiled_chunked`: one static "
+            f"compilation on chunks of {chunk_paths(d)} paths looped by the caller. Compile time "
+            "is excluded from paths/s.", "",
             "| mode | dtype | paths | median s | paths/s | compile s |",
             "|---|---|---:|---:|---:|---:|"]
     for r in d["fitness"]["rows"]:

@@ -290,7 +290,9 @@ def _sampled(
         # on the CPU the (K, chunk, S, m) intermediates then stay in cache
         chunk = 512 if flat.device.type == "cpu" else 65536
     frac = (torch.arange(m, dtype=paths.dtype, device=paths.device) + 0.5) / m
-    if b <= chunk:
+    # compiled, the batch is not split: the loop would be unrolled into the graph (compile time
+    # growing with the batch), and one fused kernel over 10^4 paths measured 1.5x faster
+    if b <= chunk or torch.compiler.is_compiling():
         out = _sample_terms(flat, frac, cones, terrain, margin)
     else:
         out = torch.cat(
