@@ -39,16 +39,17 @@ def main() -> None:
            "CUDA (`TORCHISO_DEVICE=cuda python -m pytest tests -q`) and "
            "`bench_speed.py --device cuda --quick --out $OUT/speed_cuda.json`, within 5 minutes.",
            "", "## Targets", "", "| what | measured | target | met? |", "|---|---:|---:|---|"]
-    for t in d["targets"]:
-        out.append(f"| {t['what']} | {t['measured']:.4g} | {t['target']:.4g} | "
-                   f"{'yes' if t['met'] else 'no'} |")
+    rows = [(t["what"], f"{t['measured']:.4g}", f"{t['target']:.4g}", t["met"])
+            for t in d["targets"]]
     for what, sec, key, target, _ in TARGETS_CPU:
         v = d[sec][key]
-        out.append(f"| {what} | {v:.3g} | {target:.3g} | {'yes' if v <= target else 'no'} |")
+        rows.append((what, f"{v:.3g}", f"{target:.3g}", v <= target))
     iso = {r["n"]: r["median_s"] for r in d["iso_generation"]}
     if 10_000 in iso:
-        out.append(f"| one ISO generation, 10^4 x 30 (ms) | {1e3 * iso[10_000]:.3g} | 5 | "
-                   f"{'yes' if iso[10_000] <= 0.005 else 'no'} |")
+        rows.append(("one ISO generation, 10^4 x 30 (ms)", f"{1e3 * iso[10_000]:.3g}", "5",
+                     iso[10_000] <= 0.005))
+    for what, measured, target, met in rows:
+        out.append(f"| {what} | {measured} | {target} | {'yes' if met else 'no'} |")
     out.append("| path evals/s on an H100 | not measured | 1e+08 | no GPU here |")
     out += ["", "## UAV path evaluations (`fleet_fitness`, case 3, U = 6, D = 20, 12 points, "
             "6 peaks)", "",
@@ -89,18 +90,28 @@ def main() -> None:
     out += ["", f"Estimate for 10^7 individuals per UAV on a GPU: {e['bytes_per_individual']:.0f} B "
             f"per individual x {e['individuals']:,} = {e['bytes'] / 1e9:.0f} GB ({e['note']}). "
             "Not measured.", "",
-            "## Why the missed targets are missed", "",
-            "- **ISO generation.** Random numbers take more than half of it on the CPU: per "
-            "individual and coordinate two uniforms (encircling, eqs. 18-19) and two normals (the "
-            "Lévy step, eq. 24), drawn by PyTorch's CPU generator (Mersenne Twister, one thread); "
-            "the rest is about 25 element-wise passes, done in place. A counter-based generator "
-            "(as on CUDA) would remove the bottleneck; torch has none on the CPU.",
-            "- **Compiled fitness.** One fused Inductor kernel takes most of the compiled time; on "
-            "2 cores it would need to run twice as fast to reach 10^6 paths/s.",
-            "- **Comparison protocol.** 7 algorithms x 30 runs x 150 generations is 1.2 x 10^7 "
-            "path evaluations (SO and IGWO evaluate 2N per generation); at the eager rate above "
-            "that is most of the minute. `--compile` does not pay here: its compile time (about "
-            "10 s per distinct shape) exceeds what it saves on 150 generations.", ""]
+            "## Why the missed targets are missed", ""]
+    missed = " ".join(row[0] for row in rows if not row[3])
+    why = {
+        "10^4 x 30": "- **ISO generation, 10^4 x 30.** It needs 1.2 x 10^6 random numbers (two uniforms "
+        "for eqs. 18-19 and two normals for eq. 24 per coordinate), which PyTorch's CPU generator "
+        "(one Mersenne twister behind a lock) draws in about 4.5 ms on one core: most of the "
+        "generation. `torchiso.random` splits draws of 2^21 numbers and more into seeded streams "
+        "filled by several threads (10^6 x 30: 1.12 s before, the figure above now), but at "
+        "10^4 x 30 the split measured slower (8.6 ms against 7.6): between two operations "
+        "PyTorch's OpenMP worker keeps spinning on the other core, and a filling thread competes "
+        "with it. The arithmetic is about 20 in-place passes.",
+        "compiled": "- **Compiled fitness.** One fused Inductor kernel takes nearly all of the "
+        "compiled time. A path needs about 2,100 evaluations of exp, sqrt, sin or cos (110 "
+        "threat samples x (6 peaks x (exp + sqrt) + the base terrain's 4 trigonometric "
+        "functions and a square root), plus the waypoints), so 1.3 us per path on 2 cores is "
+        "about 1.2 ns per evaluation and core; 10^6 paths/s needs 1.3x more.",
+        "comparison protocol": "- **Comparison protocol.** 7 algorithms x 30 runs x 150 generations is "
+        "1.2 x 10^7 path evaluations (SO and IGWO evaluate 2N per generation), most of the "
+        "time at the eager rate above.",
+    }
+    out += [text for key, text in why.items() if key in missed] or ["None on this device."]
+    out.append("")
     (HERE / "speed.md").write_text("\n".join(out))
     print("\n".join(out))
 
