@@ -6,6 +6,7 @@ import warnings
 import pytest
 import torch
 
+from torchiso.bounds import Box
 from torchiso.compiled import maybe_compile
 from torchiso.uav import Scenario
 from torchiso.uav.cost import fleet_fitness
@@ -49,11 +50,10 @@ def test_falls_back_when_the_compiled_call_fails(monkeypatch):
 def test_compiled_fleet_fitness_equals_eager(dtype, device):
     sc = Scenario.paper_case(3)
     enc = sc.encoding()
-    lo, hi = enc.bounds(device, dtype)
-    g = torch.Generator().manual_seed(0)
-    x = lo[:, None] + (hi - lo)[:, None] * torch.rand(
-        (sc.n_uavs, 40, enc.dim), generator=g, dtype=dtype).to(device)
-    reps = lo + (hi - lo) * torch.rand((sc.n_uavs, enc.dim), generator=g, dtype=dtype).to(device)
+    box = Box(*enc.bounds(device, dtype))  # one box per UAV
+    g = torch.Generator(device=device).manual_seed(0)
+    x = box.uniform(40, g)  # (U, 40, D)
+    reps = box.uniform(1, g).squeeze(-2)  # (U, D)
     eager = fleet_fitness(sc, x, reps, encoding=enc)
     torch._dynamo.reset()
     fn = maybe_compile(functools.partial(fleet_fitness, sc, encoding=enc), True, dynamic=False)

@@ -7,6 +7,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from torchiso.bounds import Box
 from torchiso.uav import Scenario
 from torchiso.uav import cost as C
 from torchiso.uav.scenario import UAV
@@ -304,11 +305,8 @@ def test_waypoint_on_the_ground_is_a_collision():
 def test_threat_and_collision_in_one_pass(dtype, device):
     sc = Scenario.paper_case(3)
     enc = sc.encoding()
-    lo, hi = enc.bounds(device, dtype)
-    g = torch.Generator().manual_seed(4)
-    x = lo[:, None] + (hi - lo)[:, None] * torch.rand((sc.n_uavs, 300, enc.dim), generator=g,
-                                                       dtype=dtype).to(device)
-    paths = enc.decode_population(x)
+    g = torch.Generator(device=device).manual_seed(4)
+    paths = enc.decode_population(Box(*enc.bounds(device, dtype)).uniform(300, g))  # (U, 300, ..)
     both = C.threat_and_collision(paths, sc.terrain, sc.tan_theta, sc.d_t_min, 10, margin=10.0,
                                   chunk=256)
     assert both.shape == (2, sc.n_uavs, 300)
