@@ -2,6 +2,7 @@
 
 import math
 import multiprocessing as mp
+import threading
 
 import pytest
 import torch
@@ -95,3 +96,19 @@ def test_works_in_a_forked_child(threads):
     proc.join(timeout=60)
     assert proc.exitcode == 0, "the forked child hung or failed"
     assert queue.get(timeout=5) == expected
+
+
+def test_concurrent_callers_get_their_own_numbers(threads):
+    torch.set_num_threads(2)
+    expected = [R.randn(BIG, torch.Generator().manual_seed(s)) for s in (1, 2, 3)]
+    results: dict[int, torch.Tensor] = {}
+
+    def draw(s: int) -> None:
+        results[s] = R.randn(BIG, torch.Generator().manual_seed(s))
+
+    callers = [threading.Thread(target=draw, args=(s,)) for s in (1, 2, 3)]
+    for t in callers:
+        t.start()
+    for t in callers:
+        t.join()
+    assert all(torch.equal(results[s], e) for s, e in zip((1, 2, 3), expected, strict=True))

@@ -38,7 +38,7 @@ STREAMS = 8
 PARALLEL_MIN_NUMEL = 1 << 21
 
 _local = threading.local()
-_pool: tuple[int, ThreadPoolExecutor] | None = None
+_pool: ThreadPoolExecutor | None = None
 _pool_lock = threading.Lock()
 
 
@@ -61,14 +61,13 @@ def _stream_generator() -> torch.Generator:
     return g
 
 
-def _executor(workers: int) -> ThreadPoolExecutor:
+def _executor() -> ThreadPoolExecutor:
+    # threads start only as the submitted parts need them, so one pool serves every thread count
     global _pool
     with _pool_lock:
-        if _pool is None or _pool[0] != workers:
-            if _pool is not None:
-                _pool[1].shutdown(wait=False)
-            _pool = (workers, ThreadPoolExecutor(workers, "torchiso-random"))
-        return _pool[1]
+        if _pool is None:
+            _pool = ThreadPoolExecutor(STREAMS - 1, "torchiso-random")
+        return _pool
 
 
 def _fill(parts: Sequence[torch.Tensor], seeds: Sequence[int], normal: bool) -> None:
@@ -104,7 +103,7 @@ def _draw(
         return out
     # contiguous groups of parts, one per worker; the caller fills the first group itself
     bounds = [STREAMS * w // workers for w in range(workers + 1)]
-    pool = _executor(workers - 1)
+    pool = _executor()
     futures: list[Future] = [
         pool.submit(_fill, parts[lo:hi], seeds[lo:hi], normal)
         for lo, hi in zip(bounds[1:-1], bounds[2:], strict=True)
