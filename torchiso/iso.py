@@ -98,11 +98,12 @@ class ISO(Optimizer):
         if self.params["interaction"] == "sequential":
             return _interact_sequential(x, j, l, partner_fitter, b)
         r = gather_rows(x, j)
-        # the less fit sheep of pair (i, j) spirals around the fitter one: i around j (eq. 20)
-        # if j is fitter, else j around i (eq. 21); the radius |r - x| is the same either way
-        centre = torch.where(partner_fitter.unsqueeze(-1), r, x)
-        proposals = spiral_from(r.sub_(x).abs_(), centre, l, b)
         i = torch.arange(n, device=x.device).expand_as(j)
+        # the less fit sheep of pair (i, j) spirals around the fitter one: i around j (eq. 20)
+        # if j is fitter, else j around i (eq. 21); the radius |r - x| is the same either way.
+        # The centres are rows of x, selected by index (a where over (N, D) is slower)
+        centre = gather_rows(x, torch.where(partner_fitter, j, i))
+        proposals = spiral_from(r.sub_(x).abs_(), centre, l, b)
         targets = torch.where(partner_fitter, i, j)
         return resolve_last_writer(x, targets, proposals)
 
