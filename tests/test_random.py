@@ -1,16 +1,17 @@
-"""Population-sized draws: split into seeded streams on the CPU, independent of the thread count."""
+"""Population-sized draws: SFC64 words on the CPU, independent of the thread count."""
 
 import math
-import multiprocessing as mp
 import threading
 
+import numpy as np
 import pytest
 import torch
 
 from torchiso import random as R
 
-BIG = (2, 1_000, 1_200)  # 2.4e6 numbers: split into streams on the CPU
-assert math.prod(BIG) >= R.PARALLEL_MIN_NUMEL
+# several blocks and an odd tail: float32 takes two numbers from a word, Box-Muller two uniforms
+BIG = (3, R.BLOCK + 7)
+assert math.prod(BIG) >= max(R.RAND_MIN_NUMEL, R.RANDN_MIN_NUMEL)
 
 
 @pytest.fixture
@@ -18,6 +19,37 @@ def threads():
     saved = torch.get_num_threads()
     yield
     torch.set_num_threads(saved)
+
+
+def _expected_uniform(seed_generator: torch.Generator, n: int, dtype: torch.dtype) -> np.ndarray:
+    """The documented construction, in NumPy: the seed, the words, their low 24 / 53 bits."""
+    seed = int(torch.randint(0, 2**63 - 1, (1,), generator=seed_generator).item())
+    bits = 24 if dtype == torch.float32 else 53
+    raw = np.random.SFC64(seed).random_raw(-(-n // 2) if bits == 24 else n)
+    words = raw.view(np.uint32)[:n] if bits == 24 else raw
+    return (words & np.uint64((1 << bits) - 1)).astype(np.float64) * 2.0**-bits
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_uniform_is_the_documented_construction(dtype):
+    n = 2 * R.BLOCK + 3  # blocks continue one stream
+    u = R.rand((n,), torch.Generator().manual_seed(4), dtype=dtype)
+    expected = _expected_uniform(torch.Generator().manual_seed(4), n, dtype)
+    assert u.dtype == dtype
+    assert np.array_equal(u.double().numpy(), expected)
+
+
+def test_normal_is_box_muller_of_the_uniforms_block_by_block():
+    n = R.BLOCK + 5  # one whole block, then a block of 5
+    z = R.randn((n,), torch.Generator().manual_seed(9), dtype=torch.float64).numpy()
+    u = _expected_uniform(torch.Generator().manual_seed(9), R.BLOCK + 6, torch.float64)
+    expected = []
+    for lo, k in ((0, R.BLOCK), (R.BLOCK, 5)):
+        half = (k + 1) // 2
+        block = u[lo : lo + 2 * half]
+        radius, angle = np.sqrt(-2.0 * np.log1p(-block[:half])), 2.0 * np.pi * block[half:]
+        expected += [radius * np.cos(angle), (radius * np.sin(angle))[: k - half]]
+    assert np.allclose(z, np.concatenate(expected), rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("draw", [R.rand, R.randn])
@@ -29,13 +61,16 @@ def test_same_numbers_whatever_the_thread_count(draw, threads):
     assert torch.equal(outs[0], outs[1]) and torch.equal(outs[0], outs[2])
 
 
-def test_small_draws_are_plain_torch_draws(device):
+def test_small_draws_and_other_dtypes_are_plain_torch_draws(device):
     g1 = torch.Generator(device=device).manual_seed(3)
     g2 = torch.Generator(device=device).manual_seed(3)
     a = R.rand((50, 30), g1, device=device)
     assert torch.equal(a, torch.rand((50, 30), generator=g2, device=device))
     assert torch.equal(R.randn((40,), g1, device=device),
                        torch.randn((40,), generator=g2, device=device))
+    big = (R.RANDN_MIN_NUMEL,)
+    assert torch.equal(R.randn(big, g1, device=device, dtype=torch.bfloat16),
+                       torch.randn(big, generator=g2, device=device, dtype=torch.bfloat16))
 
 
 def test_generator_state_resumes_exactly():
@@ -49,53 +84,44 @@ def test_generator_state_resumes_exactly():
     assert not torch.equal(a, R.randn(BIG, g, dtype=torch.float64))
 
 
+def test_the_extreme_words_give_numbers_in_range(monkeypatch):
+    class Constant:
+        def __init__(self, word: int) -> None:
+            self.word = word
+
+        def random_raw(self, n: int) -> np.ndarray:
+            return np.full(n, self.word, dtype=np.uint64)
+
+    for word, top in ((0, 0.0), (2**64 - 1, 1.0 - 2.0**-24)):
+        monkeypatch.setattr(R.np.random, "SFC64", lambda seed, word=word: Constant(word))
+        u = R.rand(BIG, torch.Generator().manual_seed(0))
+        assert torch.all(u == top)  # never 1.0
+        z = R.randn(BIG, torch.Generator().manual_seed(0))
+        # u1 = 0 gives radius 0; the largest u1 gives the largest radius, sqrt(48 ln 2)
+        assert torch.isfinite(z).all() and z.abs().max() <= math.sqrt(48 * math.log(2)) + 1e-5
+
+
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
-def test_split_uniform_moments_and_range(dtype):
+def test_uniform_moments_and_range(dtype):
     u = R.rand(BIG, torch.Generator().manual_seed(0), dtype=dtype).flatten().double()
-    assert u.dtype == torch.float64 and 0.0 <= u.min() and u.max() < 1.0
-    # n = 2.4e6: the standard error of the mean is 1.9e-4, of the variance 1.7e-4 / 12
+    assert 0.0 <= u.min() and u.max() < 1.0
+    # n = 1.6e6: the standard error of the mean is 2.3e-4, of the variance 2e-4 / 12
     assert u.mean().item() == pytest.approx(0.5, abs=1.5e-3)
     assert u.var().item() == pytest.approx(1 / 12, abs=1e-3)
-    # every stream looks uniform, and the streams differ from each other
-    parts = u.tensor_split(R.STREAMS)
-    for p in parts:
-        assert p.mean().item() == pytest.approx(0.5, abs=5e-3)
-    assert not torch.equal(parts[0][:100], parts[1][:100])
+    # neighbouring numbers (the two halves of a word in float32) are uncorrelated
+    assert abs(torch.corrcoef(torch.stack([u[0:-1:2], u[1::2]]))[0, 1].item()) < 5e-3
 
 
-def test_split_normal_moments():
+def test_normal_moments_tails_and_halves():
     z = R.randn(BIG, torch.Generator().manual_seed(1), dtype=torch.float64).flatten()
     assert z.mean().item() == pytest.approx(0.0, abs=4e-3)
     assert z.var().item() == pytest.approx(1.0, abs=5e-3)
     # tails of a standard normal: P(|z| > 3) = 0.0027
     assert (z.abs() > 3).double().mean().item() == pytest.approx(0.0027, rel=0.1)
-    # neighbouring streams are uncorrelated
-    a, b = z.tensor_split(R.STREAMS)[:2]
-    n = min(a.numel(), b.numel())
-    assert abs(torch.corrcoef(torch.stack([a[:n], b[:n]]))[0, 1].item()) < 5e-3
-
-
-def _checksum() -> float:
-    # summed by numpy: a forked child must not enter the OpenMP runtime its parent started
-    return float(R.rand(BIG, torch.Generator().manual_seed(5)).numpy().sum(dtype="float64"))
-
-
-def _child(queue):
-    queue.put(_checksum())
-
-
-@pytest.mark.skipif("fork" not in mp.get_all_start_methods(), reason="no fork on this platform")
-def test_works_in_a_forked_child(threads):
-    torch.set_num_threads(2)
-    torch.rand(100_000).sum()  # the OpenMP runtime is running
-    expected = _checksum()  # and so is the pool, whose object the child inherits, not its threads
-    ctx = mp.get_context("fork")
-    queue = ctx.Queue()
-    proc = ctx.Process(target=_child, args=(queue,))
-    proc.start()
-    proc.join(timeout=60)
-    assert proc.exitcode == 0, "the forked child hung or failed"
-    assert queue.get(timeout=5) == expected
+    # the cosine and the sine of one Box-Muller pair are uncorrelated
+    half = R.BLOCK // 2
+    cos, sin = z[:half], z[half : 2 * half]
+    assert abs(torch.corrcoef(torch.stack([cos, sin]))[0, 1].item()) < 1e-2
 
 
 def test_concurrent_callers_get_their_own_numbers(threads):

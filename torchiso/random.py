@@ -1,119 +1,88 @@
 """Uniform and normal draws for whole populations, from one ``torch.Generator``.
 
 Every generation of every algorithm draws a few random numbers per coordinate (``r1, r2`` of
-eqs. 18-19, ``u, v`` of eq. 24); at ``10^4 x 30`` that is over a million numbers, and PyTorch's
-CPU generator (one Mersenne twister behind a lock) produces them on one core, more slowly than
-the rest of the generation runs on all of them.
+eqs. 18-19, ``u, v`` of eq. 24); at ``10^4 x 30`` that is over a million numbers. PyTorch's CPU
+generator (one Mersenne twister behind a lock, called once per number) produces them at about
+3.7 ns a number on one core, more slowly than the rest of the generation runs on all cores.
 
-On the CPU, a large draw is therefore split into :data:`STREAMS` equal parts of the flattened
-tensor, each filled by its own Mersenne twister seeded from the caller's generator, and the parts
-are filled by up to ``torch.get_num_threads()`` threads (PyTorch releases the GIL while it fills).
-The result depends only on the caller's generator, the shape and the dtype: never on the number
-of threads or cores, so the same seed gives the same numbers on every CPU. The caller's
-generator advances by the :data:`STREAMS` seeds drawn from it, which is all the state there is:
-``Generator.get_state()`` / ``set_state()`` still resume exactly.
+On the CPU, a large float32 or float64 draw is therefore made from the raw 64-bit words of
+NumPy's SFC64 generator (a small chaotic generator that passes PractRand and BigCrush), seeded by
+one number drawn from the caller's generator. Its words come at about 1.2 ns per 32 bits, and the
+conversion to floats runs on all cores:
 
-Draws below :data:`PARALLEL_MIN_NUMEL` numbers, and all draws on other devices (CUDA's Philox
-generator is parallel already), are one plain ``torch.rand`` / ``torch.randn``.
+* uniform ``U[0, 1)``: the low 24 bits of a 32-bit word (float32; two per 64-bit word) or the low
+  53 bits of a 64-bit word (float64), times ``2^-24`` / ``2^-53``: the resolution of
+  ``torch.rand`` and NumPy;
+* normal: Box-Muller on two such uniforms, ``sqrt(-2 ln(1 - u1)) (cos, sin)(2 pi u2)``.
+
+The flattened draw is made in blocks of :data:`BLOCK` numbers (the last one shorter), one stream
+of words running through them, so that the words stay in cache and a draw of ``n`` numbers needs
+no second buffer of ``n``; a block of normals takes ``u1`` from the first half of its uniforms,
+``u2`` from the second, and holds the cosines in its first half, the sines in the second.
+
+The result depends only on the caller's generator, the shape and the dtype (never on the number
+of threads), so the same seed gives the same numbers on every (little-endian) CPU; and the
+caller's generator advances by the one seed drawn from it, which is all the state there is:
+``Generator.get_state()`` / ``set_state()`` resume exactly.
+
+Making the words on several threads was tried and left out: between two operations PyTorch's
+OpenMP workers keep spinning on every core, and a thread of ours then gets none.
+
+Smaller draws, other dtypes, and all draws on other devices (CUDA's Philox generator is parallel
+already) are one plain ``torch.rand`` / ``torch.randn``.
 """
 
 from __future__ import annotations
 
-import os
-import threading
+import math
 from collections.abc import Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
 
+import numpy as np
 import torch
 
-__all__ = ["STREAMS", "PARALLEL_MIN_NUMEL", "rand", "randn"]
+__all__ = ["RAND_MIN_NUMEL", "RANDN_MIN_NUMEL", "rand", "randn"]
 
-#: Parts a large CPU draw is split into. Fixed, so that results do not depend on the machine.
-STREAMS = 8
-#: Smallest draw that is split. Measured on ISO generations on 2 cores: splitting made
-#: 10^4 x 30 (6e5 numbers a draw) slower, 8.6 ms against 7.6 (between two operations PyTorch's
-#: OpenMP worker keeps spinning on the other core, and a filling thread competes with it), and
-#: 3 x 10^4 x 30 (1.8e6) and larger faster (10^5 x 30: 59 ms against 75). Draws of the paper's
-#: protocols (30 runs of 50, or 50 of 30) stay far below it.
-PARALLEL_MIN_NUMEL = 1 << 21
+#: Smallest CPU draws made from SFC64 words (uniform, normal). Measured on 2 cores: seeding and
+#: converting cost about 45 us a draw, which torch.rand's 3.7 ns a number overtakes past 2^15
+#: (at 2^16: 0.18 ms against 0.24); the normals' Box-Muller passes pay past 2^17.
+RAND_MIN_NUMEL = 1 << 16
+RANDN_MIN_NUMEL = 1 << 17
+#: Numbers made at a time (even: whole 64-bit words in float32, whole Box-Muller pairs).
+BLOCK = 1 << 19
 
-_local = threading.local()
-_pool: ThreadPoolExecutor | None = None
-_pool_lock = threading.Lock()
+_UNIT_BITS = {torch.float32: 24, torch.float64: 53}
 
 
-def _after_fork_in_child() -> None:
-    # a forked child inherits the pool object but not its threads: a part handed to it would
-    # never be filled
-    global _pool, _pool_lock
-    _pool, _pool_lock = None, threading.Lock()
+def _seeded(generator: torch.Generator | None) -> np.random.SFC64:
+    return np.random.SFC64(int(torch.randint(0, 2**63 - 1, (1,), generator=generator).item()))
 
 
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_after_fork_in_child)
+def _fill_unit(words: np.random.SFC64, out: torch.Tensor) -> None:
+    """Fill the contiguous 1-d float32/float64 ``out`` with ``U[0, 1)`` from the next words."""
+    bits = _UNIT_BITS[out.dtype]
+    n = out.numel()
+    raw = words.random_raw(n if bits > 32 else -(-n // 2))
+    w = raw.view(np.int64) if bits > 32 else raw.view(np.int32)[:n]
+    # an int of at most `bits` bits converts exactly (copy_ converts in one pass, where a mixed
+    # int-float product makes a converted copy first), and the power of 2 scales it exactly
+    out.copy_(torch.from_numpy(w).bitwise_and_((1 << bits) - 1)).mul_(2.0**-bits)
 
 
-def _stream_generator() -> torch.Generator:
-    """This thread's own generator for the parts (reseeded for every part)."""
-    g = getattr(_local, "generator", None)
-    if g is None:
-        g = _local.generator = torch.Generator()
-    return g
+def _blocks(out: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    return out.view(-1).split(BLOCK)
 
 
-def _executor() -> ThreadPoolExecutor:
-    # threads start only as the submitted parts need them, so one pool serves every thread count
-    global _pool
-    with _pool_lock:
-        if _pool is None:
-            _pool = ThreadPoolExecutor(STREAMS - 1, "torchiso-random")
-        return _pool
+def _uses_bits(numel: int, minimum: int, device: torch.device, dtype: torch.dtype) -> bool:
+    return device.type == "cpu" and dtype in _UNIT_BITS and numel >= minimum
 
 
-def _fill(parts: Sequence[torch.Tensor], seeds: Sequence[int], normal: bool) -> None:
-    g = _stream_generator()
-    for part, seed in zip(parts, seeds, strict=True):
-        g.manual_seed(seed)
-        if normal:
-            part.normal_(generator=g)
-        else:
-            part.uniform_(generator=g)
-
-
-def _draw(
+def _resolve(
     shape: Sequence[int], generator: torch.Generator | None, device: torch.device | str | None,
-    dtype: torch.dtype | None, normal: bool,
-) -> torch.Tensor:
-    shape = tuple(shape)
+    dtype: torch.dtype | None,
+) -> tuple[tuple[int, ...], torch.device, torch.dtype]:
     dev = torch.device(device) if device is not None else (
         generator.device if generator is not None else torch.device("cpu"))
-    numel = 1
-    for s in shape:
-        numel *= s
-    if dev.type != "cpu" or numel < PARALLEL_MIN_NUMEL:
-        fn = torch.randn if normal else torch.rand
-        return fn(shape, generator=generator, device=dev, dtype=dtype)
-    out = torch.empty(shape, device=dev, dtype=dtype)
-    # 32-bit seeds: the Mersenne twister is seeded from the low 32 bits in any case
-    seeds = torch.randint(0, 1 << 32, (STREAMS,), generator=generator, dtype=torch.int64).tolist()
-    parts = out.view(-1).tensor_split(STREAMS)
-    workers = max(1, min(STREAMS, torch.get_num_threads()))
-    if workers == 1:
-        _fill(parts, seeds, normal)
-        return out
-    # contiguous groups of parts, one per worker; the caller fills the first group itself
-    bounds = [STREAMS * w // workers for w in range(workers + 1)]
-    pool = _executor()
-    futures: list[Future] = [
-        pool.submit(_fill, parts[lo:hi], seeds[lo:hi], normal)
-        for lo, hi in zip(bounds[1:-1], bounds[2:], strict=True)
-    ]
-    try:
-        _fill(parts[: bounds[1]], seeds[: bounds[1]], normal)
-    finally:
-        for f in futures:
-            f.result()
-    return out
+    return tuple(shape), dev, dtype if dtype is not None else torch.get_default_dtype()
 
 
 def rand(
@@ -124,7 +93,14 @@ def rand(
     dtype: torch.dtype | None = None,
 ) -> torch.Tensor:
     """``U[0, 1)`` numbers of ``shape``, like ``torch.rand(shape, generator=generator)``."""
-    return _draw(shape, generator, device, dtype, normal=False)
+    shape, dev, dtype = _resolve(shape, generator, device, dtype)
+    if not _uses_bits(math.prod(shape), RAND_MIN_NUMEL, dev, dtype):
+        return torch.rand(shape, generator=generator, device=dev, dtype=dtype)
+    out = torch.empty(shape, dtype=dtype)
+    words = _seeded(generator)
+    for part in _blocks(out):
+        _fill_unit(words, part)  # successive blocks continue one stream
+    return out
 
 
 def randn(
@@ -135,4 +111,23 @@ def randn(
     dtype: torch.dtype | None = None,
 ) -> torch.Tensor:
     """Standard normal numbers of ``shape``, like ``torch.randn(shape, generator=generator)``."""
-    return _draw(shape, generator, device, dtype, normal=True)
+    shape, dev, dtype = _resolve(shape, generator, device, dtype)
+    n = math.prod(shape)
+    if not _uses_bits(n, RANDN_MIN_NUMEL, dev, dtype):
+        return torch.randn(shape, generator=generator, device=dev, dtype=dtype)
+    out = torch.empty(shape, dtype=dtype)
+    words = _seeded(generator)
+    blocks = _blocks(out)
+    u = torch.empty(blocks[0].numel() + 1, dtype=dtype)
+    for part in blocks:
+        k = part.numel()
+        half = (k + 1) // 2
+        u1, u2 = u[: 2 * half].view(2, half)
+        _fill_unit(words, u[: 2 * half])
+        # 1 - u1 is exact and in (0, 1]: no log(0), and log of it is as accurate as log1p(-u1)
+        # (which the CPU computes 2x slower)
+        radius = u1.neg_().add_(1.0).log_().mul_(-2.0).sqrt_()
+        angle = u2.mul_(2.0 * math.pi)
+        torch.cos(angle, out=part[:half]).mul_(radius)
+        torch.sin(angle[: k - half], out=part[half:]).mul_(radius[: k - half])
+    return out
