@@ -129,3 +129,25 @@ def test_dtype_follows_and_shape_errors():
         enc.decode(lo[:2])
     with pytest.raises(ValueError, match="altitude"):
         PlaneEncoding(sc, altitude="msl")
+
+
+@pytest.mark.parametrize("kind", ["agl", "absolute", "free"])
+def test_decode_with_ground(kind):
+    sc = Scenario.paper_case(3)
+    enc = FreeEncoding(sc) if kind == "free" else PlaneEncoding(sc, altitude=kind)
+    lo, hi = enc.bounds(dtype=torch.float64)
+    x = rand_in(lo, hi, 4, seed=3).transpose(0, 1)  # (U, 4, D)
+    paths, ground = enc.decode_population(x, with_ground=True)
+    assert torch.equal(paths, enc.decode_population(x))
+    if kind != "agl":
+        assert ground is None  # nothing computed to decode
+        return
+    wp = paths[..., 1:-1, :]
+    torch.testing.assert_close(ground, sc.terrain.height(wp[..., 0], wp[..., 1]), rtol=0, atol=1e-9)
+    # and the cost terms from it are those computed without it
+    with_ground = C.path_terms(sc, paths, uav_dim=-2, ground=ground)
+    without = C.path_terms(sc, paths, uav_dim=-2)
+    for a, b in zip(with_ground, without, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-12, atol=1e-9)
+    reps, rep_ground = enc.decode(x[:, 0], with_ground=True)
+    assert rep_ground.shape == (sc.n_uavs, sc.n_waypoints)

@@ -122,7 +122,32 @@ def test_peaks_from_offsets_and_inputs_untouched(device):
     x0, y0 = x.clone(), y.clone()
     _, centres, _ = t.peak_tensors(device, torch.float64)
     col = (-1, 1, 1)
-    z2 = t.peaks_from_offsets(x - centres[:, 0].view(col), y - centres[:, 1].view(col))
-    assert torch.equal(z2, t.peaks_height(x, y))
+    dx, dy = x - centres[:, 0].view(col), y - centres[:, 1].view(col)
+    d2 = (dx * dx).addcmul_(dy, dy)  # as the threat samples compute it
+    # Table 4's peaks are isotropic: eq. (2) from the squared distances, as peaks_height does
+    assert t.isotropic
+    assert torch.equal(t.peaks_from_squared_distance(d2), t.peaks_height(x, y))
+    # the general form (dx / xs)^2 + (dy / ys)^2 agrees to rounding
+    z2 = t.peaks_from_offsets(dx.clone(), dy.clone())
+    torch.testing.assert_close(z2, t.peaks_height(x, y), rtol=1e-12, atol=1e-12)
     t.height(x, y)
     assert torch.equal(x, x0) and torch.equal(y, y0)  # only temporaries are written in place
+
+
+def test_anisotropic_peaks_use_the_offsets(device):
+    t = Terrain.from_peaks([Peak(200.0, (30_000.0, 40_000.0), (6.0, 12.0)),
+                            Peak(120.0, (70_000.0, 60_000.0), (10.0, 10.0))])
+    assert not t.isotropic
+    x = torch.tensor([30_000.0, 36_000.0, 30_000.0, 70_000.0], dtype=torch.float64, device=device)
+    y = torch.tensor([40_000.0, 40_000.0, 52_000.0, 60_000.0], dtype=torch.float64, device=device)
+    # one e-folding length along x (6 km) and along y (12 km) from the first summit
+    z2 = t.peaks_height(x, y).cpu()
+    assert z2[0].item() == pytest.approx(200.0 + 120.0 * math.exp(-(40**2 + 20**2) / 100), rel=1e-12)
+    assert z2[1].item() == pytest.approx(200.0 / math.e + 120.0 * math.exp(-(34**2 + 20**2) / 100),
+                                         rel=1e-12)
+    assert z2[2].item() == pytest.approx(200.0 / math.e + 120.0 * math.exp(-(40**2 + 8**2) / 100),
+                                         rel=1e-12)
+    assert z2[3].item() == pytest.approx(120.0 + 200.0 * math.exp(-(40 / 6) ** 2 - (20 / 12) ** 2),
+                                         rel=1e-12)
+    with pytest.raises(ValueError, match="not isotropic"):
+        t.peaks_from_squared_distance(torch.zeros(2, 3, dtype=torch.float64, device=device))

@@ -221,10 +221,13 @@ def height_cost(paths: Tensor, terrain: Terrain, safe_alt: Tensor | float) -> Te
     return (agl - safe_alt).abs().sum(-1)
 
 
-def waypoint_clearance(paths: Tensor, terrain: Terrain) -> Tensor:
-    """Height above terrain of the free waypoints ``P_1..P_n``, ``(*batch, n)`` metres."""
+def waypoint_clearance(paths: Tensor, terrain: Terrain, ground: Tensor | None = None) -> Tensor:
+    """Height above terrain of the free waypoints ``P_1..P_n``, ``(*batch, n)`` metres
+    (``ground``: the terrain height under them, if the caller has it)."""
     wp = paths[..., 1:-1, :]
-    return wp[..., 2] - terrain.height(wp[..., 0], wp[..., 1])
+    if ground is None:
+        ground = terrain.height(wp[..., 0], wp[..., 1])
+    return wp[..., 2] - ground
 
 
 def sample_points(paths: Tensor, m: int) -> Tensor:
@@ -243,7 +246,8 @@ def _sample_terms(
     """Per path of ``p (b, P, 3)``, summed over the threat samples: the cone threat
     (``cones = (H (K,), centres (K, 2), cot(theta), d_Tmin)``) and, with ``terrain``, the depth
     below ``margin`` metres above the ground; ``(2, b)`` (a missing term is 0). With both, the
-    cones must stand on the terrain's peaks, whose offsets then serve eqs. (2) and (10) alike."""
+    cones must stand on the terrain's peaks, whose offsets (for isotropic peaks: squared
+    distances) then serve eqs. (2) and (10) alike."""
     a = p[:, :-1, :]
     d = p[:, 1:, :] - a
     # (b, S, m) sample coordinates; then (K, b, S, m) against peaks, the peak axis first so that
@@ -253,7 +257,7 @@ def _sample_terms(
     z = torch.addcmul(a[..., 2:3], d[..., 2:3], frac)
     col = (-1, 1, 1, 1)
     zero = p.new_zeros(p.shape[0])
-    threat, dx, dy = zero, None, None
+    threat, dx, dy, z2 = zero, None, None, None
     if cones is not None and cones[0].numel() > 0:
         peak_h, peak_xy, cot, d_min = cones
         dx = x.unsqueeze(0) - peak_xy[:, 0].view(col)
@@ -263,16 +267,23 @@ def _sample_terms(
         if not compiling:
             # -inf above the summit: one pass for the mask, where a multiplication takes two
             below = torch.nn.functional.threshold_(below, 0.0, -math.inf)
-        # t = R_T(h) + d_Tmin - d_T; dx and dy stay for the peaks of eq. (2)
-        t = torch.rsub(dx.square().addcmul_(dy, dy).sqrt_(), d_min).add_(below, alpha=cot)
-        t = t.clamp_(min=0.0)
+        if terrain is not None and terrain.isotropic:
+            # isotropic peaks of eq. (2) take the cones' squared distances
+            d2 = dx.mul_(dx).addcmul_(dy, dy)
+            z2 = terrain.peaks_from_squared_distance(d2)
+            dist, dx = d2.sqrt_(), None
+        else:
+            dist = dx.square().addcmul_(dy, dy).sqrt_()  # dx and dy stay for eq. (2)
+        # t = R_T(h) + d_Tmin - d_T
+        t = torch.rsub(dist, d_min).add_(below, alpha=cot).clamp_(min=0.0)
         if compiling:
             # the compiled loop fuses the mask, and runs much slower with the threshold
             t = t.mul_(below > 0)
         threat = t.sum((0, 2, 3))
     if terrain is None:
         return torch.stack([threat, zero])
-    z2 = terrain.peaks_height(x, y) if dx is None else terrain.peaks_from_offsets(dx, dy)
+    if z2 is None:
+        z2 = terrain.peaks_height(x, y) if dx is None else terrain.peaks_from_offsets(dx, dy)
     ground = torch.maximum(terrain.base(x, y), z2)
     underground = ground.add_(margin).sub_(z).relu_().sum((1, 2))
     return torch.stack([threat, underground])
@@ -386,7 +397,10 @@ def _per_uav(t: Tensor, uav: int | None, uav_dim: int) -> Tensor:
     return t.reshape(t.shape[:1] + (1,) * (-uav_dim - 1) + t.shape[1:])
 
 
-def path_terms(sc: Scenario, paths: Tensor, uav: int | None = None, uav_dim: int = -1) -> PathTerms:
+def path_terms(
+    sc: Scenario, paths: Tensor, uav: int | None = None, uav_dim: int = -1,
+    ground: Tensor | None = None,
+) -> PathTerms:
     """Single-path terms of eq. (4) (everything but ``J_coop``).
 
     Args:
@@ -395,6 +409,8 @@ def path_terms(sc: Scenario, paths: Tensor, uav: int | None = None, uav_dim: int
             otherwise the batch axis ``uav_dim`` (negative, counted within the batch dims:
             ``-1`` for ``(*batch, U, n+2, 3)``, ``-2`` for populations
             ``(*batch, U, N, n+2, 3)``) is the UAV axis, of size ``U``.
+        ground: ``(*batch, n)`` terrain height under the free waypoints, if the caller has it
+            (``decode(..., with_ground=True)``); else computed.
 
     Returns:
         :class:`PathTerms` of shape ``(*batch,)``.
@@ -411,7 +427,7 @@ def path_terms(sc: Scenario, paths: Tensor, uav: int | None = None, uav_dim: int
     k = _per_uav(cp.scale, uav, uav_dim)
     fuel = fuel_cost(paths)
     ang = angle_cost(paths)
-    agl = waypoint_clearance(paths, sc.terrain)
+    agl = waypoint_clearance(paths, sc.terrain, ground)
     hgt = (agl - safe.unsqueeze(-1)).abs().sum(-1)
     thr, col = threat_and_collision(paths, sc.terrain, sc.tan_theta, cp.d_t_min, cp.samples,
                                     margin=COLLISION_MARGIN_M)
@@ -477,8 +493,11 @@ def fleet_fitness(sc: Scenario, x: Tensor, representatives: Tensor, encoding: An
     """
     enc = sc.encoding() if encoding is None else encoding
     cp = cost_params(sc, x.device, x.dtype)
-    own = path_terms(sc, enc.decode_population(x), uav_dim=-2)  # (*batch, U, N)
-    rep = path_terms(sc, enc.decode(representatives), uav_dim=-1)  # (*batch, U)
+    # the decoding's terrain heights under the waypoints serve eq. (7) too
+    paths, ground = enc.decode_population(x, with_ground=True)
+    own = path_terms(sc, paths, uav_dim=-2, ground=ground)  # (*batch, U, N)
+    paths, ground = enc.decode(representatives, with_ground=True)
+    rep = path_terms(sc, paths, uav_dim=-1, ground=ground)  # (*batch, U)
     u = sc.n_uavs
     single = (own.single + _others(rep.single, "sum").unsqueeze(-1)) / u
     lo_o = _others(rep.length / cp.v_max, "max").unsqueeze(-1)

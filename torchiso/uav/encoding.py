@@ -67,7 +67,8 @@ class _Encoding:
             self._cache[key] = (s, e)
         return self._cache[key]
 
-    def _waypoints(self, x: Tensor, index: slice | int, extra: int) -> Tensor:
+    def _waypoints(self, x: Tensor, index: slice | int, extra: int) -> tuple[Tensor, Tensor | None]:
+        """``(free waypoints (..., n, 3), terrain height under them (..., n) or None)``."""
         raise NotImplementedError
 
     def _assemble(self, wp: Tensor, index: slice | int, extra: int) -> Tensor:
@@ -88,21 +89,34 @@ class _Encoding:
                 f"x: UAV axis must have size U={self.scenario.n_uavs}, got shape {tuple(x.shape)}"
             )
 
-    def decode(self, x: Tensor, uav: int | None = None) -> Tensor:
+    def decode(
+        self, x: Tensor, uav: int | None = None, *, with_ground: bool = False
+    ) -> Tensor | tuple[Tensor, Tensor | None]:
         """``x (*batch, U, D)`` -> ``(*batch, U, n+2, 3)``; with ``uav=u``: ``x (*batch, D)``
-        -> ``(*batch, n+2, 3)``. Includes ``S`` and ``E``; metres."""
+        -> ``(*batch, n+2, 3)``. Includes ``S`` and ``E``; metres.
+
+        With ``with_ground``: ``(paths, ground)``, ``ground (..., n)`` the terrain height under
+        the free waypoints where the encoding computes it to decode (altitude above terrain),
+        else None; :func:`~torchiso.uav.cost.path_terms` then need not compute it again."""
         if uav is None:
             self._check(x, 2)
             index: slice | int = slice(None)
         else:
             self._check(x, 1)
             index = int(uav)
-        return self._assemble(self._waypoints(x, index, 0), index, 0)
+        wp, ground = self._waypoints(x, index, 0)
+        paths = self._assemble(wp, index, 0)
+        return (paths, ground) if with_ground else paths
 
-    def decode_population(self, x: Tensor) -> Tensor:
-        """``x (*batch, U, N, D)`` -> ``(*batch, U, N, n+2, 3)``."""
+    def decode_population(
+        self, x: Tensor, *, with_ground: bool = False
+    ) -> Tensor | tuple[Tensor, Tensor | None]:
+        """``x (*batch, U, N, D)`` -> ``(*batch, U, N, n+2, 3)`` (``with_ground``: as in
+        :meth:`decode`)."""
         self._check(x, 3)
-        return self._assemble(self._waypoints(x, slice(None), 1), slice(None), 1)
+        wp, ground = self._waypoints(x, slice(None), 1)
+        paths = self._assemble(wp, slice(None), 1)
+        return (paths, ground) if with_ground else paths
 
 
 class PlaneEncoding(_Encoding):
@@ -170,7 +184,7 @@ class PlaneEncoding(_Encoding):
             self._cache[key] = (frame[:, 0:2], frame[:, 2:4], t)
         return self._cache[key]
 
-    def _waypoints(self, x: Tensor, index: slice | int, extra: int) -> Tensor:
+    def _waypoints(self, x: Tensor, index: slice | int, extra: int) -> tuple[Tensor, Tensor | None]:
         n = self.n
         d, p, t = self._geometry(x.device, x.dtype)
         s0, _ = self._endpoints(x.device, x.dtype)
@@ -180,11 +194,13 @@ class PlaneEncoding(_Encoding):
         off, alt = x[..., :n], x[..., n:]
         wx = s0[..., 0:1] + t * d[..., 0:1] + off * p[..., 0:1]
         wy = s0[..., 1:2] + t * d[..., 1:2] + off * p[..., 1:2]
+        ground = None
         if self.altitude == "agl":
-            wz = (self.scenario.terrain.height(wx, wy) + alt).clamp(max=self.scenario.space[2])
+            ground = self.scenario.terrain.height(wx, wy)
+            wz = (ground + alt).clamp(max=self.scenario.space[2])
         else:
             wz = alt
-        return torch.stack([wx, wy, wz], -1)
+        return torch.stack([wx, wy, wz], -1), ground
 
 
 class FreeEncoding(_Encoding):
@@ -198,5 +214,5 @@ class FreeEncoding(_Encoding):
         u = self.scenario.n_uavs
         return [[0.0] * self.dim] * u, [list(self.scenario.space) * self.n] * u
 
-    def _waypoints(self, x: Tensor, index: slice | int, extra: int) -> Tensor:
-        return x.reshape(x.shape[:-1] + (self.n, 3))
+    def _waypoints(self, x: Tensor, index: slice | int, extra: int) -> tuple[Tensor, Tensor | None]:
+        return x.reshape(x.shape[:-1] + (self.n, 3)), None

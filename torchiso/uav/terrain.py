@@ -126,6 +126,21 @@ class Terrain:
         return hit
 
     @property
+    def isotropic(self) -> bool:
+        """Every peak has ``xs == ys`` (all of Table 4's do): eq. (2)'s exponent is then the squared
+        horizontal distance to the centre over ``xs^2``, which the threat cones share."""
+        return all(p.slope_km[0] == p.slope_km[1] for p in self.peaks)
+
+    def _exponent_scale(self, device: torch.device, dtype: torch.dtype) -> Tensor:
+        """``-1 / xs^2`` per peak, ``(K,)`` in 1/m^2 (for isotropic peaks)."""
+        key = ("exponent", device, dtype)
+        hit = self._cache.get(key)
+        if hit is None:
+            _, _, slopes = self.peak_tensors(device, dtype)
+            hit = self._cache[key] = -1.0 / slopes[:, 0].double().square().to(dtype)
+        return hit
+
+    @property
     def max_peak_height(self) -> float:
         return max((p.height for p in self.peaks), default=0.0)
 
@@ -157,7 +172,33 @@ class Terrain:
         col = (-1,) + (1,) * x_m.dim()
         dx = x_m.unsqueeze(0) - centres[:, 0].view(col)
         dy = y_m.unsqueeze(0) - centres[:, 1].view(col)
+        if self.isotropic:
+            return self.peaks_from_squared_distance(dx.mul_(dx).addcmul_(dy, dy))
         return self.peaks_from_offsets(dx, dy)
+
+    def peaks_from_squared_distance(self, d2_m2: Tensor) -> Tensor:
+        """Eq. (2) for :attr:`isotropic` peaks from the squared horizontal distances ``(K, ...)``
+        (m^2) of the points to each peak's centre; ``d2_m2`` is left as it is.
+
+        Three passes over ``(K, ...)`` where the offsets take seven: the threat cones of eq. (10)
+        need the same distances, so the caller computes them once for both."""
+        if not self.isotropic:
+            raise ValueError("peaks_from_squared_distance: the peaks are not isotropic (xs != ys)")
+        heights, _, _ = self.peak_tensors(d2_m2.device, d2_m2.dtype)
+        col = (-1,) + (1,) * (d2_m2.dim() - 1)
+        scale = self._exponent_scale(d2_m2.device, d2_m2.dtype).view(col)
+        # exponents beyond 80 clamped, as in peaks_from_offsets
+        e = torch.mul(d2_m2, scale).clamp_(min=-80.0).exp_()
+        return self._weighted_sum(heights, e)
+
+    @staticmethod
+    def _weighted_sum(heights: Tensor, e: Tensor) -> Tensor:
+        """``sum_k heights[k] e[k]`` over the leading peak axis of ``e (K, ...)``."""
+        if torch.compiler.is_compiling():
+            # a sum the compiler fuses into the loop, where a matrix product would be a
+            # separate library call
+            return e.mul_(heights.view((-1,) + (1,) * (e.dim() - 1))).sum(0)
+        return torch.tensordot(heights, e, dims=1)
 
     def peaks_from_offsets(self, dx_m: Tensor, dy_m: Tensor) -> Tensor:
         """Eq. (2) from the offsets ``(K, ...)`` (metres) of the points to each peak's centre.
@@ -173,11 +214,7 @@ class Terrain:
         # exponents beyond 80 (a peak's contribution below 1e-34 of its height) are clamped: exp
         # of them would land in the float32 subnormal range, which the CPU computes very slowly
         e = q.addcmul_(v, v).clamp_(max=80.0).neg_().exp_()
-        if torch.compiler.is_compiling():
-            # a sum the compiler fuses into the loop, where a matrix product would be a
-            # separate library call
-            return e.mul_(heights.view(col)).sum(0)
-        return torch.tensordot(heights, e, dims=1)
+        return self._weighted_sum(heights, e)
 
     def height(self, x_m: Tensor, y_m: Tensor) -> Tensor:
         """Eq. (3): terrain height ``z = max(z1, z2)`` in metres.
