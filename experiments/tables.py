@@ -63,6 +63,7 @@ def main() -> None:
            "bound.", ""]
     titles = {1: "Table 6 (case 1: three UAVs)", 2: "Table 8 (case 2: four UAVs, two targets)",
               3: "Table 10 (case 3: six UAVs)"}
+    fleet_excess, paper_excess, uav_excess = [], [], []  # per cent over the straight lines
     for case in (1, 2, 3):
         sc = Scenario.paper_case(case)
         result = plan(sc)
@@ -73,6 +74,7 @@ def main() -> None:
                 "paper: range / km | paper: window / s |", "|---|---|---|---|---|---|---|"]
         for u, uav, (pkm, plo, phi) in zip(rec["uavs"], sc.uavs, PAPER[case]["rows"], strict=True):
             straight = math.dist(uav.start, uav.target) / 1000
+            uav_excess.append((100 * (u["range_km"] / straight - 1), case, u["id"]))
             lo, hi = u["time_window_s"]
             out.append(f"| {u['id']} | {u['range_km']:.4f} | {straight:.4f} | "
                        f"{100 * (u['range_km'] / straight - 1):.1f}% | [{lo:.1f}, {hi:.1f}] | "
@@ -81,6 +83,8 @@ def main() -> None:
         ours_total = sum(u["range_km"] for u in rec["uavs"])
         paper_total = sum(r[0] for r in PAPER[case]["rows"])
         straight_total = sum(math.dist(u.start, u.target) for u in sc.uavs) / 1000
+        fleet_excess.append(100 * (ours_total / straight_total - 1))
+        paper_excess.append(100 * (paper_total / straight_total - 1))
         out += ["",
                 "- Time intersection: ours "
                 + (f"[{inter[0]:.1f}, {inter[1]:.1f}] s" if inter else "EMPTY")
@@ -98,9 +102,13 @@ def main() -> None:
         out += ["- The paper's own arithmetic: "
                 + ("consistent (every window is [L/60, L/40] and the intersection follows)."
                    if not notes else "; ".join(notes) + "."), ""]
+    top, top_case, top_uav = max(uav_excess)
     out += ["## Reading", "",
-            "Our ranges exceed the straight-line bound by a few per cent, as the paper's do: the "
-            "plans detour around the peaks or climb over them. The paper's windows and "
+            f"Our fleet ranges exceed the straight-line bound by {min(fleet_excess):.1f}-"
+            f"{max(fleet_excess):.1f}% (the paper's by {min(paper_excess):.1f}-"
+            f"{max(paper_excess):.1f}%): the plans detour around the peaks or climb over them. "
+            f"Single UAVs detour by up to {top:.1f}% (case {top_case}, UAV {top_uav}). "
+            "The paper's windows and "
             "intersections are not always consistent with its ranges; the slips are listed per "
             "table above (Table 6: UAV 3's upper bound and the stated intersection; Table 8: the "
             "stated intersection end). The paper gives no seed, terrain sampling or normalization, "
