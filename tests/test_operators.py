@@ -40,6 +40,19 @@ def test_levy_scale_and_heavy_tail(device):
     assert p10 / p40 == pytest.approx(4 ** 1.5, rel=0.25)
 
 
+@pytest.mark.parametrize("beta", [0.5, 1.0, 1.5])
+def test_levy_is_finite_where_a_normal_is_exactly_zero(monkeypatch, beta):
+    # u = v = 0 (a Box-Muller pair of radius 0), v = 0 alone, and an ordinary pair
+    uv = torch.tensor([[0.0, 0.7, 0.3], [0.0, 0.0, -1.2]])
+    monkeypatch.setattr("torchiso.operators.random.randn", lambda *a, **k: uv.clone())
+    s = levy((3,), torch.Generator(), beta=beta)
+    assert torch.isfinite(s).all()
+    assert s[0] == 0.0
+    assert s[1] > 1e30  # an extreme step of the heavy tail, which the box clamp then repairs
+    expected = mantegna_sigma(beta) * 0.3 / 1.2 ** (1 / beta)
+    assert s[2].item() == pytest.approx(expected, rel=1e-5)
+
+
 def test_random_partners_never_self_and_uniform(device):
     g = torch.Generator(device=device).manual_seed(0)
     j = random_partners((20_000,), 5, g, torch.device(device))

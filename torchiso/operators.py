@@ -105,8 +105,12 @@ def levy(
     if not 0.0 < beta <= 2.0:
         raise ValueError(f"beta must be in (0, 2], got {beta}")
     uv = random.randn((2, *shape), generator, device=device, dtype=dtype)
-    # |v|^(-1/beta) as exp(-log|v| / beta): several times faster than pow on the CPU
-    return uv[0].mul_(mantegna_sigma(beta)).mul_(uv[1].abs_().log_().mul_(-1.0 / beta).exp_())
+    # |v|^(-1/beta) as exp(-log|v| / beta): several times faster than pow on the CPU. The
+    # exponent is capped at 80: a float normal can be exactly 0 (Box-Muller gives u = v = 0
+    # together when its radius is 0), and v = 0 would make the step inf, or 0 * inf = NaN, which
+    # no clamp to the box repairs; the cap only touches |v| < e^(-80 beta)
+    inv = uv[1].abs_().log_().mul_(-1.0 / beta).clamp_(max=80.0).exp_()
+    return uv[0].mul_(mantegna_sigma(beta)).mul_(inv)
 
 
 def random_partners(
