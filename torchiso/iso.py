@@ -101,9 +101,10 @@ class ISO(Optimizer):
         i = torch.arange(n, device=x.device).expand_as(j)
         # the less fit sheep of pair (i, j) spirals around the fitter one: i around j (eq. 20)
         # if j is fitter, else j around i (eq. 21); the radius |r - x| is the same either way.
-        # The centres are rows of x, selected by index (a where over (N, D) is slower)
-        centre = gather_rows(x, torch.where(partner_fitter, j, i))
-        proposals = spiral_from(r.sub_(x).abs_(), centre, l, b)
+        # The centres are rows of x, selected by index (a where over (N, D) is slower), and a
+        # temporary: freed before the merge below needs its room
+        centre_rows = torch.where(partner_fitter, j, i)
+        proposals = spiral_from(r.sub_(x).abs_(), gather_rows(x, centre_rows), l, b)
         targets = torch.where(partner_fitter, i, j)
         return resolve_last_writer(x, targets, proposals)
 
