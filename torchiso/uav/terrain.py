@@ -136,8 +136,9 @@ class Terrain:
         key = ("exponent", device, dtype)
         hit = self._cache.get(key)
         if hit is None:
-            _, _, slopes = self.peak_tensors(device, dtype)
-            hit = self._cache[key] = -1.0 / slopes[:, 0].double().square().to(dtype)
+            # in Python floats, then rounded once to dtype (no float64 needed on the device)
+            scale = [-1.0 / (1000.0 * p.slope_km[0]) ** 2 for p in self.peaks]
+            hit = self._cache[key] = torch.tensor(scale, dtype=dtype, device=device)
         return hit
 
     @property
