@@ -240,3 +240,19 @@ def test_shifted_minimum_moves(name, device):
     assert g(o.unsqueeze(0)).item() == pytest.approx(0.0, abs=1e-10)
     assert g(torch.zeros(1, 30, device=device, dtype=torch.float64)).item() > 0.1
     torch.testing.assert_close(shift_vector(fn, 30, seed=4, device=device, dtype=torch.float64), o)
+
+
+def test_box_clip_in_place_equals_clip_and_sees_edited_bounds(device):
+    from torchiso.bounds import Box
+
+    g = torch.Generator().manual_seed(2)
+    x = (torch.rand(3, 40, 5, generator=g) * 8 - 4).to(device)
+    for box in (Box(-1.0, 1.0, dim=5, device=device),  # the same numbers in every coordinate
+                Box(torch.tensor([-1.0, -2, -1, -1, -1]), 1.0, device=device)):
+        assert torch.equal(box.clip_(x.clone()), box.clip(x))
+    box = Box(-1.0, 1.0, dim=5, device=device)
+    box.clip_(x.clone())
+    box.upper.fill_(0.5)  # an in-place edit of the bounds is not hidden by the cached numbers
+    assert box.clip_(x.clone()).max().item() == 0.5
+    box.upper[..., 0] = 0.25  # nor is one that makes the coordinates differ
+    assert torch.equal(box.clip_(x.clone()), box.clip(x))

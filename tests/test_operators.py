@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from torchiso.operators import (
+    gather_rows,
     levy,
     mantegna_sigma,
     random_partners,
@@ -70,6 +71,43 @@ def test_resolve_last_writer(device):
     proposals = torch.tensor([[10.0], [11.0], [12.0], [13.0]], device=device)
     out = resolve_last_writer(current, targets, proposals)
     assert out.squeeze(-1).tolist() == [11.0, 1.0, 12.0, 13.0]
+
+
+def test_resolve_last_writer_batched_and_broadcast(device):
+    g = torch.Generator().manual_seed(5)
+    proposals = torch.rand(3, 2, 6, 4, generator=g).to(device)  # (*batch, M, D)
+    targets = torch.randint(0, 5, (3, 2, 6), generator=g).to(device)
+    current = torch.rand(1, 2, 5, 4, generator=g).to(device)  # broadcast over the first axis
+    out = resolve_last_writer(current, targets, proposals)
+    assert out.shape == (3, 2, 5, 4)
+    for a in range(3):
+        for b in range(2):
+            for row in range(5):
+                named = (targets[a, b] == row).nonzero().flatten()
+                expect = proposals[a, b, named[-1]] if len(named) else current[0, b, row]
+                assert torch.equal(out[a, b, row], expect)
+
+
+@pytest.mark.parametrize("shape", [(7, 3), (4, 7, 3), (2, 3, 7, 3), (2, 0, 3), (3, 1, 2)])
+def test_gather_rows_equals_torch_gather(device, shape):
+    g = torch.Generator().manual_seed(1)
+    x = torch.rand(shape, generator=g).to(device)
+    n = shape[-2]
+    idx = torch.randint(0, max(n, 1), (*shape[:-2], 5), generator=g).to(device)
+    if n == 0:
+        idx = idx[..., :0]
+    expected = torch.gather(x, -2, idx.unsqueeze(-1).expand(*idx.shape, shape[-1]))
+    assert torch.equal(gather_rows(x, idx), expected)
+    # a non-contiguous population gives the same rows
+    xt = x.transpose(-1, -2).contiguous().transpose(-1, -2)
+    assert torch.equal(gather_rows(xt, idx), expected)
+
+
+@pytest.mark.parametrize("dtype", [torch.float16, torch.bfloat16])
+def test_levy_is_finite_in_half_precision(monkeypatch, dtype):
+    uv = torch.tensor([[0.0, 0.7], [0.0, 0.0]], dtype=dtype)
+    monkeypatch.setattr("torchiso.operators.random.randn", lambda *a, **k: uv.clone())
+    assert torch.isfinite(levy((2,), torch.Generator(), beta=1.5, dtype=dtype)).all()
 
 
 def test_spiral_at_l_zero_lands_on_far_side_distance():

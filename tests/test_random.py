@@ -39,17 +39,18 @@ def test_uniform_is_the_documented_construction(dtype):
     assert np.array_equal(u.double().numpy(), expected)
 
 
-def test_normal_is_box_muller_of_the_uniforms_block_by_block():
+@pytest.mark.parametrize("dtype, tol", [(torch.float64, 1e-12), (torch.float32, 5e-6)])
+def test_normal_is_box_muller_of_the_uniforms_block_by_block(dtype, tol):
     n = R.BLOCK + 5  # one whole block, then a block of 5
-    z = R.randn((n,), torch.Generator().manual_seed(9), dtype=torch.float64).numpy()
-    u = _expected_uniform(torch.Generator().manual_seed(9), R.BLOCK + 6, torch.float64)
+    z = R.randn((n,), torch.Generator().manual_seed(9), dtype=dtype).double().numpy()
+    u = _expected_uniform(torch.Generator().manual_seed(9), R.BLOCK + 6, dtype)
     expected = []
     for lo, k in ((0, R.BLOCK), (R.BLOCK, 5)):
         half = (k + 1) // 2
         block = u[lo : lo + 2 * half]
         radius, angle = np.sqrt(-2.0 * np.log1p(-block[:half])), 2.0 * np.pi * block[half:]
         expected += [radius * np.cos(angle), (radius * np.sin(angle))[: k - half]]
-    assert np.allclose(z, np.concatenate(expected), rtol=1e-12, atol=1e-12)
+    assert np.allclose(z, np.concatenate(expected), rtol=tol, atol=tol)
 
 
 @pytest.mark.parametrize("draw", [R.rand, R.randn])
@@ -138,3 +139,11 @@ def test_concurrent_callers_get_their_own_numbers(threads):
     for t in callers:
         t.join()
     assert all(torch.equal(results[s], e) for s, e in zip((1, 2, 3), expected, strict=True))
+
+
+def test_cpu_draws_under_another_default_device():
+    # the fast path must not follow torch.set_default_device / a device context
+    with torch.device("meta"):
+        for draw, n in ((R.rand, R.RAND_MIN_NUMEL), (R.randn, R.RANDN_MIN_NUMEL)):
+            out = draw((n,), torch.Generator(device="cpu").manual_seed(0), device="cpu")
+            assert out.device.type == "cpu" and torch.isfinite(out).all()

@@ -98,7 +98,9 @@ class Box:
 
     def _same_bounds(self) -> tuple[float, float] | None:
         """``(lower, upper)`` as numbers if every coordinate has the same ones, else None."""
-        key = (self.lower.data_ptr(), self.upper.data_ptr())
+        # the tensors' versions count in-place edits, so an edited bound is seen
+        key = (self.lower.data_ptr(), self.lower._version, self.upper.data_ptr(),
+               self.upper._version)
         hit = getattr(self, "_scalars", None)
         if hit is None or hit[0] != key:
             lo, hi = self.lower.reshape(-1), self.upper.reshape(-1)

@@ -34,15 +34,18 @@ def linear_schedule(start: float, end: float, t: int, total: int) -> float:
 
 
 def gather_rows(x: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
-    """``x (*batch, N, D)``, ``idx (*batch, M)`` -> rows ``(*batch, M, D)``."""
+    """``x (*batch, N, D)``, ``idx (*batch, M)`` with entries in ``[0, N)`` -> rows ``(*batch, M, D)``.
+
+    (Unchecked, as the indices come from the algorithms: on the flattened fast path an index out
+    of range reads a row of another batch entry.)"""
     batch, n, d = idx.shape[:-1], x.shape[-2], x.shape[-1]
-    if batch != x.shape[:-2]:
+    if batch != x.shape[:-2] or x.numel() == 0:
         return torch.gather(x, -2, idx.unsqueeze(-1).expand(*idx.shape, d))
     # whole rows of the flattened batch: index_select copies rows, where gather with an index
     # expanded over D reads one element at a time (3x faster at 30 x 6 x 50 x 20 on the CPU)
     flat = idx
     if batch:
-        starts = torch.arange(0, math.prod(batch) * n, n, device=idx.device)
+        starts = torch.arange(math.prod(batch), device=idx.device) * n
         flat = idx + starts.view(*batch, 1)
     return x.reshape(-1, d).index_select(0, flat.reshape(-1)).view(*idx.shape, d)
 
@@ -106,10 +109,12 @@ def levy(
         raise ValueError(f"beta must be in (0, 2], got {beta}")
     uv = random.randn((2, *shape), generator, device=device, dtype=dtype)
     # |v|^(-1/beta) as exp(-log|v| / beta): several times faster than pow on the CPU. The
-    # exponent is capped at 80: a float normal can be exactly 0 (Box-Muller gives u = v = 0
-    # together when its radius is 0), and v = 0 would make the step inf, or 0 * inf = NaN, which
-    # no clamp to the box repairs; the cap only touches |v| < e^(-80 beta)
-    inv = uv[1].abs_().log_().mul_(-1.0 / beta).clamp_(max=80.0).exp_()
+    # exponent is capped (at 80, or where sigma_u |u| e^cap would overflow the dtype): a float
+    # normal can be exactly 0 (Box-Muller gives both numbers of a pair 0 when its radius is, and
+    # small draws take u and v from one pair), and v = 0 would make the step inf, or 0 * inf =
+    # NaN, which no clamp to the box repairs; the cap only touches |v| < e^(-cap beta)
+    cap = min(80.0, math.log(torch.finfo(uv.dtype).max / 16.0))
+    inv = uv[1].abs_().log_().mul_(-1.0 / beta).clamp_(max=cap).exp_()
     return uv[0].mul_(mantegna_sigma(beta)).mul_(inv)
 
 
@@ -164,7 +169,10 @@ def resolve_last_writer(
     # every row is a row of [proposals; current]: one selection by index, not a where over (N, D)
     kept = torch.arange(m, m + n, device=targets.device).expand_as(winner)
     rows = torch.where(winner >= 0, winner, kept)
-    return gather_rows(torch.cat([proposals, current], dim=-2), rows)
+    batch = torch.broadcast_shapes(current.shape[:-2], proposals.shape[:-2], targets.shape[:-1])
+    source = torch.cat([proposals.expand(*batch, *proposals.shape[-2:]),
+                        current.expand(*batch, *current.shape[-2:])], dim=-2)
+    return gather_rows(source, rows.expand(*batch, n))
 
 
 def best_of(x: torch.Tensor, f: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -54,7 +54,9 @@ _UNIT_BITS = {torch.float32: 24, torch.float64: 53}
 
 
 def _seeded(generator: torch.Generator | None) -> np.random.SFC64:
-    return np.random.SFC64(int(torch.randint(0, 2**63 - 1, (1,), generator=generator).item()))
+    # device given: under torch.set_default_device the draw must still come from the CPU generator
+    seed = torch.randint(0, 2**63 - 1, (1,), generator=generator, device="cpu")
+    return np.random.SFC64(int(seed.item()))
 
 
 def _fill_unit(words: np.random.SFC64, out: torch.Tensor) -> None:
@@ -96,7 +98,7 @@ def rand(
     shape, dev, dtype = _resolve(shape, generator, device, dtype)
     if not _uses_bits(math.prod(shape), RAND_MIN_NUMEL, dev, dtype):
         return torch.rand(shape, generator=generator, device=dev, dtype=dtype)
-    out = torch.empty(shape, dtype=dtype)
+    out = torch.empty(shape, dtype=dtype, device=dev)
     words = _seeded(generator)
     for part in _blocks(out):
         _fill_unit(words, part)  # successive blocks continue one stream
@@ -115,10 +117,10 @@ def randn(
     n = math.prod(shape)
     if not _uses_bits(n, RANDN_MIN_NUMEL, dev, dtype):
         return torch.randn(shape, generator=generator, device=dev, dtype=dtype)
-    out = torch.empty(shape, dtype=dtype)
+    out = torch.empty(shape, dtype=dtype, device=dev)
     words = _seeded(generator)
     blocks = _blocks(out)
-    u = torch.empty(blocks[0].numel() + 1, dtype=dtype)
+    u = torch.empty(blocks[0].numel() + 1, dtype=dtype, device=dev)
     for part in blocks:
         k = part.numel()
         half = (k + 1) // 2
