@@ -166,13 +166,12 @@ def resolve_last_writer(
     order = torch.arange(m, device=targets.device).expand_as(targets)
     winner = torch.full((*targets.shape[:-1], n), -1, dtype=torch.long, device=targets.device)
     winner = winner.scatter_reduce(-1, targets, order, reduce="amax", include_self=True)
-    # every row is a row of [proposals; current]: one selection by index, not a where over (N, D)
-    kept = torch.arange(m, m + n, device=targets.device).expand_as(winner)
-    rows = torch.where(winner >= 0, winner, kept)
-    batch = torch.broadcast_shapes(current.shape[:-2], proposals.shape[:-2], targets.shape[:-1])
-    source = torch.cat([proposals.expand(*batch, *proposals.shape[-2:]),
-                        current.expand(*batch, *current.shape[-2:])], dim=-2)
-    return gather_rows(source, rows.expand(*batch, n))
+    moved = (winner >= 0).unsqueeze(-1)
+    picked = gather_rows(proposals, winner.clamp(min=0))
+    # into the fresh rows where the shapes allow: one population-sized allocation less (a
+    # selection from [proposals; current] by index measured faster alone, slower in a generation)
+    shape = torch.broadcast_shapes(picked.shape, current.shape)
+    return torch.where(moved, picked, current, out=picked if picked.shape == shape else None)
 
 
 def best_of(x: torch.Tensor, f: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
