@@ -35,7 +35,7 @@ already) are one plain ``torch.rand`` / ``torch.randn``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import torch
@@ -74,17 +74,19 @@ def _blocks(out: torch.Tensor) -> tuple[torch.Tensor, ...]:
     return out.view(-1).split(BLOCK)
 
 
-def _uses_bits(numel: int, minimum: int, device: torch.device, dtype: torch.dtype) -> bool:
-    return device.type == "cpu" and dtype in _UNIT_BITS and numel >= minimum
-
-
-def _resolve(
+def _start(
     shape: Sequence[int], generator: torch.Generator | None, device: torch.device | str | None,
-    dtype: torch.dtype | None,
-) -> tuple[tuple[int, ...], torch.device, torch.dtype]:
+    dtype: torch.dtype | None, minimum: int, plain: Callable[..., torch.Tensor],
+) -> tuple[torch.Tensor, np.random.SFC64 | None]:
+    """``(plain PyTorch draw, None)`` for small, non-CPU or other-dtype draws, else
+    ``(empty output, seeded SFC64)``."""
+    shape = tuple(shape)
     dev = torch.device(device) if device is not None else (
         generator.device if generator is not None else torch.device("cpu"))
-    return tuple(shape), dev, dtype if dtype is not None else torch.get_default_dtype()
+    dtype = dtype if dtype is not None else torch.get_default_dtype()
+    if dev.type != "cpu" or dtype not in _UNIT_BITS or math.prod(shape) < minimum:
+        return plain(shape, generator=generator, device=dev, dtype=dtype), None
+    return torch.empty(shape, dtype=dtype, device=dev), _seeded(generator)
 
 
 def rand(
@@ -95,13 +97,10 @@ def rand(
     dtype: torch.dtype | None = None,
 ) -> torch.Tensor:
     """``U[0, 1)`` numbers of ``shape``, like ``torch.rand(shape, generator=generator)``."""
-    shape, dev, dtype = _resolve(shape, generator, device, dtype)
-    if not _uses_bits(math.prod(shape), RAND_MIN_NUMEL, dev, dtype):
-        return torch.rand(shape, generator=generator, device=dev, dtype=dtype)
-    out = torch.empty(shape, dtype=dtype, device=dev)
-    words = _seeded(generator)
-    for part in _blocks(out):
-        _fill_unit(words, part)  # successive blocks continue one stream
+    out, words = _start(shape, generator, device, dtype, RAND_MIN_NUMEL, torch.rand)
+    if words is not None:
+        for part in _blocks(out):
+            _fill_unit(words, part)  # successive blocks continue one stream
     return out
 
 
@@ -113,14 +112,11 @@ def randn(
     dtype: torch.dtype | None = None,
 ) -> torch.Tensor:
     """Standard normal numbers of ``shape``, like ``torch.randn(shape, generator=generator)``."""
-    shape, dev, dtype = _resolve(shape, generator, device, dtype)
-    n = math.prod(shape)
-    if not _uses_bits(n, RANDN_MIN_NUMEL, dev, dtype):
-        return torch.randn(shape, generator=generator, device=dev, dtype=dtype)
-    out = torch.empty(shape, dtype=dtype, device=dev)
-    words = _seeded(generator)
+    out, words = _start(shape, generator, device, dtype, RANDN_MIN_NUMEL, torch.randn)
+    if words is None:
+        return out
     blocks = _blocks(out)
-    u = torch.empty(blocks[0].numel() + 1, dtype=dtype, device=dev)
+    u = torch.empty(blocks[0].numel() + 1, dtype=out.dtype, device=out.device)
     for part in blocks:
         k = part.numel()
         half = (k + 1) // 2
