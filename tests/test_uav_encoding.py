@@ -151,3 +151,21 @@ def test_decode_with_ground(kind):
         torch.testing.assert_close(a, b, rtol=1e-12, atol=1e-9)
     reps, rep_ground = enc.decode(x[:, 0], with_ground=True)
     assert rep_ground.shape == (sc.n_uavs, sc.n_waypoints)
+
+
+def test_fleet_fitness_takes_encodings_without_ground():
+    sc = Scenario.paper_case(1)
+    enc = sc.encoding()
+
+    class PathsOnly:  # a user's encoding with the plain decode methods only
+        def decode(self, x):
+            return enc.decode(x)
+
+        def decode_population(self, x):
+            return enc.decode_population(x)
+
+    lo, hi = enc.bounds(dtype=torch.float64)
+    x = rand_in(lo, hi, 5, seed=4).transpose(0, 1)  # (U, 5, D)
+    reps = x[:, 0]
+    torch.testing.assert_close(C.fleet_fitness(sc, x, reps, encoding=PathsOnly()),
+                               C.fleet_fitness(sc, x, reps), rtol=1e-12, atol=1e-12)

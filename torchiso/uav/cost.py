@@ -477,6 +477,14 @@ def _others(values: Tensor, reduce: str) -> Tensor:
     return mat.masked_fill(eye, math.inf).amin(-1)
 
 
+def _decoded(decode: Any, enc: Any, x: Tensor) -> tuple[Tensor, Tensor | None]:
+    """``(paths, ground)``: the terrain heights under the waypoints from encodings that return
+    them (this package's), else None (path_terms then computes them)."""
+    if getattr(enc, "returns_ground", False):
+        return decode(x, with_ground=True)
+    return decode(x), None
+
+
 def fleet_fitness(sc: Scenario, x: Tensor, representatives: Tensor, encoding: Any = None) -> Tensor:
     """Co-evolution fitness (§2.3, Fig. 5).
 
@@ -494,9 +502,9 @@ def fleet_fitness(sc: Scenario, x: Tensor, representatives: Tensor, encoding: An
     enc = sc.encoding() if encoding is None else encoding
     cp = cost_params(sc, x.device, x.dtype)
     # the decoding's terrain heights under the waypoints serve eq. (7) too
-    paths, ground = enc.decode_population(x, with_ground=True)
+    paths, ground = _decoded(enc.decode_population, enc, x)
     own = path_terms(sc, paths, uav_dim=-2, ground=ground)  # (*batch, U, N)
-    paths, ground = enc.decode(representatives, with_ground=True)
+    paths, ground = _decoded(enc.decode, enc, representatives)
     rep = path_terms(sc, paths, uav_dim=-1, ground=ground)  # (*batch, U)
     u = sc.n_uavs
     single = (own.single + _others(rep.single, "sum").unsqueeze(-1)) / u

@@ -39,6 +39,9 @@ __all__ = ["PlaneEncoding", "FreeEncoding"]
 class _Encoding:
     dim: int
 
+    #: decode(..., with_ground=True) is supported (fleet_fitness then reuses the heights)
+    returns_ground = True
+
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
         self.n = scenario.n_waypoints
