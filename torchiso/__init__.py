@@ -3,22 +3,16 @@
 The reference implementation of "Coordinated Path Planning for UAVs Based on Sheep Optimization"
 (Yang, Wang, Zhang): improved sheep optimization (ISO) and its baselines on one population tensor
 ``(*batch, N, D)``, the terrain and cost model of multi-UAV cooperative planning, and Rerun
-recordings of every generation.
+recordings of every generation. The rooms of the package are described in ``docs/ARCHITECTURE.md``.
 """
 
-from .algorithms import ALGORITHMS, get_algorithm, register
-from .bounds import Box
-from .cgwo import CGWO
-from .de import DE
-from .gwo import GWO
-from .igwo import IGWO
-from .iso import ISO
-from .minimize import Result, minimize
-from .optimizer import Optimizer
-from .pso import PSO
-from .so import SO
+from . import _compat
+from ._version import __version__
+from .algorithms import ALGORITHMS, CGWO, DE, GWO, IGWO, ISO, PSO, SO, get_algorithm, register
+from .core import Box, Optimizer
+from .workflows import Result, minimize
 
-__version__ = "0.1.0"
+_compat.install()
 
 __all__ = [
     "ALGORITHMS",

@@ -1,30 +1,37 @@
-"""Cooperative multi-UAV path planning model of the paper (§1, §3.2).
+"""Cooperative multi-UAV path planning model of the paper (§1, §2.3, §3.2).
 
-Modules (one concept each): :mod:`.terrain` (eqs. 1-3), :mod:`.scenario` (planning space,
-fleet, parameters; Tables 4, 5, 7, 9), :mod:`.encoding` (decision vectors -> paths),
-:mod:`.cost` (eqs. 4-12) and :mod:`.feasibility` (dense check of a final plan).
-Metres, seconds and radians throughout.
+Modules (one concept each, lower rows first): :mod:`.terrain` (eqs. 1-3: the terrain as data and
+as a surface on a device), :mod:`.scenario` (planning space, fleet, parameters; Tables 4, 5, 7, 9:
+data only), :mod:`.encoding` (decision vectors -> paths), :mod:`.cost` (eqs. 4-12 on explicit
+parameters), :mod:`.feasibility` (dense check of a final plan), :mod:`.problem` (a scenario on a
+device: surface, cost parameters, encoding, the co-evolution fitness), :mod:`.recording` (the scene
+and plan rows of a Rerun recording), :mod:`.planner` (co-evolution, §2.3), :mod:`.report` (Tables
+6/8/10 and ``result.json``). Metres, seconds and radians throughout.
 """
 
-from .cost import CostBreakdown, PathTerms, evaluate, fleet_fitness, path_terms
+from .cost import CostBreakdown, CostParams, PathTerms, evaluate, fleet_totals, path_terms
 from .encoding import FreeEncoding, PlaneEncoding
 from .feasibility import check_plan
+from .problem import PlanningProblem
 from .scenario import UAV, Scenario, ScenarioError, default_safe_altitudes
-from .terrain import Peak, Terrain
+from .terrain import AnalyticSurface, Peak, Terrain
 
 __all__ = [
     "UAV",
+    "AnalyticSurface",
     "CostBreakdown",
+    "CostParams",
     "FreeEncoding",
     "PathTerms",
     "Peak",
     "PlaneEncoding",
+    "PlanningProblem",
     "Scenario",
     "ScenarioError",
     "Terrain",
     "check_plan",
     "default_safe_altitudes",
     "evaluate",
-    "fleet_fitness",
+    "fleet_totals",
     "path_terms",
 ]

@@ -43,36 +43,41 @@ space height, ``K`` peaks)::
 The threat range is taken per segment, not per path: a threat is local (a path passes a
 peak in a few of its ``n+1`` segments), and the per-path range ``(n+1) m max_k(..)`` made
 the term so weak that optimised plans kept threat cones penetrated by kilometres
-(``docs/MODEL_uav.md``, "Normalisation").
+(``docs/MODEL.md``, "Normalisation").
 
 Fleet cost. ``single_u = w1 k1 J_fuel + w2 k2 J_angle + w3 k3 J_height + w4 k4 J_threat``
 is separable per UAV. Each UAV's eq. (4) adds the shared ``w5 J_coop``; the fleet total is
 the mean over UAVs, ``total = mean_u single_u + w5 J_coop``.
 
-Speed. Only ``J_coop`` couples UAVs and it needs only the lengths, so
-:func:`fleet_fitness` evaluates each individual's path once, the representatives once, and
-combines sums and window extrema over the other UAVs (``O(U^2)`` per batch element, no
+Speed. Only ``J_coop`` couples UAVs and it needs only the lengths, so the co-evolution
+fitness (:func:`fleet_totals`) evaluates each individual's path once, the representatives once,
+and combines sums and window extrema over the other UAVs (``O(U^2)`` per batch element, no
 ``U x N x U`` path tensor). The threat term, the only large intermediate (``m (n+1) K``
 values per path), is computed in chunks of paths.
+
+Parameters. Every function takes its parameters explicitly: numbers, tensors, the terrain
+surface (:class:`~torchiso.uav.terrain.AnalyticSurface`) and, for the scenario-level terms,
+:class:`CostParams`. None takes a scenario: :class:`~torchiso.uav.problem.PlanningProblem` builds
+the parameters from one.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import torch
 from torch import Tensor
 
-from .scenario import Scenario
-from .terrain import Terrain
+from .terrain import AnalyticSurface, Terrain
 
 __all__ = [
     "CostBreakdown",
     "PathTerms",
     "CostParams",
-    "cost_params",
+    "normalisation",
     "segment_lengths",
     "fuel_cost",
     "climb_angles",
@@ -89,13 +94,12 @@ __all__ = [
     "collision_penalty",
     "path_terms",
     "evaluate",
-    "fleet_fitness",
+    "fleet_totals",
 ]
 
 
 COLLISION_STEP = 1.0
 COLLISION_SCALE_M = 1000.0
-COLLISION_MARGIN_M = 10.0
 
 
 class PathTerms(NamedTuple):
@@ -134,8 +138,11 @@ class CostBreakdown(NamedTuple):
 
 @dataclass(frozen=True)
 class CostParams:
-    """Tensors of a scenario on one device/dtype. Per UAV: ``safe_alt (U,)``,
-    ``scale (U, 4)`` = ``(k1, k2, k3, k4)``; peaks: ``peak_h (K,)``, ``peak_xy (K, 2)``."""
+    """The scenario-level parameters of eq. (4) on one device/dtype. Per UAV: ``safe_alt (U,)``
+    (``safth``, m above terrain), ``scale (U, 4)`` = ``(k1, k2, k3, k4)``; the threat cones:
+    ``peak_h (K,)`` summits and ``peak_xy (K, 2)`` axes (m), ``cot_theta``, ``d_t_min`` (m);
+    ``samples`` (``m`` of eq. 8), ``v_min``/``v_max`` (m/s), ``weights`` ``w1..w5``,
+    ``clearance_m`` (the collision margin), ``n_points`` (points per path, ``n + 2``)."""
 
     safe_alt: Tensor
     scale: Tensor
@@ -147,15 +154,25 @@ class CostParams:
     samples: int
     v_min: float
     v_max: float
+    clearance_m: float
+    n_points: int
+
+    @property
+    def n_uavs(self) -> int:
+        return self.safe_alt.shape[0]
 
 
-def _scales(sc: Scenario) -> list[list[float]]:
-    n, m, z = sc.n_waypoints, sc.samples_per_segment, sc.space[2]
-    widest = max((p.height / sc.tan_theta for p in sc.terrain.peaks), default=0.0)
-    threat_ref = m * max(widest + sc.d_t_min, 1.0)
+def normalisation(
+    starts_m: Sequence[Sequence[float]], targets_m: Sequence[Sequence[float]], *, n_waypoints: int,
+    samples: int, z_max_m: float, cone_reach_m: float,
+) -> list[list[float]]:
+    """``(k1, k2, k3, k4)`` of eq. (4) per UAV (see the module docstring): ``cone_reach_m`` is
+    ``max_k H(k) / tan(theta) + d_Tmin``, the widest cone's reach at its base."""
+    n, m, z = n_waypoints, samples, z_max_m
+    threat_ref = m * max(cone_reach_m, 1.0)
     out = []
-    for u in sc.uavs:
-        d = [b - a for a, b in zip(u.start, u.target, strict=True)]
+    for start, target in zip(starts_m, targets_m, strict=True):
+        d = [b - a for a, b in zip(start, target, strict=True)]
         l0 = math.sqrt(sum(v * v for v in d))
         lxy = math.hypot(d[0], d[1])
         angle_ref = (n + 1) * math.atan2(z * (n + 1), lxy)
@@ -163,29 +180,9 @@ def _scales(sc: Scenario) -> list[list[float]]:
     return out
 
 
-def cost_params(
-    sc: Scenario, device: torch.device | str | None = None, dtype: torch.dtype = torch.float32
-) -> CostParams:
-    """The scenario's cost tensors on ``device``/``dtype`` (cached on the scenario)."""
-    dev = torch.device(device) if device is not None else torch.device("cpu")
-    key = ("cost", dev, dtype)
-    hit = sc._cache.get(key)
-    if hit is None:
-        heights, centres, _ = sc.terrain.peak_tensors(dev, dtype)
-        hit = CostParams(
-            safe_alt=torch.tensor([u.safe_altitude for u in sc.uavs], dtype=dtype, device=dev),
-            scale=torch.tensor(_scales(sc), dtype=dtype, device=dev),
-            weights=tuple(float(w) for w in sc.weights),  # type: ignore[arg-type]
-            peak_h=heights,
-            peak_xy=centres,
-            cot_theta=1.0 / sc.tan_theta,
-            d_t_min=float(sc.d_t_min),
-            samples=int(sc.samples_per_segment),
-            v_min=float(sc.v_min),
-            v_max=float(sc.v_max),
-        )
-        sc._cache[key] = hit
-    return hit
+def _surface(terrain: Terrain | AnalyticSurface, like: Tensor) -> AnalyticSurface:
+    """A terrain given as data is bound to ``like``'s device and dtype (one-off callers)."""
+    return terrain.surface(like.device, like.dtype) if isinstance(terrain, Terrain) else terrain
 
 
 # -- raw terms (pure functions of paths (*batch, P, 3)) --------------------------------------
@@ -210,7 +207,7 @@ def angle_cost(paths: Tensor) -> Tensor:
     return climb_angles(paths).sum(-1)
 
 
-def height_cost(paths: Tensor, terrain: Terrain, safe_alt: Tensor | float) -> Tensor:
+def height_cost(paths: Tensor, terrain: Terrain | AnalyticSurface, safe_alt: Tensor | float) -> Tensor:
     """Eq. (7): ``sum_{i=1..n} |h_i - safth|`` over interior points, ``h`` above terrain.
 
     ``safe_alt`` broadcasts against ``(*batch,)``.
@@ -221,12 +218,13 @@ def height_cost(paths: Tensor, terrain: Terrain, safe_alt: Tensor | float) -> Te
     return (agl - safe_alt).abs().sum(-1)
 
 
-def waypoint_clearance(paths: Tensor, terrain: Terrain, ground: Tensor | None = None) -> Tensor:
+def waypoint_clearance(paths: Tensor, terrain: Terrain | AnalyticSurface,
+                       ground: Tensor | None = None) -> Tensor:
     """Height above terrain of the free waypoints ``P_1..P_n``, ``(*batch, n)`` metres
     (``ground``: the terrain height under them, if the caller has it)."""
     wp = paths[..., 1:-1, :]
     if ground is None:
-        ground = terrain.height(wp[..., 0], wp[..., 1])
+        ground = _surface(terrain, paths).height(wp[..., 0], wp[..., 1])
     return wp[..., 2] - ground
 
 
@@ -241,7 +239,7 @@ def sample_points(paths: Tensor, m: int) -> Tensor:
 
 def _sample_terms(
     p: Tensor, frac: Tensor, cones: tuple[Tensor, Tensor, float, float] | None,
-    terrain: Terrain | None, margin: float,
+    terrain: AnalyticSurface | None, margin: float,
 ) -> Tensor:
     """Per path of ``p (b, P, 3)``, summed over the threat samples: the cone threat
     (``cones = (H (K,), centres (K, 2), cot(theta), d_Tmin)``) and, with ``terrain``, the depth
@@ -291,7 +289,8 @@ def _sample_terms(
 
 def _sampled(
     paths: Tensor, m: int, chunk: int | None,
-    cones: tuple[Tensor, Tensor, float, float] | None, terrain: Terrain | None, margin: float,
+    cones: tuple[Tensor, Tensor, float, float] | None, terrain: AnalyticSurface | None,
+    margin: float,
 ) -> Tensor:
     """:func:`_sample_terms` over ``paths (*batch, P, 3)`` in chunks of paths: ``(2, *batch)``."""
     lead = paths.shape[:-2]
@@ -342,7 +341,7 @@ def threat_cost(
 
 def threat_and_collision(
     paths: Tensor,
-    terrain: Terrain,
+    terrain: Terrain | AnalyticSurface,
     tan_theta: float,
     d_t_min: float,
     m: int,
@@ -351,18 +350,19 @@ def threat_and_collision(
 ) -> Tensor:
     """:func:`threat_cost` of the cones on ``terrain``'s peaks and :func:`collision_cost`, from
     one pass over the same samples: ``(2, *batch)`` metres (threat, depth)."""
-    heights, centres, _ = terrain.peak_tensors(paths.device, paths.dtype)
-    cones = (heights, centres, 1.0 / tan_theta, float(d_t_min))
-    return _sampled(paths, m, chunk, cones, terrain, margin)
+    surface = _surface(terrain, paths)
+    cones = (surface.peak_h, surface.peak_xy, 1.0 / tan_theta, float(d_t_min))
+    return _sampled(paths, m, chunk, cones, surface, margin)
 
 
-def collision_cost(paths: Tensor, terrain: Terrain, m: int, margin: float = 0.0) -> Tensor:
+def collision_cost(paths: Tensor, terrain: Terrain | AnalyticSurface, m: int,
+                   margin: float = 0.0) -> Tensor:
     """Depth below the terrain ``sum_samples max(0, z_terrain(x, y) + margin - z)`` (metres)
     over the ``m`` samples per segment of eq. (8), ``(*batch,)``. Not a term of the paper's
     eq. (4): the penalty that makes "collision with the mountain must be avoided" (§1.2) a
-    constraint. The planner asks for ``COLLISION_MARGIN_M`` of clearance at the samples so that
-    the path also clears the ground *between* them (checked densely by the feasibility check)."""
-    return _sampled(paths, m, None, None, terrain, margin)[1]
+    constraint. The planner asks for the scenario's ``clearance_m`` at the samples so that the
+    path also clears the ground *between* them (checked densely by the feasibility check)."""
+    return _sampled(paths, m, None, None, _surface(terrain, paths), margin)[1]
 
 
 def time_windows(lengths: Tensor, v_min: float, v_max: float) -> tuple[Tensor, Tensor]:
@@ -386,7 +386,7 @@ def coop_cost(lengths: Tensor, v_min: float, v_max: float) -> tuple[Tensor, Tens
     return coop_from_windows(t_lo, t_hi, t_min), t_lo, t_hi
 
 
-# -- scenario-level ---------------------------------------------------------------------
+# -- fleet level: on CostParams -------------------------------------------------------------
 def _per_uav(t: Tensor, uav: int | None, uav_dim: int) -> Tensor:
     """Reshape a per-UAV ``(U, ...)`` tensor so its UAV axis lands on ``uav_dim`` of the
     batch shape (negative, counted from the end of the batch dims)."""
@@ -398,41 +398,42 @@ def _per_uav(t: Tensor, uav: int | None, uav_dim: int) -> Tensor:
 
 
 def path_terms(
-    sc: Scenario, paths: Tensor, uav: int | None = None, uav_dim: int = -1,
-    ground: Tensor | None = None,
+    paths: Tensor, params: CostParams, surface: AnalyticSurface, *, uav: int | None = None,
+    uav_dim: int = -1, ground: Tensor | None = None,
 ) -> PathTerms:
     """Single-path terms of eq. (4) (everything but ``J_coop``).
 
     Args:
-        sc: the scenario.
         paths: ``(*batch, n+2, 3)`` metres. With ``uav=u`` all paths belong to UAV ``u``;
             otherwise the batch axis ``uav_dim`` (negative, counted within the batch dims:
             ``-1`` for ``(*batch, U, n+2, 3)``, ``-2`` for populations
             ``(*batch, U, N, n+2, 3)``) is the UAV axis, of size ``U``.
+        params: the scenario's :class:`CostParams` on the paths' device and dtype.
+        surface: the terrain on the same device and dtype.
         ground: ``(*batch, n)`` terrain height under the free waypoints, if the caller has it
             (``decode(..., with_ground=True)``); else computed.
 
     Returns:
         :class:`PathTerms` of shape ``(*batch,)``.
     """
-    if paths.shape[-2:] != (sc.n_points, 3):
-        raise ValueError(f"paths: expected (..., {sc.n_points}, 3), got shape {tuple(paths.shape)}")
-    cp = cost_params(sc, paths.device, paths.dtype)
-    if uav is None and (paths.dim() - 2 < -uav_dim or paths.shape[uav_dim - 2] != sc.n_uavs):
+    cp = params
+    if paths.shape[-2:] != (cp.n_points, 3):
+        raise ValueError(f"paths: expected (..., {cp.n_points}, 3), got shape {tuple(paths.shape)}")
+    if uav is None and (paths.dim() - 2 < -uav_dim or paths.shape[uav_dim - 2] != cp.n_uavs):
         raise ValueError(
-            f"paths: batch axis {uav_dim} must be the UAV axis of size {sc.n_uavs}, "
+            f"paths: batch axis {uav_dim} must be the UAV axis of size {cp.n_uavs}, "
             f"got shape {tuple(paths.shape)}"
         )
     safe = _per_uav(cp.safe_alt, uav, uav_dim)
     k = _per_uav(cp.scale, uav, uav_dim)
     fuel = fuel_cost(paths)
     ang = angle_cost(paths)
-    agl = waypoint_clearance(paths, sc.terrain, ground)
+    agl = waypoint_clearance(paths, surface, ground)
     hgt = (agl - safe.unsqueeze(-1)).abs().sum(-1)
-    thr, col = threat_and_collision(paths, sc.terrain, sc.tan_theta, cp.d_t_min, cp.samples,
-                                    margin=COLLISION_MARGIN_M)
+    cones = (cp.peak_h, cp.peak_xy, cp.cot_theta, cp.d_t_min)
+    thr, col = _sampled(paths, cp.samples, None, cones, surface, cp.clearance_m)
     # the samples are section centres, so the waypoints themselves are checked here
-    col = col + (COLLISION_MARGIN_M - agl).clamp(min=0.0).sum(-1)
+    col = col + (cp.clearance_m - agl).clamp(min=0.0).sum(-1)
     w = cp.weights
     single = (
         (w[0] * k[..., 0]) * fuel
@@ -451,12 +452,11 @@ def collision_penalty(depth: Tensor) -> Tensor:
     return (depth > 0).to(depth.dtype) * COLLISION_STEP + depth / COLLISION_SCALE_M
 
 
-def evaluate(sc: Scenario, paths: Tensor) -> CostBreakdown:
+def evaluate(paths: Tensor, params: CostParams, surface: AnalyticSurface) -> CostBreakdown:
     """Fleet cost of eq. (4) for ``paths (*batch, U, n+2, 3)`` (metres)."""
-    terms = path_terms(sc, paths, uav_dim=-1)
-    cp = cost_params(sc, paths.device, paths.dtype)
-    coop, t_lo, t_hi = coop_cost(terms.length, cp.v_min, cp.v_max)
-    total = terms.single.mean(-1) + cp.weights[4] * coop
+    terms = path_terms(paths, params, surface, uav_dim=-1)
+    coop, t_lo, t_hi = coop_cost(terms.length, params.v_min, params.v_max)
+    total = terms.single.mean(-1) + params.weights[4] * coop
     return CostBreakdown(
         terms.fuel, terms.angle, terms.height, terms.threat, terms.single, coop, t_lo, t_hi, total,
         terms.collision,
@@ -477,36 +477,13 @@ def _others(values: Tensor, reduce: str) -> Tensor:
     return mat.masked_fill(eye, math.inf).amin(-1)
 
 
-def _decoded(decode: Any, enc: Any, x: Tensor) -> tuple[Tensor, Tensor | None]:
-    """``(paths, ground)``: the terrain heights under the waypoints from encodings that return
-    them (this package's), else None (path_terms then computes them)."""
-    if getattr(enc, "returns_ground", False):
-        return decode(x, with_ground=True)
-    return decode(x), None
-
-
-def fleet_fitness(sc: Scenario, x: Tensor, representatives: Tensor, encoding: Any = None) -> Tensor:
-    """Co-evolution fitness (§2.3, Fig. 5).
-
-    Individual ``i`` of UAV ``u``'s sub-population is scored by the fleet ``total`` of the
-    fleet made of that individual and the representatives of the other UAVs.
-
-    Args:
-        x: ``(*batch, U, N, D)`` decision vectors, one sub-population per UAV.
-        representatives: ``(*batch, U, D)`` one representative per UAV.
-        encoding: decision-vector encoding (default ``sc.encoding()``).
-
-    Returns:
-        ``(*batch, U, N)`` fleet totals, equal to ``evaluate`` of the assembled fleet.
-    """
-    enc = sc.encoding() if encoding is None else encoding
-    cp = cost_params(sc, x.device, x.dtype)
-    # the decoding's terrain heights under the waypoints serve eq. (7) too
-    paths, ground = _decoded(enc.decode_population, enc, x)
-    own = path_terms(sc, paths, uav_dim=-2, ground=ground)  # (*batch, U, N)
-    paths, ground = _decoded(enc.decode, enc, representatives)
-    rep = path_terms(sc, paths, uav_dim=-1, ground=ground)  # (*batch, U)
-    u = sc.n_uavs
+def fleet_totals(own: PathTerms, rep: PathTerms, params: CostParams) -> Tensor:
+    """Co-evolution fitness (§2.3, Fig. 5) from single-path terms: individual ``i`` of UAV ``u``
+    (``own``, ``(*batch, U, N)``) scored by the fleet ``total`` of that individual flown with the
+    representatives of the other UAVs (``rep``, ``(*batch, U)``); ``(*batch, U, N)``, equal to
+    :func:`evaluate` of each assembled fleet."""
+    cp = params
+    u = cp.n_uavs
     single = (own.single + _others(rep.single, "sum").unsqueeze(-1)) / u
     lo_o = _others(rep.length / cp.v_max, "max").unsqueeze(-1)
     hi_o = _others(rep.length / cp.v_min, "min").unsqueeze(-1)

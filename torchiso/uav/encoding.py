@@ -3,7 +3,7 @@
 The paper represents a path by ``n`` free waypoints between the fixed start ``S`` and
 target ``E`` but does not say how a waypoint is encoded for the optimizer. Two encodings
 are provided; :class:`PlaneEncoding` is the default because it measured better (see
-``docs/MODEL_uav.md``, "Encoding", and ``experiments/encoding_compare.py``):
+``docs/MODEL.md``, "Encoding", and ``experiments/encoding_compare.py``):
 
 * :class:`FreeEncoding` (``D = 3n``): ``x = (x1, y1, z1, .., xn, yn, zn)``, each waypoint
   anywhere in the planning-space box, absolute altitude. Waypoints can be visited in any
@@ -30,8 +30,8 @@ from typing import Literal
 import torch
 from torch import Tensor
 
-from .cost import COLLISION_MARGIN_M
 from .scenario import Scenario
+from .terrain import AnalyticSurface
 
 __all__ = ["PlaneEncoding", "FreeEncoding"]
 
@@ -45,7 +45,15 @@ class _Encoding:
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
         self.n = scenario.n_waypoints
+        # tensors of the geometry and the terrain per (device, dtype), built on first use
         self._cache: dict = {}
+
+    def surface(self, device: torch.device, dtype: torch.dtype) -> AnalyticSurface:
+        """The scenario's terrain on ``device``/``dtype`` (built once)."""
+        key = ("surface", device, dtype)
+        if key not in self._cache:
+            self._cache[key] = self.scenario.terrain.surface(device, dtype)
+        return self._cache[key]
 
     # bounds as nested Python lists, (U, D)
     def _bounds_lists(self) -> tuple[list[list[float]], list[list[float]]]:
@@ -174,7 +182,7 @@ class PlaneEncoding(_Encoding):
                 hi_s.append(hi)
             # above terrain, the lowest altitude is the clearance the cost asks for, so that a
             # waypoint clamped to its bound is not on the ground
-            z_lo = COLLISION_MARGIN_M if self.altitude == "agl" else 0.0
+            z_lo = sc.clearance_m if self.altitude == "agl" else 0.0
             lower.append(lo_s + [z_lo] * self.n)
             upper.append(hi_s + [big_z] * self.n)
         return lower, upper
@@ -199,7 +207,7 @@ class PlaneEncoding(_Encoding):
         wy = s0[..., 1:2] + t * d[..., 1:2] + off * p[..., 1:2]
         ground = None
         if self.altitude == "agl":
-            ground = self.scenario.terrain.height(wx, wy)
+            ground = self.surface(x.device, x.dtype).height(wx, wy)
             wz = (ground + alt).clamp(max=self.scenario.space[2])
         else:
             wz = alt

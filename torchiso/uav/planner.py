@@ -4,25 +4,25 @@ One sub-population per UAV, all in one tensor ``(*runs, U, N, D)``: the optimize
 as one more batch dimension, so every sub-population evolves independently with its own best.
 Information is exchanged only in the evaluation: individual ``i`` of UAV ``u`` is scored by the
 fleet cost of its own path flown with the *representatives* of the other UAVs, the current best of
-each other sub-population (:func:`~torchiso.uav.cost.fleet_fitness`, which evaluates each path once
-and never builds the ``U x N x U`` fleet tensor).
+each other sub-population (:meth:`~torchiso.uav.problem.PlanningProblem.fleet_fitness`, which
+evaluates each path once and never builds the ``U x N x U`` fleet tensor).
 
 Representatives. In the first generation no sub-population has a best yet; each UAV's
 representative is then its individual with the lowest single-path cost (the terms of eq. 4 without
 the coupling term). From then on the representatives are the optimizer's ``best_x``, and because
 they move, the stored best of every sub-population is re-scored against the current
-representatives in each evaluation round (``tell(..., best_fitness=...)``), so a best found under
-old partners cannot persist on a stale score.
+representatives in each evaluation round (:meth:`~torchiso.core.optimizer.Optimizer.rescore_best`
+before ``tell``): a best found under old partners cannot persist on a stale score. This is the
+planner's concern; the optimizer only offers the re-scoring.
 
-``compile=True`` runs the fitness through ``torch.compile`` (see :mod:`torchiso.compiled`).
+``compile=True`` runs the fitness through ``torch.compile`` (see :mod:`torchiso.core.compile`).
 
-Any optimizer of the core is the engine (``algorithm=``, ISO by default). Independent runs are one
+Any registered optimizer is the engine (``algorithm=``, ISO by default). Independent runs are one
 more leading batch dimension (``runs=``).
 """
 
 from __future__ import annotations
 
-import functools
 import math
 import time
 from collections.abc import Callable
@@ -32,12 +32,14 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from ..algorithms import get_algorithm
-from ..compiled import maybe_compile
-from ..operators import gather_rows
-from ..optimizer import Optimizer
-from ..progress import progress_bar, ticker
-from .cost import CostBreakdown, cost_params, fleet_fitness
+from ..algorithms.registry import get_algorithm
+from ..core.compile import maybe_compile
+from ..core.hooks import Observable
+from ..core.optimizer import Optimizer
+from ..core.rows import gather_rows
+from ..monitors.progress import ProgressBar
+from .cost import CostBreakdown
+from .problem import PlanningProblem
 from .scenario import Scenario
 
 PlanHook = Callable[["Planner"], None]
@@ -52,7 +54,7 @@ class PlanResult:
     ``history (generations, *runs)`` fleet total of the representatives after each generation,
     ``uav_history (generations, *runs, U)`` each UAV's own (single-path) cost,
     ``evaluations`` path evaluations per sub-population and run, ``seconds`` wall time,
-    ``interrupted`` whether the run was stopped early (Ctrl-C).
+    ``interrupted`` whether the run was stopped early (Ctrl-C), ``problem`` what evaluated it.
     """
 
     scenario: Scenario
@@ -67,18 +69,32 @@ class PlanResult:
     seconds: float
     interrupted: bool = False
     optimizer: Optimizer | None = field(default=None, repr=False)
+    problem: PlanningProblem | None = field(default=None, repr=False)
 
 
-class Planner:
+class Planner(Observable):
     """Ask/tell co-evolution driver over one optimizer of shape ``(*runs, U, N, D)``.
 
-    ``step()`` runs one generation; hooks registered with :meth:`register_generation_hook` are
-    called after each with the planner (the Rerun recorder and progress bars attach there).
+    Args:
+        problem: a :class:`~torchiso.uav.problem.PlanningProblem`, or a scenario (a problem is then
+            built on ``device``/``dtype``).
+        algorithm, pop_size, iters: the engine, ``N`` per UAV, the generations.
+        runs: independent runs as one more batch dimension (``None``: a single run).
+        seed, generator: the random source.
+        chunk_size, max_memory: candidates per evaluation chunk, or the memory budget (bytes)
+            that sets it (default a quarter of the device's free memory).
+        compile: run the fitness through ``torch.compile``.
+        x0: decision vectors ``(U, D)`` (one fleet plan) or ``(K, U, D)`` seeded into every run's
+            initial population (a warm start: the previous plan, the straight lines).
+        **params: the algorithm's hyper-parameters.
+
+    ``step()`` runs one generation; hooks and monitors (:meth:`register_generation_hook`,
+    :meth:`attach`) are called after each with the planner.
     """
 
     def __init__(
         self,
-        scenario: Scenario,
+        problem: PlanningProblem | Scenario,
         algorithm: str = "iso",
         pop_size: int = 50,
         iters: int = 100,
@@ -87,36 +103,57 @@ class Planner:
         seed: int | None = 0,
         generator: torch.Generator | None = None,
         device: torch.device | str | None = None,
-        dtype: torch.dtype = torch.float32,
+        dtype: torch.dtype | None = None,
         chunk_size: int | None = None,
         max_memory: int | None = None,
         compile: bool = False,
+        x0: Tensor | None = None,
         **params: Any,
     ) -> None:
         if runs is not None and (isinstance(runs, bool) or not isinstance(runs, int) or runs < 1):
             raise ValueError(f"runs must be a positive integer, got {runs!r}")
-        self.scenario = scenario
-        self.encoding = scenario.encoding()
-        lower, upper = self.encoding.bounds(device, dtype)  # (U, D)
+        if isinstance(problem, PlanningProblem):
+            if device is not None and torch.device(device).type != problem.device.type:
+                raise ValueError(f"device {device} differs from the problem's {problem.device}")
+            if dtype is not None and dtype != problem.dtype:
+                raise ValueError(f"dtype {dtype} differs from the problem's {problem.dtype}")
+        else:
+            problem = PlanningProblem(problem, device=device,
+                                      dtype=torch.float32 if dtype is None else dtype)
+        self.problem = problem
+        self.scenario = problem.scenario
+        self.encoding = problem.encoding
+        lower, upper = problem.bounds()  # (U, D)
         runs_shape = () if runs is None else (runs,)
-        cls = get_algorithm(algorithm)
-        self.optimizer = cls(lower, upper, pop_size, iters=iters,
-                             batch_shape=(*runs_shape, scenario.n_uavs), seed=seed,
-                             generator=generator if seed is None else None, device=device,
-                             dtype=dtype, **params)
+        self.optimizer = get_algorithm(algorithm)(
+            lower, upper, pop_size, iters=iters, batch_shape=(*runs_shape, problem.n_uavs),
+            seed=seed, generator=generator if seed is None else None, x0=self._seeds(x0),
+            **params)
         self.algorithm = self.optimizer.name
         self.chunk_size = resolve_chunk_size(
             chunk_size, max_memory, paths_per_individual=math.prod(self.optimizer.batch_shape),
-            points=scenario.n_points, device=self.optimizer.device, dtype=dtype)
+            points=self.scenario.n_points, device=self.optimizer.device, dtype=problem.dtype)
         self.seed = seed
         self.iters = iters
-        self._fleet_fitness = maybe_compile(
-            functools.partial(fleet_fitness, scenario, encoding=self.encoding), compile)
+        self._fleet_fitness = maybe_compile(problem.fleet_fitness, compile)
         self._history: list[Tensor] = []
         self._uav_history: list[Tensor] = []
         self._last: CostBreakdown | None = None
-        self._hooks: list[PlanHook] = []
+        self._init_hooks()
         self.optimizer.register_generation_hook(self._after_generation)
+
+    def _seeds(self, x0: Tensor | None) -> Tensor | None:
+        """Fleet plans ``(U, D)`` or ``(K, U, D)`` as the optimizer's seeds ``(U, K, D)``."""
+        if x0 is None:
+            return None
+        p = self.problem
+        x0 = torch.as_tensor(x0, device=p.device, dtype=p.dtype)
+        if x0.dim() == 2:
+            x0 = x0.unsqueeze(0)
+        if x0.dim() != 3 or x0.shape[1:] != (p.n_uavs, p.dim):
+            raise ValueError(f"x0 must have shape (U, D) = ({p.n_uavs}, {p.dim}) or (K, U, D), "
+                             f"got {tuple(x0.shape)}")
+        return x0.transpose(0, 1)
 
     # --- state ------------------------------------------------------------------------------
     @property
@@ -130,7 +167,7 @@ class Planner:
 
     def best_paths(self) -> Tensor:
         """The representatives' paths ``(*runs, U, n+2, 3)`` in metres."""
-        return self.encoding.decode(self.best_x)
+        return self.problem.decode(self.best_x)
 
     @property
     def cost(self) -> CostBreakdown:
@@ -150,13 +187,21 @@ class Planner:
     def contributions(self) -> dict[str, Tensor]:
         """The weighted normalized terms of eq. 4 for the representatives, ``name -> (*runs,)``;
         they add up to ``cost.total``."""
-        return term_contributions(self.scenario, self.cost)
+        return self.problem.contributions(self.cost)
+
+    def dynamic_params(self) -> dict[str, float | Tensor]:
+        """The engine's changing parameters (see :meth:`Optimizer.dynamic_params`)."""
+        return self.optimizer.dynamic_params()
+
+    def population(self, sample: int | None = None) -> Tensor:
+        """The current population ``(*runs, U, N, D)`` (its first ``sample`` individuals)."""
+        x = self.optimizer.state.x
+        return x if sample is None else x[..., :sample, :]
 
     def population_paths(self, sample: int) -> Tensor:
         """The first ``sample`` individuals' paths of each sub-population,
         ``(*runs, U, sample, n+2, 3)``."""
-        x = self.optimizer.state["x"]
-        return self.encoding.decode_population(x[..., :sample, :])
+        return self.problem.decode_population(self.population(sample))
 
     # --- loop -------------------------------------------------------------------------------
     def fitness(self, x: Tensor) -> tuple[Tensor, Tensor | None]:
@@ -166,10 +211,8 @@ class Planner:
         Candidates are evaluated in chunks of ``chunk_size`` along ``M``; every individual's
         value is independent of the others, so chunking changes no result.
         """
-        sc = self.scenario
         if self.optimizer.generation == 0:
-            own = self._chunked(lambda c: sc.path_terms(
-                self.encoding.decode_population(c), uav_dim=-2).single, x)
+            own = self._chunked(self.problem.single_costs, x)
             reps = gather_rows(x, own.argmin(dim=-1, keepdim=True)).squeeze(-2)
             return self._chunked(lambda c: self._fleet_fitness(c, reps), x), None
         reps = self.optimizer.best_x
@@ -190,20 +233,23 @@ class Planner:
         while self.optimizer.generation < target:
             x = self.optimizer.ask()
             f, fresh = self.fitness(x)
-            self.optimizer.tell(f, best_fitness=fresh)
+            if fresh is not None:
+                self.optimizer.rescore_best(fresh)
+            self.optimizer.tell(f)
         return self.cost.total
 
     def _after_generation(self, optimizer: Optimizer) -> None:
-        self._last = self.scenario.evaluate(self.best_paths())
+        self._last = self.problem.evaluate(self.best_paths())
         self._history.append(self._last.total)
         self._uav_history.append(self._last.single)
-        for hook in list(self._hooks):
-            hook(self)
+        self._run_generation_hooks()
 
-    def register_generation_hook(self, hook: PlanHook) -> Callable[[], None]:
-        """Call ``hook(planner)`` after every generation; returns a function that removes it."""
-        self._hooks.append(hook)
-        return lambda: self._hooks.remove(hook)
+    def rerun_rows(self, recorder: Any, **options: Any) -> Any:
+        """The Rerun monitor of this planner (the scene, the plans, the costs): what
+        ``RerunRecorder.attach(planner)`` uses (:func:`torchiso.uav.recording.plan_rows`)."""
+        from .recording import plan_rows
+
+        return plan_rows(recorder, self, **options)
 
     def run(self) -> PlanResult:
         """Run to ``iters`` generations. Ctrl-C stops early and returns what was found, marked
@@ -224,14 +270,14 @@ class Planner:
             scenario=self.scenario, algorithm=self.algorithm, seed=self.seed,
             best_x=self.best_x, paths=self.best_paths(), cost=self.cost, history=self.history,
             uav_history=self.uav_history, evaluations=self.optimizer.evaluations,
-            seconds=seconds, interrupted=interrupted, optimizer=self.optimizer)
+            seconds=seconds, interrupted=interrupted, optimizer=self.optimizer, problem=self.problem)
 
 
 # Bytes of cost-evaluation intermediates per path point (float32; float64 counts double): the
 # peak memory of one fleet_fitness call divided by paths x points, measured by
-# experiments/bench_speed.py on paper case 3 (6 UAVs, 12 points, 6 peaks) on the CPU at 96-120 B
-# from 10^4 to 10^5 individuals per UAV (float64: 165 B; experiments/speed.md), with a third of
-# margin. The optimizer's own step (about 450-700 B per individual for ISO at D = 20) is not
+# experiments/speed/run.py on paper case 3 (6 UAVs, 12 points, 6 peaks) on the CPU at 96-120 B
+# from 10^4 to 10^5 individuals per UAV (float64: 165 B; experiments/speed/README.md), with a third
+# of margin. The optimizer's own step (about 450-700 B per individual for ISO at D = 20) is not
 # chunked and not in this model.
 BYTES_PER_PATH_POINT = 160
 
@@ -269,18 +315,8 @@ def resolve_chunk_size(
     return max(1, int(max_memory // per_individual))
 
 
-def term_contributions(scenario: Scenario, cost: CostBreakdown) -> dict[str, Tensor]:
-    """``w_i k_i J_i`` averaged over the UAVs for the four path terms, and ``w5 J_coop``."""
-    cp = cost_params(scenario, cost.total.device, cost.total.dtype)
-    w = cp.weights
-    out = {name: (w[i] * cp.scale[:, i] * getattr(cost, name)).mean(-1)
-           for i, name in enumerate(("fuel", "angle", "height", "threat"))}
-    out["coop"] = w[4] * cost.coop
-    return out
-
-
 def plan(
-    scenario: Scenario,
+    scenario: Scenario | PlanningProblem,
     algorithm: str = "iso",
     pop_size: int = 50,
     iters: int = 100,
@@ -292,7 +328,7 @@ def plan(
     """Plan cooperative paths for the scenario's fleet.
 
     ``options`` are :class:`Planner`'s keywords (``runs``, ``seed``, ``device``, ``dtype``,
-    ``chunk_size``, ``max_memory``, ``compile``) and the algorithm's parameters.
+    ``chunk_size``, ``max_memory``, ``compile``, ``x0``) and the algorithm's parameters.
     ``callback(planner)`` runs after every generation; ``progress`` shows a tqdm bar (stderr).
     """
     planner = Planner(scenario, algorithm, pop_size, iters, **options)
@@ -300,9 +336,8 @@ def plan(
         planner.register_generation_hook(callback)
     bar = None
     if progress:
-        bar = progress_bar(iters, f"plan {planner.algorithm}")
-        planner.register_generation_hook(
-            ticker(bar, lambda p: f"best={p.cost.total.min().item():.4g}"))
+        bar = ProgressBar(f"plan {planner.algorithm}", lambda p: f"best={p.cost.total.min().item():.4g}")
+        planner.attach(bar)
     try:
         return planner.run()
     finally:

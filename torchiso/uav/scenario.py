@@ -9,7 +9,13 @@ A :class:`Scenario` fixes everything the cost of eq. (4) depends on:
 * the speed range ``[v_min, v_max]`` in m/s (paper: 40-60 m/s) used by eqs. (11)-(12);
 * the weights ``w1..w5`` of eq. (4) (paper: 0.4, 0.2, 0.1, 0.2, 0.1);
 * the number of waypoints ``n`` (paper: 10) and of threat samples per segment ``m`` (eq. 8);
-* the threat cone slope ``theta`` (eq. 10) and the minimum distance ``d_Tmin`` (eq. 9).
+* the threat cone slope ``theta`` (eq. 10) and the minimum distance ``d_Tmin`` (eq. 9);
+* the clearance ``clearance_m`` the cost asks of every waypoint and threat sample above the
+  terrain (10 m; not in the paper, see ``docs/MODEL.md``, "Terrain collision").
+
+A scenario is data: frozen, validated on construction, serialisable (:meth:`Scenario.to_dict`,
+:meth:`Scenario.from_dict`, files). What evaluates it on a device is
+:class:`~torchiso.uav.problem.PlanningProblem`, built from it.
 
 Safe altitudes. The paper deconflicts the fleet spatially by giving each UAV its own flight
 altitude ("We set different flight altitudes that must be avoided by each UAV"), but gives
@@ -23,7 +29,7 @@ Coordinates. The paper's Tables 5, 7 and 9 give ``(x, y)`` in km and ``z`` in m;
 coordinates here are metres: ``(1, 1, 0)`` in a table is ``(1000, 1000, 0)`` m.
 
 Files. :meth:`Scenario.from_file` reads TOML or JSON with the layout documented in
-``docs/MODEL_uav.md`` (example: ``experiments/scenario_example.toml``). Every field is
+``docs/MODEL.md`` ("Scenario") (example: ``experiments/scenario_example.toml``). Every field is
 validated before any work; a problem raises :class:`ScenarioError` (a ``ValueError``) whose
 one-line message names the field and the offending value.
 """
@@ -35,15 +41,9 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from .terrain import PAPER_COEFFICIENTS, PAPER_PEAKS, Peak, Terrain
-
-if TYPE_CHECKING:  # pragma: no cover
-    from torch import Tensor
-
-    from .cost import CostBreakdown, PathTerms
-    from .encoding import PlaneEncoding
 
 __all__ = [
     "UAV",
@@ -164,6 +164,7 @@ _TOP_KEYS = {
     "samples_per_segment",
     "cone_slope_deg",
     "d_t_min",
+    "clearance_m",
     "terrain",
     "uavs",
 }
@@ -186,6 +187,7 @@ class Scenario:
         samples_per_segment: ``m`` of eq. (8), threat samples per path segment.
         cone_slope_deg: ``theta`` of eq. (10), degrees.
         d_t_min: ``d_Tmin`` of eq. (9), metres.
+        clearance_m: height above the terrain below which the cost counts a collision, metres.
     """
 
     uavs: tuple[UAV, ...]
@@ -199,7 +201,7 @@ class Scenario:
     cone_slope_deg: float = 0.5
     d_t_min: float = 1000.0
     name: str = ""
-    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    clearance_m: float = 10.0
 
     def __post_init__(self) -> None:
         self._validate()
@@ -229,6 +231,8 @@ class Scenario:
             raise _fail("cone_slope_deg", "must be in (0, 90) degrees", self.cone_slope_deg)
         if _number("d_t_min", self.d_t_min) < 0:
             raise _fail("d_t_min", "must be >= 0", self.d_t_min)
+        if not 0.0 <= _number("clearance_m", self.clearance_m) < space[2]:
+            raise _fail("clearance_m", f"must be in [0, {space[2]!r}) m", self.clearance_m)
         if not isinstance(self.name, str):
             raise _fail("name", "must be a string", self.name)
         if not isinstance(self.terrain, Terrain):
@@ -303,14 +307,14 @@ class Scenario:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Scenario:
-        """Build from a mapping with the file layout of ``docs/MODEL_uav.md`` (metres)."""
+        """Build from a mapping with the file layout of ``docs/MODEL.md`` ("Scenario") (metres)."""
         data = _mapping("", data, _TOP_KEYS)
         if "uavs" not in data:
             raise _fail("uavs", "missing (need at least 1 UAV)", None)
         kw: dict[str, Any] = {}
         if "space" in data:
             kw["space"] = _vector("space", data["space"], 3)
-        for key in ("v_min", "v_max", "cone_slope_deg", "d_t_min"):
+        for key in ("v_min", "v_max", "cone_slope_deg", "d_t_min", "clearance_m"):
             if key in data:
                 kw[key] = _number(key, data[key])
         if "weights" in data:
@@ -345,7 +349,7 @@ class Scenario:
 
     @classmethod
     def from_file(cls, path: str | Path) -> Scenario:
-        """Read a ``.toml`` or ``.json`` scenario file (see ``docs/MODEL_uav.md``)."""
+        """Read a ``.toml`` or ``.json`` scenario file (see ``docs/MODEL.md`` ("Scenario"))."""
         path = Path(path)
         suffix = path.suffix.lower()
         if suffix == ".json":
@@ -378,6 +382,7 @@ class Scenario:
             "samples_per_segment": self.samples_per_segment,
             "cone_slope_deg": self.cone_slope_deg,
             "d_t_min": self.d_t_min,
+            "clearance_m": self.clearance_m,
             "terrain": {
                 **{c: getattr(t, c) for c in PAPER_COEFFICIENTS},
                 "peaks": [
@@ -405,38 +410,19 @@ class Scenario:
     def tan_theta(self) -> float:
         return math.tan(math.radians(self.cone_slope_deg))
 
-    def encoding(self) -> PlaneEncoding:
-        """The default decision-vector encoding (see :mod:`torchiso.uav.encoding`)."""
-        enc = self._cache.get("encoding")
-        if enc is None:
-            from .encoding import PlaneEncoding
+    def __getattr__(self, name: str) -> Any:
+        # evaluation moved to the problem built from the scenario; say where, in one line
+        if name in _MOVED:
+            raise AttributeError(
+                f"Scenario.{name} moved: build a PlanningProblem(scenario) "
+                f"(torchiso.uav.problem) and call its {_MOVED[name]}")
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
-            enc = PlaneEncoding(self)
-            self._cache["encoding"] = enc
-        return enc
 
-    def evaluate(self, paths: Tensor) -> CostBreakdown:
-        """Fleet cost of eq. (4) for paths ``(*batch, U, n+2, 3)`` (metres)."""
-        from .cost import evaluate
-
-        return evaluate(self, paths)
-
-    def path_terms(self, paths: Tensor, uav: int | None = None, uav_dim: int = -1) -> PathTerms:
-        """Single-path terms; see :func:`torchiso.uav.cost.path_terms`."""
-        from .cost import path_terms
-
-        return path_terms(self, paths, uav=uav, uav_dim=uav_dim)
-
-    def fleet_fitness(self, x: Tensor, representatives: Tensor, encoding: Any = None) -> Tensor:
-        """Co-evolution fitness ``(*batch, U, N)``; see :func:`torchiso.uav.cost.fleet_fitness`."""
-        from .cost import fleet_fitness
-
-        return fleet_fitness(self, x, representatives, encoding=encoding)
-
-    def objective(self, x: Tensor, encoding: Any = None) -> Tensor:
-        """Fleet total ``(*batch,)`` of decision vectors ``x (*batch, U, D)``."""
-        enc = self.encoding() if encoding is None else encoding
-        return self.evaluate(enc.decode(x)).total
+#: methods of the 0.1 Scenario now on :class:`~torchiso.uav.problem.PlanningProblem`.
+_MOVED = {"encoding": "encoding attribute", "evaluate": "evaluate(paths)",
+          "path_terms": "path_terms(paths)", "fleet_fitness": "fleet_fitness(x, representatives)",
+          "objective": "objective(x)"}
 
 
 def _terrain_from_dict(raw: Any) -> Terrain:

@@ -17,23 +17,28 @@ Units. The paper's formulas take the horizontal coordinates ``x, y`` in **kilome
 (Table 4 gives peak centres in km and slope parameters ``xs, ys`` that only make sense in
 km) and produce heights in **metres** (Table 4 peak altitudes are in m). The API of this
 module takes and returns **metres** everywhere; the conversion to km happens inside
-:meth:`Terrain.height`. Peak centres are stored in metres, slope parameters in km (as
+:meth:`AnalyticSurface.height`. Peak centres are stored in metres, slope parameters in km (as
 written in eq. (2) and Table 4).
 
 Note that with the §3.2 coefficients the base terrain ``z1`` is of order 1 m (it lies in
 about [-2.4, 2.4] m) while the peaks are 100-300 m high: the "base terrain" is a ripple.
 That is what the paper specifies and it is kept as is.
+
+Data and evaluation. :class:`Terrain` is data (plain numbers, frozen, part of a scenario);
+:class:`AnalyticSurface` is that terrain on one device and dtype, with its tensors built once
+(``Terrain.surface(device, dtype)``): what the cost, the encoding and the planner evaluate.
+``Terrain.height`` builds a surface for the query and is meant for one-off use (checks, plots).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import torch
 from torch import Tensor
 
-__all__ = ["Peak", "Terrain", "PAPER_COEFFICIENTS", "PAPER_PEAKS"]
+__all__ = ["AnalyticSurface", "Peak", "Terrain", "PAPER_COEFFICIENTS", "PAPER_PEAKS"]
 
 #: Coefficients a..g of eq. (1) used in §3.2.
 PAPER_COEFFICIENTS: dict[str, float] = {
@@ -76,11 +81,8 @@ PAPER_PEAKS: tuple[Peak, ...] = (
 
 @dataclass(frozen=True)
 class Terrain:
-    """Terrain of eqs. (1)-(3): coefficients ``a..g`` and the peaks.
-
-    Plain Python numbers are stored; tensors are built on demand on the device and with the
-    dtype of the query (and cached per ``(device, dtype)``).
-    """
+    """Terrain of eqs. (1)-(3): coefficients ``a..g`` and the peaks (plain numbers; see
+    :meth:`surface` for the tensors)."""
 
     a: float = PAPER_COEFFICIENTS["a"]
     b: float = PAPER_COEFFICIENTS["b"]
@@ -90,7 +92,6 @@ class Terrain:
     f: float = PAPER_COEFFICIENTS["f"]
     g: float = PAPER_COEFFICIENTS["g"]
     peaks: tuple[Peak, ...] = PAPER_PEAKS
-    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @classmethod
     def paper(cls) -> Terrain:
@@ -101,51 +102,63 @@ class Terrain:
     def from_peaks(cls, peaks: Sequence[Peak], **coefficients: float) -> Terrain:
         return cls(peaks=tuple(peaks), **coefficients)
 
-    # -- tensors -----------------------------------------------------------------------
-    def peak_tensors(
-        self, device: torch.device | str | None = None, dtype: torch.dtype = torch.float32
-    ) -> tuple[Tensor, Tensor, Tensor]:
-        """``(heights (K,) m, centres (K, 2) m, slopes (K, 2) m)`` on ``device``/``dtype``.
-
-        The slopes are returned converted to metres so that ``(x_m - x0_m) / xs_m`` equals
-        the paper's ``(x_km - x0_km) / xs_km``.
-        """
-        key = (torch.device(device) if device is not None else torch.device("cpu"), dtype)
-        hit = self._cache.get(key)
-        if hit is None:
-            k = len(self.peaks)
-            heights = torch.tensor([p.height for p in self.peaks], dtype=dtype, device=key[0])
-            centres = torch.tensor(
-                [p.center for p in self.peaks], dtype=dtype, device=key[0]
-            ).reshape(k, 2)
-            slopes = torch.tensor(
-                [[1000.0 * s for s in p.slope_km] for p in self.peaks], dtype=dtype, device=key[0]
-            ).reshape(k, 2)
-            hit = (heights, centres, slopes)
-            self._cache[key] = hit
-        return hit
-
     @property
     def isotropic(self) -> bool:
         """Every peak has ``xs == ys`` (all of Table 4's do): eq. (2)'s exponent is then the squared
         horizontal distance to the centre over ``xs^2``, which the threat cones share."""
         return all(p.slope_km[0] == p.slope_km[1] for p in self.peaks)
 
-    def _exponent_scale(self, device: torch.device, dtype: torch.dtype) -> Tensor:
-        """``-1 / xs^2`` per peak, ``(K,)`` in 1/m^2 (for isotropic peaks)."""
-        key = ("exponent", device, dtype)
-        hit = self._cache.get(key)
-        if hit is None:
-            # in Python floats, then rounded once to dtype (no float64 needed on the device)
-            scale = [-1.0 / (1000.0 * p.slope_km[0]) ** 2 for p in self.peaks]
-            hit = self._cache[key] = torch.tensor(scale, dtype=dtype, device=device)
-        return hit
-
     @property
     def max_peak_height(self) -> float:
         return max((p.height for p in self.peaks), default=0.0)
 
-    # -- evaluation --------------------------------------------------------------------
+    def surface(
+        self, device: torch.device | str | None = None, dtype: torch.dtype = torch.float32
+    ) -> AnalyticSurface:
+        """This terrain on ``device``/``dtype``."""
+        return AnalyticSurface(self, device, dtype)
+
+    def peak_tensors(
+        self, device: torch.device | str | None = None, dtype: torch.dtype = torch.float32
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        """``(heights (K,) m, centres (K, 2) m, slopes (K, 2) m)`` on ``device``/``dtype``."""
+        s = self.surface(device, dtype)
+        return s.peak_h, s.peak_xy, s.peak_slope_m
+
+    def height(self, x_m: Tensor, y_m: Tensor) -> Tensor:
+        """Eq. (3) at ``(x_m, y_m)`` metres on the inputs' device and dtype (one-off use)."""
+        x_m = torch.as_tensor(x_m)
+        return self.surface(x_m.device, x_m.dtype).height(x_m, y_m)
+
+
+class AnalyticSurface:
+    """A :class:`Terrain` on one device and dtype: ``height(x_m, y_m)`` and the pieces of it that
+    the fused cost shares with the threat cones (eq. 2 from offsets or squared distances).
+
+    Attributes: ``terrain`` (the data), ``peak_h (K,)`` m, ``peak_xy (K, 2)`` m, ``peak_slope_m
+    (K, 2)`` m (``xs, ys`` converted to metres, so that ``(x_m - x0_m) / xs_m`` equals the paper's
+    ``(x_km - x0_km) / xs_km``), ``isotropic``.
+    """
+
+    def __init__(self, terrain: Terrain, device: torch.device | str | None = None,
+                 dtype: torch.dtype = torch.float32) -> None:
+        dev = torch.device(device) if device is not None else torch.device("cpu")
+        self.terrain = terrain
+        self.device, self.dtype = dev, dtype
+        for name in PAPER_COEFFICIENTS:
+            setattr(self, name, getattr(terrain, name))
+        peaks = terrain.peaks
+        k = len(peaks)
+        self.peak_h = torch.tensor([p.height for p in peaks], dtype=dtype, device=dev)
+        self.peak_xy = torch.tensor([p.center for p in peaks], dtype=dtype, device=dev).reshape(k, 2)
+        self.peak_slope_m = torch.tensor(
+            [[1000.0 * s for s in p.slope_km] for p in peaks], dtype=dtype, device=dev).reshape(k, 2)
+        self.isotropic = terrain.isotropic
+        # -1 / xs^2 per peak (1/m^2, isotropic peaks): in Python floats, then rounded once to
+        # dtype (no float64 needed on the device)
+        self.exponent_scale = torch.tensor(
+            [-1.0 / (1000.0 * p.slope_km[0]) ** 2 for p in peaks], dtype=dtype, device=dev)
+
     def base(self, x_m: Tensor, y_m: Tensor) -> Tensor:
         """Eq. (1): base terrain ``z1`` in metres at horizontal position ``(x_m, y_m)`` metres.
 
@@ -166,9 +179,9 @@ class Terrain:
     def peaks_height(self, x_m: Tensor, y_m: Tensor) -> Tensor:
         """Eq. (2): ``z2`` in metres (sum of the Gaussian peaks), broadcast shape of inputs."""
         x_m, y_m = torch.broadcast_tensors(torch.as_tensor(x_m), torch.as_tensor(y_m))
-        if not self.peaks:
+        if not self.terrain.peaks:
             return torch.zeros_like(x_m)
-        _, centres, _ = self.peak_tensors(x_m.device, x_m.dtype)
+        centres = self.peak_xy
         # (K, ...) with the peak axis first, so the inner loops run over the contiguous points
         col = (-1,) + (1,) * x_m.dim()
         dx = x_m.unsqueeze(0) - centres[:, 0].view(col)
@@ -178,28 +191,25 @@ class Terrain:
         return self.peaks_from_offsets(dx, dy)
 
     def peaks_from_squared_distance(self, d2_m2: Tensor) -> Tensor:
-        """Eq. (2) for :attr:`isotropic` peaks from the squared horizontal distances ``(K, ...)``
+        """Eq. (2) for isotropic peaks from the squared horizontal distances ``(K, ...)``
         (m^2) of the points to each peak's centre; ``d2_m2`` is left as it is.
 
         Three passes over ``(K, ...)`` where the offsets take seven: the threat cones of eq. (10)
         need the same distances, so the caller computes them once for both."""
         if not self.isotropic:
             raise ValueError("peaks_from_squared_distance: the peaks are not isotropic (xs != ys)")
-        heights, _, _ = self.peak_tensors(d2_m2.device, d2_m2.dtype)
         col = (-1,) + (1,) * (d2_m2.dim() - 1)
-        scale = self._exponent_scale(d2_m2.device, d2_m2.dtype).view(col)
         # exponents beyond 80 clamped, as in peaks_from_offsets
-        e = torch.mul(d2_m2, scale).clamp_(min=-80.0).exp_()
-        return self._weighted_sum(heights, e)
+        e = torch.mul(d2_m2, self.exponent_scale.view(col)).clamp_(min=-80.0).exp_()
+        return self._weighted_sum(e)
 
-    @staticmethod
-    def _weighted_sum(heights: Tensor, e: Tensor) -> Tensor:
-        """``sum_k heights[k] e[k]`` over the leading peak axis of ``e (K, ...)``."""
+    def _weighted_sum(self, e: Tensor) -> Tensor:
+        """``sum_k peak_h[k] e[k]`` over the leading peak axis of ``e (K, ...)``."""
         if torch.compiler.is_compiling():
             # a sum the compiler fuses into the loop, where a matrix product would be a
             # separate library call
-            return e.mul_(heights.view((-1,) + (1,) * (e.dim() - 1))).sum(0)
-        return torch.tensordot(heights, e, dims=1)
+            return e.mul_(self.peak_h.view((-1,) + (1,) * (e.dim() - 1))).sum(0)
+        return torch.tensordot(self.peak_h, e, dims=1)
 
     def peaks_from_offsets(self, dx_m: Tensor, dy_m: Tensor) -> Tensor:
         """Eq. (2) from the offsets ``(K, ...)`` (metres) of the points to each peak's centre.
@@ -207,23 +217,25 @@ class Terrain:
         For callers that need the offsets for something else too (the threat cones of eq. 10
         stand on the same peaks). ``dx_m`` and ``dy_m`` are overwritten.
         """
-        heights, _, slopes = self.peak_tensors(dx_m.device, dx_m.dtype)
-        inv = 1.0 / slopes
+        inv = 1.0 / self.peak_slope_m
         col = (-1,) + (1,) * (dx_m.dim() - 1)
         q = dx_m.mul_(inv[:, 0].view(col)).square_()
         v = dy_m.mul_(inv[:, 1].view(col))
         # exponents beyond 80 (a peak's contribution below 1e-34 of its height) are clamped: exp
         # of them would land in the float32 subnormal range, which the CPU computes very slowly
         e = q.addcmul_(v, v).clamp_(max=80.0).neg_().exp_()
-        return self._weighted_sum(heights, e)
+        return self._weighted_sum(e)
 
     def height(self, x_m: Tensor, y_m: Tensor) -> Tensor:
         """Eq. (3): terrain height ``z = max(z1, z2)`` in metres.
 
         Args:
             x_m, y_m: horizontal coordinates in metres, any broadcastable shapes; float
-                tensors (device and dtype of the result follow them).
+                tensors on this surface's device and dtype.
         """
         x_m = torch.as_tensor(x_m)
         y_m = torch.as_tensor(y_m, dtype=x_m.dtype, device=x_m.device)
         return torch.maximum(self.base(x_m, y_m), self.peaks_height(x_m, y_m))
+
+    def __repr__(self) -> str:
+        return f"AnalyticSurface({len(self.terrain.peaks)} peaks, {self.device}, {self.dtype})"

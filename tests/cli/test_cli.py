@@ -1,0 +1,80 @@
+"""The command line: exit codes, one-line errors, the bench output and JSON schema."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from torchiso.cli import main
+
+
+def test_bench_writes_records(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    rc = main(["bench", "--runs", "3", "--iters", "20", "--dim", "5", "--functions", "f1,f3",
+               "--algorithms", "iso,gwo", "--quiet", "--out", str(out)])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "Worst" in text and "Rank" in text and "ISO" in text
+    records = json.loads(out.read_text())
+    assert len(records) == 4
+    keys = {"function", "algorithm", "shifted", "worst", "best", "mean", "std", "rank", "seconds",
+            "curve"}
+    for r in records:
+        assert keys <= set(r)
+        assert len(r["curve"]) == 20 and len(r["finals"]) == 3
+        assert r["best"] <= r["mean"] <= r["worst"]
+        assert r["curve"][-1] == pytest.approx(r["mean"], rel=1e-6)
+        assert r["shifted"] is False
+    for fn in ("f1", "f3"):
+        ranks = sorted(r["rank"] for r in records if r["function"] == fn)
+        assert ranks in ([1, 2], [1, 1])
+
+
+def test_bench_shifted_flag(tmp_path):
+    out = tmp_path / "s.json"
+    assert main(["bench", "--runs", "2", "--iters", "5", "--dim", "3", "--functions", "f1",
+                 "--algorithms", "pso", "--shifted", "--quiet", "--out", str(out)]) == 0
+    assert json.loads(out.read_text())[0]["shifted"] is True
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["bench", "--runs", "0"], "--runs"),
+        (["bench", "--algorithms", "iso,nope"], "nope"),
+        (["bench", "--functions", "f9"], "f9"),
+        (["bench", "--dtype", "float16"], "--dtype"),
+        (["bench", "--out", "/nonexistent-dir/x.json"], "/nonexistent-dir"),
+        (["bench", "--rrd", "/nonexistent-dir/x.rrd"], "/nonexistent-dir"),
+        (["frobnicate"], "frobnicate"),
+    ],
+)
+def test_bad_arguments_exit_2_with_one_line(argv, needle, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err
+    assert len(err.splitlines()) == 1
+    assert "Traceback" not in err
+
+
+def test_python_dash_m_entry_point():
+    proc = subprocess.run([sys.executable, "-m", "torchiso", "bench", "--runs", "0"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "--runs" in proc.stderr
+
+
+def test_result_file_has_ordinary_permissions(tmp_path):
+    import os
+    import stat
+
+    from torchiso.core.io import write_json_atomic
+
+    out = tmp_path / "r.json"
+    write_json_atomic(out, {"a": 1})
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~umask
+    assert json.loads(out.read_text()) == {"a": 1}
+    assert [p.name for p in tmp_path.iterdir()] == ["r.json"]  # no temporary left behind

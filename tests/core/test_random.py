@@ -1,0 +1,149 @@
+"""Population-sized draws: SFC64 words on the CPU, independent of the thread count."""
+
+import math
+import threading
+
+import numpy as np
+import pytest
+import torch
+
+from torchiso.core import random as R
+
+# several blocks and an odd tail: float32 takes two numbers from a word, Box-Muller two uniforms
+BIG = (3, R.BLOCK + 7)
+assert math.prod(BIG) >= max(R.RAND_MIN_NUMEL, R.RANDN_MIN_NUMEL)
+
+
+@pytest.fixture
+def threads():
+    saved = torch.get_num_threads()
+    yield
+    torch.set_num_threads(saved)
+
+
+def _expected_uniform(seed_generator: torch.Generator, n: int, dtype: torch.dtype) -> np.ndarray:
+    """The documented construction, in NumPy: the seed, the words, their low 24 / 53 bits."""
+    seed = int(torch.randint(0, 2**63 - 1, (1,), generator=seed_generator).item())
+    bits = 24 if dtype == torch.float32 else 53
+    raw = np.random.SFC64(seed).random_raw(-(-n // 2) if bits == 24 else n)
+    words = raw.view(np.uint32)[:n] if bits == 24 else raw
+    return (words & np.uint64((1 << bits) - 1)).astype(np.float64) * 2.0**-bits
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_uniform_is_the_documented_construction(dtype):
+    n = 2 * R.BLOCK + 3  # blocks continue one stream
+    u = R.rand((n,), torch.Generator().manual_seed(4), dtype=dtype)
+    expected = _expected_uniform(torch.Generator().manual_seed(4), n, dtype)
+    assert u.dtype == dtype
+    assert np.array_equal(u.double().numpy(), expected)
+
+
+@pytest.mark.parametrize("dtype, tol", [(torch.float64, 1e-12), (torch.float32, 5e-6)])
+def test_normal_is_box_muller_of_the_uniforms_block_by_block(dtype, tol):
+    n = R.BLOCK + 5  # one whole block, then a block of 5
+    z = R.randn((n,), torch.Generator().manual_seed(9), dtype=dtype).double().numpy()
+    u = _expected_uniform(torch.Generator().manual_seed(9), R.BLOCK + 6, dtype)
+    expected = []
+    for lo, k in ((0, R.BLOCK), (R.BLOCK, 5)):
+        half = (k + 1) // 2
+        block = u[lo : lo + 2 * half]
+        radius, angle = np.sqrt(-2.0 * np.log1p(-block[:half])), 2.0 * np.pi * block[half:]
+        expected += [radius * np.cos(angle), (radius * np.sin(angle))[: k - half]]
+    assert np.allclose(z, np.concatenate(expected), rtol=tol, atol=tol)
+
+
+@pytest.mark.parametrize("draw", [R.rand, R.randn])
+def test_same_numbers_whatever_the_thread_count(draw, threads):
+    outs = []
+    for n in (1, 2, 3):
+        torch.set_num_threads(n)
+        outs.append(draw(BIG, torch.Generator().manual_seed(7)))
+    assert torch.equal(outs[0], outs[1]) and torch.equal(outs[0], outs[2])
+
+
+def test_small_draws_and_other_dtypes_are_plain_torch_draws(device):
+    g1 = torch.Generator(device=device).manual_seed(3)
+    g2 = torch.Generator(device=device).manual_seed(3)
+    a = R.rand((50, 30), g1, device=device)
+    assert torch.equal(a, torch.rand((50, 30), generator=g2, device=device))
+    assert torch.equal(R.randn((40,), g1, device=device),
+                       torch.randn((40,), generator=g2, device=device))
+    big = (R.RANDN_MIN_NUMEL,)
+    assert torch.equal(R.randn(big, g1, device=device, dtype=torch.bfloat16),
+                       torch.randn(big, generator=g2, device=device, dtype=torch.bfloat16))
+
+
+def test_generator_state_resumes_exactly():
+    g = torch.Generator().manual_seed(11)
+    R.rand(BIG, g)
+    state = g.get_state()
+    a = R.randn(BIG, g, dtype=torch.float64)
+    g.set_state(state)
+    assert torch.equal(a, R.randn(BIG, g, dtype=torch.float64))
+    # and the generator moved on: the next draw differs
+    assert not torch.equal(a, R.randn(BIG, g, dtype=torch.float64))
+
+
+def test_the_extreme_words_give_numbers_in_range(monkeypatch):
+    class Constant:
+        def __init__(self, word: int) -> None:
+            self.word = word
+
+        def random_raw(self, n: int) -> np.ndarray:
+            return np.full(n, self.word, dtype=np.uint64)
+
+    for word, top in ((0, 0.0), (2**64 - 1, 1.0 - 2.0**-24)):
+        monkeypatch.setattr(R.np.random, "SFC64", lambda seed, word=word: Constant(word))
+        u = R.rand(BIG, torch.Generator().manual_seed(0))
+        assert torch.all(u == top)  # never 1.0
+        z = R.randn(BIG, torch.Generator().manual_seed(0))
+        # u1 = 0 gives radius 0; the largest u1 gives the largest radius, sqrt(48 ln 2)
+        assert torch.isfinite(z).all() and z.abs().max() <= math.sqrt(48 * math.log(2)) + 1e-5
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_uniform_moments_and_range(dtype):
+    u = R.rand(BIG, torch.Generator().manual_seed(0), dtype=dtype).flatten().double()
+    assert 0.0 <= u.min() and u.max() < 1.0
+    # n = 1.6e6: the standard error of the mean is 2.3e-4, of the variance 2e-4 / 12
+    assert u.mean().item() == pytest.approx(0.5, abs=1.5e-3)
+    assert u.var().item() == pytest.approx(1 / 12, abs=1e-3)
+    # neighbouring numbers (the two halves of a word in float32) are uncorrelated
+    assert abs(torch.corrcoef(torch.stack([u[0:-1:2], u[1::2]]))[0, 1].item()) < 5e-3
+
+
+def test_normal_moments_tails_and_halves():
+    z = R.randn(BIG, torch.Generator().manual_seed(1), dtype=torch.float64).flatten()
+    assert z.mean().item() == pytest.approx(0.0, abs=4e-3)
+    assert z.var().item() == pytest.approx(1.0, abs=5e-3)
+    # tails of a standard normal: P(|z| > 3) = 0.0027
+    assert (z.abs() > 3).double().mean().item() == pytest.approx(0.0027, rel=0.1)
+    # the cosine and the sine of one Box-Muller pair are uncorrelated
+    half = R.BLOCK // 2
+    cos, sin = z[:half], z[half : 2 * half]
+    assert abs(torch.corrcoef(torch.stack([cos, sin]))[0, 1].item()) < 1e-2
+
+
+def test_concurrent_callers_get_their_own_numbers(threads):
+    torch.set_num_threads(2)
+    expected = [R.randn(BIG, torch.Generator().manual_seed(s)) for s in (1, 2, 3)]
+    results: dict[int, torch.Tensor] = {}
+
+    def draw(s: int) -> None:
+        results[s] = R.randn(BIG, torch.Generator().manual_seed(s))
+
+    callers = [threading.Thread(target=draw, args=(s,)) for s in (1, 2, 3)]
+    for t in callers:
+        t.start()
+    for t in callers:
+        t.join()
+    assert all(torch.equal(results[s], e) for s, e in zip((1, 2, 3), expected, strict=True))
+
+
+def test_cpu_draws_under_another_default_device():
+    # the fast path must not follow torch.set_default_device / a device context
+    with torch.device("meta"):
+        for draw, n in ((R.rand, R.RAND_MIN_NUMEL), (R.randn, R.RANDN_MIN_NUMEL)):
+            out = draw((n,), torch.Generator(device="cpu").manual_seed(0), device="cpu")
+            assert out.device.type == "cpu" and torch.isfinite(out).all()

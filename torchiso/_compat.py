@@ -1,0 +1,62 @@
+"""Old module paths of the flat layout (0.1), kept importable for one release with a warning.
+
+``import torchiso.iso`` (and the rest of :data:`MOVED`) loads the module's new home and registers it
+under the old name too, after a ``DeprecationWarning`` that names the new path. No code lives here:
+the old names are aliases of the new modules, so they cannot drift apart.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.abc
+import importlib.machinery
+import sys
+import warnings
+from types import ModuleType
+
+#: old module -> its new home (removed in 0.3).
+MOVED: dict[str, str] = {
+    "torchiso.bounds": "torchiso.core.box",
+    "torchiso.random": "torchiso.core.random",
+    "torchiso.optimizer": "torchiso.core.optimizer",
+    "torchiso.compiled": "torchiso.core.compile",
+    "torchiso.io": "torchiso.core.io",
+    "torchiso.operators": "torchiso.algorithms.operators",
+    "torchiso.iso": "torchiso.algorithms.sheep.iso",
+    "torchiso.so": "torchiso.algorithms.sheep.so",
+    "torchiso.gwo": "torchiso.algorithms.wolves.gwo",
+    "torchiso.igwo": "torchiso.algorithms.wolves.igwo",
+    "torchiso.cgwo": "torchiso.algorithms.wolves.cgwo",
+    "torchiso.chaos": "torchiso.algorithms.wolves.chaos",
+    "torchiso.pso": "torchiso.algorithms.swarm.pso",
+    "torchiso.de": "torchiso.algorithms.evolution.de",
+    "torchiso.benchmarks": "torchiso.problems.benchmarks",
+    "torchiso.minimize": "torchiso.workflows.minimize",
+    "torchiso.progress": "torchiso.monitors.progress",
+    "torchiso.bench": "torchiso.studies.table3",
+    "torchiso.compare": "torchiso.studies.comparison",
+    "torchiso.stats": "torchiso.studies.stats",
+    "torchiso.recording": "torchiso.uav.recording",
+}
+
+
+class _Alias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    def find_spec(self, fullname: str, path: object, target: object = None):  # noqa: ANN201
+        if fullname not in MOVED:
+            return None
+        return importlib.machinery.ModuleSpec(fullname, self)
+
+    def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType:
+        new = MOVED[spec.name]
+        warnings.warn(f"{spec.name} moved to {new}; the old path goes in torchiso 0.3",
+                      DeprecationWarning, stacklevel=2)
+        return importlib.import_module(new)
+
+    def exec_module(self, module: ModuleType) -> None:
+        # the module is the new one, already executed
+        sys.modules[module.__spec__.name if module.__spec__ else module.__name__] = module
+
+
+def install() -> None:
+    if not any(isinstance(f, _Alias) for f in sys.meta_path):
+        sys.meta_path.append(_Alias())

@@ -1,0 +1,15 @@
+"""Population algorithms, one family per folder: ``sheep`` (ISO, SO), ``wolves`` (GWO, IGWO, CGWO and
+the chaotic maps), ``swarm`` (PSO), ``evolution`` (DE); the update steps they share in
+:mod:`.operators`; the registry by name in :mod:`.registry`."""
+
+from .evolution.de import DE
+from .registry import ALGORITHMS, PAPER_ALGORITHMS, get_algorithm, register
+from .sheep.iso import ISO
+from .sheep.so import SO
+from .swarm.pso import PSO
+from .wolves.cgwo import CGWO
+from .wolves.gwo import GWO
+from .wolves.igwo import IGWO
+
+__all__ = ["ALGORITHMS", "CGWO", "DE", "GWO", "IGWO", "ISO", "PAPER_ALGORITHMS", "PSO", "SO",
+           "get_algorithm", "register"]

@@ -1,0 +1,106 @@
+"""Differential evolution, DE/rand/1/bin (Storn & Price 1997), with the settings of paper §3.3.
+
+§3.3 gives "the number of chromosomes as 50, the upper (0.6) and lower (0.2) bounds of scaling
+factor, and mutation rate (0.5) and crossover probability (0.6)". The population size is the
+caller's ``pop_size``, as for every algorithm. One generation, for each individual ``x_i``:
+
+1. *Mutation*: ``v_i = x_r1 + F_i (x_r2 - x_r3)`` with ``r1, r2, r3`` distinct and ``!= i``
+   (:func:`~torchiso.algorithms.operators.distinct_partners`), ``F_i ~ U[f_min, f_max] = U[0.2, 0.6]`` drawn
+   afresh for each individual in each generation (``scale_per="individual"``, the usual dithered
+   DE); ``scale_per="coordinate"`` draws one ``F`` per coordinate instead, as the widely copied
+   Yarpiz MATLAB DE does with its ``beta_min``/``beta_max``.
+2. *Binomial crossover*: ``u_i,d = v_i,d`` with probability ``CR = 0.6`` and at one coordinate
+   ``d_rand`` drawn per individual, ``x_i,d`` otherwise.
+3. *Mutation rate*: only a random subset of the population takes part in a generation: each
+   individual is mutated (steps 1-2) with probability ``mutation_rate = 0.5`` and otherwise enters
+   the generation unchanged (``u_i = x_i``). See below for why.
+4. *Greedy selection*: ``x_i <- u_i`` where ``f(u_i) <= f(x_i)`` (Storn & Price's "not worse", which
+   lets the population drift across plateaus).
+
+Reading "mutation rate" next to the scaling factor: in DE the scaling factor *is* the mutation
+weight and the crossover probability already sets how many coordinates come from the mutant, so
+"mutation rate 0.5" can be neither. It is read as the probability that an individual is mutated at
+all in a generation, the meaning the term has in the GA vocabulary the sentence is written in
+("chromosomes", "mutation rate", "crossover probability"). ``mutation_rate=1.0`` gives textbook
+DE/rand/1/bin. Unmutated individuals are still asked for (the ask/tell interface has a fixed
+``N`` rows per generation), so a generation costs ``N`` evaluations whatever the rate; their fresh
+fitness replaces the stored one, which keeps an objective that changes over time honest.
+
+Trial vectors are clamped to the box like every other algorithm's candidates.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from ...core.contract import Context, Params, PopulationState, check_choice, check_unit_interval
+from ...core.optimizer import Optimizer
+from ...core.rows import gather_rows
+from ..operators import distinct_partners
+
+
+@dataclass(frozen=True)
+class DEParams(Params):
+    """``f_min`` (0.2), ``f_max`` (0.6): the range of the scaling factor; ``cr`` (0.6) the
+    crossover probability; ``mutation_rate`` (0.5); ``scale_per`` ("individual" or "coordinate")."""
+
+    f_min: float = 0.2
+    f_max: float = 0.6
+    cr: float = 0.6
+    mutation_rate: float = 0.5
+    scale_per: str = "individual"
+
+    def validate(self) -> None:
+        if not 0.0 <= self.f_min <= self.f_max:
+            raise ValueError(f"need 0 <= f_min <= f_max, got f_min={self.f_min}, f_max={self.f_max}")
+        check_unit_interval("cr", self.cr)
+        check_unit_interval("mutation_rate", self.mutation_rate)
+        check_choice("scale_per", self.scale_per, ("individual", "coordinate"))
+
+
+@dataclass(frozen=True)
+class DEState(PopulationState):
+    """The population and ``mutated (*batch, N)``: which rows of the pending trial were mutated."""
+
+    mutated: torch.Tensor | None = None
+
+
+def propose(state: DEState, params: DEParams, ctx: Context) -> tuple[torch.Tensor, DEState]:
+    p = params
+    x = state.x
+    batch, n, d = tuple(x.shape[:-2]), x.shape[-2], x.shape[-1]
+    r = distinct_partners(batch, n, 3, ctx.generator, x.device)  # (*batch, N, 3)
+    x1, x2, x3 = (gather_rows(x, r[..., k]) for k in range(3))
+    scale = ctx.rand(*batch, n, d if p.scale_per == "coordinate" else 1)
+    scale = p.f_min + (p.f_max - p.f_min) * scale
+    mutant = x1 + scale * (x2 - x3)
+    cross = ctx.rand(*batch, n, d) < p.cr
+    d_rand = torch.randint(0, d, (*batch, n, 1), generator=ctx.generator, device=x.device)
+    cross = cross | (torch.arange(d, device=x.device) == d_rand)
+    mutated = ctx.rand(*batch, n) < p.mutation_rate
+    cross = cross & mutated.unsqueeze(-1)
+    trial = ctx.box.clip_(torch.where(cross, mutant, x))
+    return trial, state.replace(mutated=mutated)
+
+
+def accept(state: DEState, params: DEParams, ctx: Context, x: torch.Tensor, f: torch.Tensor) -> DEState:
+    # unmutated rows are the old individuals re-evaluated: their fresh fitness is kept
+    keep_new = (f <= state.f) | ~state.mutated
+    return state.replace(x=torch.where(keep_new.unsqueeze(-1), x, state.x),
+                         f=torch.where(keep_new, f, state.f))
+
+
+class DE(Optimizer):
+    """DE/rand/1/bin; parameters: :class:`DEParams`."""
+
+    name = "de"
+    min_pop_size = 4
+    Params = DEParams
+    State = DEState
+    propose = staticmethod(propose)
+    accept = staticmethod(accept)
+
+
+__all__ = ["DE", "DEParams", "DEState"]

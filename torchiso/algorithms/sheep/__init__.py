@@ -1,0 +1,1 @@
+"""ISO and SO: the sheep family (paper §2.1-2.2)."""

@@ -1,0 +1,107 @@
+"""The original sheep optimization (SO) of Qu & Xu 2018, paper §2.1, eqs. 13-15.
+
+A generation has two greedy phases, each one evaluation round of the flock, then the shepherd:
+
+1. *Bellwether's lead* (eq. 13): ``x' = x + r (bellwether - x)``; kept only where it is fitter.
+2. *Sheep interaction* (eqs. 14-15): each sheep ``i`` meets a random ``j``; the fitter of the two
+   moves away from the other, ``B' = B + r (B - W)``, and the less fit one approaches it,
+   ``W' = W + r (B - W)``; each move kept only where it is fitter. Pairs are computed from one
+   snapshot; several moves of one sheep are resolved as in ISO (the last pair in loop order wins).
+3. *Shepherd supervision*: when the flock's best fitness changed by less than ``eps`` since the
+   previous generation, each sheep but the current best is re-initialized uniformly in the box
+   with probability ``p`` (Table 2: ``p = 0.2``, ``eps = 1``). A re-initialized sheep's fitness is
+   unknown until it is next evaluated; it is set to ``+inf`` so that its next move is accepted,
+   which saves a third evaluation round.
+
+``r ~ U[0, 1]`` is drawn per coordinate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from ...core.contract import Context, Params, PopulationState, check_unit_interval
+from ...core.optimizer import Optimizer
+from ...core.rows import gather_rows
+from ..operators import random_partners, resolve_last_writer
+
+
+@dataclass(frozen=True)
+class SOParams(Params):
+    """``p`` (0.2, the shepherd's re-initialisation probability), ``eps`` (1.0, the stall
+    threshold on the flock's best fitness)."""
+
+    p: float = 0.2
+    eps: float = 1.0
+
+    def validate(self) -> None:
+        check_unit_interval("p", self.p)
+        if self.eps < 0:
+            raise ValueError(f"eps must be >= 0, got {self.eps}")
+
+
+@dataclass(frozen=True)
+class SOState(PopulationState):
+    """The flock and ``flock_best (*batch,)``, its best fitness at the previous shepherd's check."""
+
+    flock_best: torch.Tensor | None = None
+
+
+def initialize(state: SOState, params: SOParams, ctx: Context) -> SOState:
+    return state.replace(flock_best=state.f.min(dim=-1).values)
+
+
+def propose(state: SOState, params: SOParams, ctx: Context) -> tuple[torch.Tensor, SOState]:
+    x = state.x
+    if ctx.phase == 0:  # the bellwether's lead, eq. 13
+        r = ctx.rand(*x.shape)
+        return ctx.box.clip_(x + r * (ctx.best_x.unsqueeze(-2) - x)), state
+    n = x.shape[-2]  # the interaction, eqs. 14-15
+    j = random_partners(tuple(x.shape[:-2]), n, ctx.generator, x.device)
+    xj = gather_rows(x, j)
+    i_fitter = (state.f <= torch.gather(state.f, -1, j)).unsqueeze(-1)
+    fit, unfit = torch.where(i_fitter, x, xj), torch.where(i_fitter, xj, x)
+    r = ctx.rand(2, *x.shape)
+    gap = fit - unfit
+    fit_new, unfit_new = fit + r[0] * gap, unfit + r[1] * gap
+    i = torch.arange(n, device=x.device).expand_as(j)
+    fit_idx = torch.where(i_fitter.squeeze(-1), i, j)
+    unfit_idx = torch.where(i_fitter.squeeze(-1), j, i)
+    # proposal order follows the loop: pair i's two moves, then pair i+1's
+    targets = torch.stack([fit_idx, unfit_idx], dim=-1).flatten(-2)
+    proposals = torch.stack([fit_new, unfit_new], dim=-2).flatten(-3, -2)
+    return ctx.box.clip_(resolve_last_writer(x, targets, proposals)), state
+
+
+def accept(state: SOState, params: SOParams, ctx: Context, x: torch.Tensor, f: torch.Tensor) -> SOState:
+    better = f < state.f
+    x = torch.where(better.unsqueeze(-1), x, state.x)
+    f = torch.where(better, f, state.f)
+    if ctx.phase == 0:
+        return state.replace(x=x, f=f)
+    flock_best, best_idx = f.min(dim=-1)  # the shepherd
+    stalled = (flock_best - state.flock_best).abs() < params.eps  # (*batch,)
+    herd = ctx.rand(*f.shape) < params.p
+    herd &= stalled.unsqueeze(-1)
+    herd.scatter_(-1, best_idx.unsqueeze(-1), False)
+    fresh = ctx.box.uniform(x.shape[-2], ctx.generator)
+    x = torch.where(herd.unsqueeze(-1), fresh, x)
+    f = torch.where(herd, torch.full_like(f, float("inf")), f)
+    return state.replace(x=x, f=f, flock_best=flock_best)
+
+
+class SO(Optimizer):
+    """Sheep optimization; parameters: :class:`SOParams`."""
+
+    name = "so"
+    phases_per_generation = 2
+    Params = SOParams
+    State = SOState
+    initialize = staticmethod(initialize)
+    propose = staticmethod(propose)
+    accept = staticmethod(accept)
+
+
+__all__ = ["SO", "SOParams", "SOState"]

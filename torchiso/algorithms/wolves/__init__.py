@@ -1,0 +1,1 @@
+"""GWO and its variants: IGWO (dimension learning) and CGWO (chaotic maps)."""

@@ -1,0 +1,111 @@
+"""Improved grey wolf optimizer (I-GWO), Nadimi-Shahraki, Taghian & Mirjalili 2021, Expert Syst.
+Appl. 166, 113917: GWO plus dimension learning-based hunting (DLH).
+
+Each generation builds two candidates for every wolf ``X_i`` from the same population:
+
+1. ``X_GWO,i``: the GWO move (:func:`~torchiso.algorithms.wolves.gwo.hunt`, eqs. 16-19 of the
+   sheep paper: the mean of the encircling moves around alpha, beta, delta, ``a`` linear from 2 to 0).
+2. ``X_DLH,i`` (eqs. 10-12): radius ``R_i = ||X_i - X_GWO,i||``, neighbourhood
+   ``N_i = {X_j : ||X_i - X_j|| <= R_i}`` (``X_i`` itself included), and per dimension
+   ``X_DLH,i,d = X_i,d + r (X_n,d - X_r,d)`` with ``X_n`` a neighbour drawn uniformly from ``N_i``
+   *for each dimension* and ``X_r`` a random wolf of the population, ``r ~ U[0, 1]`` per
+   dimension. As in the authors' reference code, ``X_r`` is drawn once per wolf from a random
+   permutation of the population (so ``X_r`` may be ``X_i``).
+
+Selection (eq. 13): the fitter of ``X_GWO,i`` and ``X_DLH,i`` (DLH on ties) replaces ``X_i`` only if
+strictly fitter, so the population is each wolf's personal best. Leaders: the three best wolves of
+the population ("population", the default, :func:`~torchiso.algorithms.operators.population_leaders`), as
+the paper describes; ``leaders="reference"`` reproduces the authors' code, which keeps the GWO
+reference loop's running alpha/beta/delta scores (no demotion), and "ranked" keeps the three best
+ever seen.
+
+Both candidate sets depend only on the current population, so one generation is ONE ask of ``2N``
+rows, ``(*batch, 2N, D)``: ``X_GWO`` in rows ``0..N-1``, ``X_DLH`` in rows ``N..2N-1``. IGWO therefore
+spends ``2N`` evaluations per generation (``N`` in the initial one): ``evaluations`` counts them,
+and a comparison at equal ``iters`` gives IGWO twice the budget of GWO, as the paper's does.
+
+Both candidates are clamped to the box (the shared repair rule); the reference code instead puts a
+violating coordinate midway between the old position and the bound.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from ...core.contract import Context
+from ..operators import decreasing_to_zero
+from .gwo import GWO, GWOParams, PackState, hunt, update_leaders
+
+
+@dataclass(frozen=True)
+class IGWOParams(GWOParams):
+    """Those of :class:`~torchiso.algorithms.wolves.gwo.GWOParams`, with ``leaders`` defaulting
+    to "population" (the paper's three best wolves of the population)."""
+
+    leaders: str = "population"
+
+
+def random_neighbours(mask: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """Uniform picks among the ``True`` columns of each row of ``mask``, driven by ``u``.
+
+    ``mask (*batch, N, N)`` bool, every row with at least one ``True``; ``u (*batch, N, K)`` uniform
+    in ``[0, 1)``, one per pick; returns column indices ``(*batch, N, K)``: pick ``k`` of row ``i`` is
+    the ``floor(u * count_i)``-th ``True`` of the row, found by ``searchsorted`` on the row's
+    running count, so no ``(N, N, K)`` score tensor is built.
+    """
+    counts = mask.sum(-1, keepdim=True)  # (*batch, N, 1)
+    u = torch.minimum((u * counts).floor().long(), counts - 1)  # 0-based rank among neighbours
+    running = mask.long().cumsum(-1)  # (*batch, N, N), non-decreasing
+    return torch.searchsorted(running, u + 1)
+
+
+def neighbourhood(x: torch.Tensor, x_gwo: torch.Tensor) -> torch.Tensor:
+    """``N_i`` as a mask ``(*batch, N, N)``: ``[i, j]`` iff ``||X_i - X_j|| <= ||X_i - X_GWO,i||``."""
+    radius = torch.linalg.vector_norm(x - x_gwo, dim=-1)  # (*batch, N), eq. 10
+    dist = torch.cdist(x, x, compute_mode="donot_use_mm_for_euclid_dist")
+    return dist <= radius.unsqueeze(-1)  # eq. 11
+
+
+def dimension_learning(x: torch.Tensor, x_gwo: torch.Tensor, ctx: Context) -> torch.Tensor:
+    """``X_DLH (*batch, N, D)`` from the population and its GWO candidates, eq. 12."""
+    n, d = x.shape[-2], x.shape[-1]
+    batch = tuple(x.shape[:-2])
+    neighbour = random_neighbours(neighbourhood(x, x_gwo), ctx.rand(*batch, n, d))
+    x_n = torch.gather(x, -2, neighbour)  # x_n[..., i, d] = x[..., neighbour[i, d], d]
+    perm = torch.argsort(ctx.rand(*batch, n), dim=-1)
+    x_r = torch.gather(x, -2, perm.unsqueeze(-1).expand(*perm.shape, d))
+    r = ctx.rand(*batch, n, d)
+    return ctx.box.clip_(x + r * (x_n - x_r))
+
+
+def propose(state: PackState, params: IGWOParams, ctx: Context) -> tuple[torch.Tensor, PackState]:
+    x = state.x
+    x_gwo = hunt(x, state.leaders, decreasing_to_zero(params.a, ctx), ctx)
+    return torch.cat([x_gwo, dimension_learning(x, x_gwo, ctx)], dim=-2), state
+
+
+def accept(state: PackState, params: IGWOParams, ctx: Context, x: torch.Tensor,
+           f: torch.Tensor) -> PackState:
+    n = state.x.shape[-2]
+    gwo_wins = (f[..., :n] < f[..., n:]).unsqueeze(-1)
+    cand_x = torch.where(gwo_wins, x[..., :n, :], x[..., n:, :])
+    cand_f = torch.where(gwo_wins.squeeze(-1), f[..., :n], f[..., n:])
+    better = cand_f < state.f
+    new_x = torch.where(better.unsqueeze(-1), cand_x, state.x)
+    new_f = torch.where(better, cand_f, state.f)
+    return update_leaders(state, params, new_x, new_f)
+
+
+class IGWO(GWO):
+    """I-GWO (GWO + dimension learning-based hunting); parameters: :class:`IGWOParams`."""
+
+    name = "igwo"
+    min_pop_size = 3
+    Params = IGWOParams
+    propose = staticmethod(propose)
+    accept = staticmethod(accept)
+
+
+__all__ = ["IGWO", "IGWOParams", "dimension_learning", "neighbourhood", "random_neighbours"]

@@ -1,0 +1,48 @@
+"""``torchiso bench``: the benchmark study of paper §3.1 (Table 3, Fig. 7)."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..algorithms.registry import get_algorithm
+from ..core.io import check_writable, write_json_atomic
+from ..problems.benchmarks import get_function
+from ..studies.table3 import format_table, run_study
+from .common import DTYPES, add_common, csv_list, positive_int, recorder, validated
+
+
+def add_parser(sub) -> None:
+    b = sub.add_parser("bench", help="benchmark study of paper Table 3 / Fig. 7")
+    b.add_argument("--algorithms", type=csv_list, default=["iso", "so", "gwo", "pso"])
+    b.add_argument("--functions", type=csv_list, default=["f1", "f2", "f3", "f4"])
+    b.add_argument("--runs", type=positive_int, default=30)
+    b.add_argument("--pop", type=positive_int, default=30)
+    b.add_argument("--iters", type=positive_int, default=500)
+    b.add_argument("--dim", type=positive_int, default=30)
+    b.add_argument("--shifted", action="store_true",
+                   help="move each optimum to a seeded random point (see README)")
+    b.add_argument("--rrd", default=None, help="record the convergence curves to this .rrd file")
+    b.add_argument("--rrd-runs", action="store_true", help="record every run's curve, not only the mean")
+    add_common(b)
+
+
+def run(args: argparse.Namespace) -> int:
+    for a in args.algorithms:
+        validated("--algorithms", a, get_algorithm)
+    for f in args.functions:
+        validated("--functions", f, get_function)
+    if args.out:
+        validated("--out", args.out, check_writable)
+    with recorder(args, f"bench seed {args.seed}") as rec:
+        records = run_study(args.algorithms, args.functions, runs=args.runs, pop_size=args.pop,
+                            iters=args.iters, dim=args.dim, shifted_optimum=args.shifted,
+                            seed=args.seed, device=args.device, dtype=DTYPES[args.dtype],
+                            progress=not args.quiet, recorder=rec, record_runs=args.rrd_runs)
+    kind = "shifted optimum" if args.shifted else "optimum at the origin"
+    print(f"Table 3 protocol: {args.runs} runs, population {args.pop}, {args.iters} generations, "
+          f"D = {args.dim}, {kind}, seed {args.seed}")
+    print(format_table(records))
+    if args.out:
+        write_json_atomic(args.out, records)
+        print(f"wrote {args.out}")
+    return 0

@@ -1,0 +1,52 @@
+"""Progress bars on stderr (tqdm) as a :class:`~torchiso.core.hooks.Monitor`.
+
+One bar may follow several runs (a study): give ``total`` and attach it to each. The status text
+(the current best) is read every :data:`POSTFIX_EVERY` generations only, since each read is a
+device-to-host copy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+POSTFIX_EVERY = 10
+
+
+class ProgressBar:
+    """A tqdm bar that advances by one per generation of every run it is attached to.
+
+    Args:
+        desc: the bar's label.
+        status: ``status(run) -> str``, shown beside the bar (e.g. the current best).
+        total: generations in all; default the ``iters`` of the first run attached.
+    """
+
+    def __init__(self, desc: str, status: Callable[[Any], str] | None = None,
+                 total: int | None = None) -> None:
+        self.desc = desc
+        self.status = status
+        self.total = total
+        self.bar: Any = None
+
+    def on_attach(self, run: Any) -> None:
+        if self.bar is None:
+            from tqdm.auto import tqdm
+
+            total = self.total if self.total is not None else getattr(run, "iters", None)
+            self.bar = tqdm(total=total, desc=self.desc, unit="gen", leave=False)
+
+    def on_generation(self, run: Any) -> None:
+        self.bar.update(1)
+        if self.status is not None and (run.generation == 1 or run.generation % POSTFIX_EVERY == 0):
+            self.bar.set_postfix_str(self.status(run))
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+    def __enter__(self) -> ProgressBar:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

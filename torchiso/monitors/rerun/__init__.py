@@ -1,0 +1,11 @@
+"""Rerun recordings, split by job: :mod:`.stream` (the file and its crash safety, batching),
+:mod:`.optimizer` (rows of any optimizer), :mod:`.recorder` (:class:`RerunRecorder`, which runs
+attach to), :mod:`.read` (reading files back). Importing this package does not import rerun; a
+recorder does when it is created."""
+
+from .read import read_properties, read_rows, read_static
+from .recorder import RerunRecorder
+from .stream import check_writable, partial_path, to_numpy
+
+__all__ = ["RerunRecorder", "check_writable", "partial_path", "read_properties", "read_rows",
+           "read_static", "to_numpy"]

@@ -1,0 +1,179 @@
+"""The Rerun stream of a recording and its crash safety; shared styling and column batching.
+
+The data go to ``<path>.partial`` while the run lasts; :func:`close_stream` sends what is held
+back and the layout, writes the RRD footer and renames the file to ``path``. It runs once: from
+the recorder's ``close``, from an ``atexit`` handler registered before Rerun's own, or when the
+recorder is garbage collected, so an exception or ``KeyboardInterrupt`` still leaves a complete
+recording (``rerun rrd verify`` accepts it) and ``path`` never holds a half-written file. Only a
+hard kill skips the rename: what was written is then in ``<path>.partial``, readable with
+``rerun.chunk.RrdReader(p).stream()`` (see :mod:`.read`).
+
+:class:`Columns` holds rows back and sends them as columns, one ``send_columns`` per entity, once a
+second: per-generation ``log`` calls (archetype conversion, one message per entity) would cost more
+than a planner's generation. Row producers (the UAV plan rows) register with it and queue their
+rows at each send.
+
+Rerun is imported only when a recorder is created (:func:`rerun_module`).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+
+from ...core.io import check_writable as check_output_path
+
+# Distinct colours for UAVs / algorithms (RGB), cycled.
+PALETTE: tuple[tuple[int, int, int], ...] = (
+    (230, 25, 75), (0, 130, 200), (60, 180, 75), (245, 130, 48), (145, 30, 180),
+    (70, 240, 240), (240, 50, 230), (210, 245, 60), (0, 128, 128), (170, 110, 40),
+)
+TOTAL_COLOR = (40, 40, 40)
+
+# Seconds between two sends of the held-back rows (see Columns).
+COLUMN_SECONDS = 1.0
+
+
+def rerun_module() -> Any:
+    import rerun
+
+    return rerun
+
+
+def to_numpy(x: Any, dtype: type = np.float64) -> np.ndarray:
+    """One host copy of a tensor (``.detach().cpu().numpy()``) or array-like, as ``dtype``."""
+    if isinstance(x, torch.Tensor):
+        x = x.detach().cpu().numpy()
+    return np.asarray(x, dtype=dtype)
+
+
+def color(i: int, alpha: int = 255) -> tuple[int, int, int, int]:
+    return (*PALETTE[i % len(PALETTE)], alpha)
+
+
+def check_writable(path: str | os.PathLike[str]) -> Path:
+    """``path`` as a ``Path`` if a recording can be written there, else a one-line error naming it.
+
+    The shared checks of :func:`torchiso.core.io.check_writable`, then a real write of the
+    ``.partial`` file the stream goes to (which catches what permission bits do not tell)."""
+    p = check_output_path(path, "cannot record to")
+    partial = partial_path(p)
+    try:
+        with open(partial, "wb"):
+            pass
+    except OSError as e:
+        raise OSError(e.errno, f"cannot record to {str(p)!r}: {e.strerror}") from None
+    return p
+
+
+def partial_path(path: Path) -> Path:
+    """Where a recording is streamed until it is closed."""
+    return path.with_name(path.name + ".partial")
+
+
+def close_stream(stream: Any, partial: Path, final: Path, final_blueprint: Callable[[], Any],
+                  columns: Columns | None = None) -> None:
+    """Send the held-back rows and the layout, flush, write the footer and move the file into
+    place (runs once)."""
+    try:
+        if columns is not None:
+            try:
+                columns.send()
+            except Exception as exc:  # e.g. the device failed: keep what was sent before
+                warnings.warn(f"recording {str(final)!r}: the last rows could not be written: {exc}",
+                              RuntimeWarning, stacklevel=2)
+        blueprint = final_blueprint()
+        if blueprint is not None:
+            stream.send_blueprint(blueprint, make_active=True, make_default=True)
+        stream.flush()
+    finally:
+        stream.disconnect()
+        if partial.exists():
+            os.replace(partial, final)
+
+
+def property_value(v: Any) -> Any:
+    if isinstance(v, torch.Tensor):
+        v = v.detach().cpu().tolist()
+    if isinstance(v, (bool, int, float, str)):
+        return v
+    if isinstance(v, (list, tuple)) and v and all(
+            isinstance(e, (int, float)) and not isinstance(e, bool) for e in v):
+        return list(v)
+    return str(v)
+
+
+class RowProducer(Protocol):
+    """What queues its held-back rows into :class:`Columns` at each send (the UAV plan rows)."""
+
+    def queue(self, cols: Columns) -> None: ...
+
+
+class Columns:
+    """Rows held back and sent as columns, one ``send_columns`` per entity (see the module
+    docstring). Sent once a second (:data:`COLUMN_SECONDS`), on the recorder's ``flush`` and on
+    close (also by the ``atexit`` handler and at garbage collection, which hold this object, not
+    the recorder).
+
+    Rows are added in blocks ``(generations (n,), elapsed (n,), values)``: scalars ``(n, k)``,
+    strips ``(n, m, points, 3)`` in display units (``m`` strips per row), text a list of ``n``
+    lines."""
+
+    def __init__(self, stream: Any, rr: Any, scale: np.ndarray) -> None:
+        self.stream, self.rr = stream, rr
+        self.scale = scale  # metres -> display units, (3,)
+        self.blocks: dict[str, tuple[str, list[tuple[Any, Any, Any]]]] = {}
+        self.producers: list[RowProducer] = []
+        self.last_send = time.perf_counter()
+
+    def add(self, entity: str, kind: str, gens: Any, elapsed: Any, values: Any) -> None:
+        self.blocks.setdefault(entity, (kind, []))[1].append((gens, elapsed, values))
+
+    def maybe_send(self, now: bool = False) -> None:
+        if now or time.perf_counter() - self.last_send >= COLUMN_SECONDS:
+            self.send()
+            if now:
+                self.stream.flush()
+
+    def send(self) -> None:
+        rr = self.rr
+        for producer in self.producers:
+            producer.queue(self)
+        blocks, self.blocks = self.blocks, {}
+        self.last_send = time.perf_counter()
+        for entity, (kind, parts) in blocks.items():
+            gens = np.concatenate([np.asarray(g, np.int64).reshape(-1) for g, _, _ in parts])
+            secs = np.concatenate([np.asarray(t, np.float64).reshape(-1) for _, t, _ in parts])
+            indexes = [rr.TimeColumn("generation", sequence=gens),
+                       rr.TimeColumn("elapsed", duration=secs)]
+            if kind == "scalars":
+                columns = rr.Scalars.columns(scalars=np.concatenate([v for _, _, v in parts]))
+            elif kind == "strips":
+                lengths = np.concatenate([np.full(len(v), v.shape[1]) for _, _, v in parts])
+                strips = np.concatenate([v.reshape(-1, *v.shape[2:]) for _, _, v in parts])
+                columns = rr.LineStrips3D.columns(strips=strips_array(strips)).partition(lengths)
+            else:
+                text = [line for _, _, v in parts for line in v]
+                columns = rr.TextLog.columns(text=text, level=["INFO"] * len(text))
+            self.stream.send_columns(entity, indexes=indexes, columns=columns)
+
+
+def strips_array(strips: np.ndarray) -> Any:
+    """``(m, points, 3)`` equal-length strips as a Rerun ``LineStrip3D`` Arrow array (built
+    directly: Rerun's own conversion loops over the strips in Python)."""
+    import pyarrow as pa
+    import rerun.components as rrc
+
+    dtype = rrc.LineStrip3DBatch._ARROW_DATATYPE
+    m, points = strips.shape[:2]
+    inner = pa.FixedSizeListArray.from_arrays(
+        pa.array(np.ascontiguousarray(strips, np.float32).reshape(-1)), type=dtype.value_type)
+    offsets = pa.array(np.arange(0, (m + 1) * points, points, dtype=np.int32))
+    return pa.ListArray.from_arrays(offsets, inner, type=dtype)

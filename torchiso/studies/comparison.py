@@ -1,0 +1,154 @@
+"""The comparison study of paper §3.3 (Figs. 14-15): algorithms side by side on one scenario.
+
+Each algorithm plans the scenario ``runs`` times (30), the runs being one batched tensor
+``(runs, U, N, D)``; all algorithms share the seed. Per algorithm: the mean over runs of the fleet
+cost after each generation (Fig. 14), every run's final cost (the distribution of Fig. 15), mean,
+std, best, worst, the share of runs whose plan passes the dense feasibility check, the rank by mean
+final cost, and a two-sided Mann-Whitney U test of its final costs against ISO's.
+
+§3.3's settings: population 50 per UAV, 150 generations, PSO inertia 0.96 -> 0.2 (``w_max``), DE
+scaling factor in [0.2, 0.6], mutation rate 0.5, crossover 0.6 (the DE defaults).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import torch
+
+from ..algorithms.registry import get_algorithm
+from ..monitors.progress import ProgressBar
+from ..uav.feasibility import check_plan
+from ..uav.planner import Planner
+from ..uav.problem import PlanningProblem
+from ..uav.scenario import Scenario
+from .stats import mann_whitney_u
+
+DEFAULT_ALGORITHMS = ("iso", "so", "pso", "de", "gwo", "igwo", "cgwo")
+STUDY_PARAMS: dict[str, dict[str, Any]] = {"pso": {"w_max": 0.96, "w_min": 0.2}}
+
+
+def run_comparison(
+    scenario: Scenario,
+    algorithms: Sequence[str] = DEFAULT_ALGORITHMS,
+    *,
+    runs: int = 30,
+    iters: int = 150,
+    pop_size: int = 50,
+    seed: int = 0,
+    device: torch.device | str | None = None,
+    dtype: torch.dtype = torch.float32,
+    params: Mapping[str, Mapping[str, Any]] | None = None,
+    progress: bool = False,
+    compile: bool = False,
+    recorder: Any = None,
+    record_runs: bool = False,
+) -> dict[str, Any]:
+    """Run the study; returns a JSON-ready dict (see the module docstring).
+
+    ``recorder`` (a :class:`~torchiso.monitors.rerun.RerunRecorder`) receives each algorithm's cost
+    curve (the mean over runs; every run too with ``record_runs``) under ``/curves/compare``.
+    """
+    for name, value in (("runs", runs), ("iters", iters), ("pop_size", pop_size)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    names = [get_algorithm(a).name for a in algorithms]
+    per_alg = {**STUDY_PARAMS, **(params or {})}
+    bar = ProgressBar("compare", total=len(names) * iters) if progress else None
+    problem = PlanningProblem(scenario, device=device, dtype=dtype)
+    out: dict[str, Any] = {}
+    try:
+        for alg in names:
+            planner = Planner(problem, alg, pop_size, iters, runs=runs, seed=seed, compile=compile,
+                              **per_alg.get(alg, {}))
+            if bar is not None:
+                bar.status = lambda p, alg=alg: f"{alg} mean={p.cost.total.mean().item():.4g}"
+                planner.attach(bar)
+            start = time.perf_counter()
+            result = planner.run()
+            seconds = time.perf_counter() - start
+            finals = result.cost.total.double().cpu()
+            if recorder is not None:
+                recorder.log_curves(scenario.name or "compare",
+                                    {alg: result.history.double().cpu().T}, runs=record_runs)
+            feas = [check_plan(scenario, result.paths[k])["feasible"] for k in range(runs)]
+            out[alg] = {
+                "params": dict(planner.optimizer.params),
+                "curve": result.history.double().mean(dim=-1).cpu().tolist(),
+                "finals": finals.tolist(),
+                "mean": finals.mean().item(),
+                "std": finals.std().item() if runs > 1 else 0.0,
+                "best": finals.min().item(),
+                "worst": finals.max().item(),
+                "median": finals.median().item(),
+                "feasible_share": sum(feas) / runs,
+                "seconds": seconds,
+                "evaluations_per_uav": result.evaluations,
+                "interrupted": result.interrupted,
+            }
+    finally:
+        if bar is not None:
+            bar.close()
+    means = {a: r["mean"] if not math.isnan(r["mean"]) else math.inf for a, r in out.items()}
+    for a, r in out.items():
+        r["rank"] = 1 + sum(m < means[a] for m in means.values())
+        if "iso" in out and a != "iso":
+            u, p = mann_whitney_u(r["finals"], out["iso"]["finals"])
+            r["vs_iso"] = {"U": u, "p_value": p,
+                           "iso_lower_median": out["iso"]["median"] < r["median"]}
+    return {
+        "scenario": scenario.name,
+        "settings": {"runs": runs, "iters": iters, "pop_size": pop_size, "seed": seed,
+                     "device": str(device or "cpu"), "dtype": str(dtype).replace("torch.", "")},
+        "algorithms": out,
+    }
+
+
+def format_comparison(study: dict[str, Any]) -> str:
+    """The comparison table: one row per algorithm, best mean first."""
+    algs = sorted(study["algorithms"].items(), key=lambda kv: kv[1]["rank"])
+    s = study["settings"]
+    lines = [f"{study['scenario']}: {s['runs']} runs x {s['iters']} generations, population "
+             f"{s['pop_size']} per UAV, seed {s['seed']}",
+             f"{'rank':>4}  {'alg':<5} {'mean':>9} {'std':>9} {'best':>9} {'worst':>9} "
+             f"{'feasible':>8} {'p vs ISO':>9} {'seconds':>8}"]
+    for a, r in algs:
+        p = r.get("vs_iso", {}).get("p_value")
+        lines.append(
+            f"{r['rank']:>4}  {a.upper():<5} {r['mean']:>9.4f} {r['std']:>9.4f} {r['best']:>9.4f} "
+            f"{r['worst']:>9.4f} {100 * r['feasible_share']:>7.0f}% "
+            f"{'—' if p is None else f'{p:.2g}':>9} {r['seconds']:>8.1f}")
+    return "\n".join(lines)
+
+
+def plot_comparison(study: dict[str, Any], path: str) -> None:
+    """Figs. 14-15 side by side in one PNG (needs matplotlib: ``pip install torchiso[plots]``)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise RuntimeError(
+            "--plot needs matplotlib: pip install 'torchiso[plots]'") from None
+    algs = list(study["algorithms"])
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
+    for a in algs:
+        curve = study["algorithms"][a]["curve"]
+        ax1.plot(range(1, len(curve) + 1), curve, label=a.upper(), lw=2 if a == "iso" else 1.2)
+    ax1.set_xlabel("generation")
+    ax1.set_ylabel("mean fleet cost (eq. 4)")
+    ax1.set_title(f"Average cost convergence ({study['settings']['runs']} runs)")
+    ax1.legend()
+    ax1.grid(alpha=0.3)
+    ax2.boxplot([study["algorithms"][a]["finals"] for a in algs], tick_labels=[a.upper() for a in algs])
+    ax2.set_ylabel("final fleet cost")
+    ax2.set_title("Distribution of the final cost")
+    ax2.grid(alpha=0.3, axis="y")
+    fig.suptitle(study["scenario"])
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,168 @@
+"""The planning problem: a :class:`~torchiso.uav.scenario.Scenario` evaluated on one device and dtype.
+
+:class:`PlanningProblem` is built from a scenario (data) and holds everything that evaluates it:
+the terrain surface (eqs. 1-3), the cost parameters of eq. (4) (the normalisation ``k_i``, the
+weights, the threat cones of eqs. 8-10, the speed range of eqs. 11-12), the decision-vector
+encoding (§1.1), and the functions the planner, the recorder and a user call:
+
+- :meth:`evaluate` — the fleet cost of eq. (4) of paths ``(*batch, U, n+2, 3)``;
+- :meth:`objective` — the fleet total of decision vectors ``(*batch, U, D)``;
+- :meth:`single_costs` — each individual's single-path cost (eq. 4 without the coupling term);
+- :meth:`fleet_fitness` — the co-evolution fitness of §2.3 (Fig. 5);
+- :meth:`contributions` — the weighted terms of eq. (4), which add up to the total.
+
+Tensors given to it must be on its device and dtype (a one-line error says otherwise).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from .cost import CostBreakdown, CostParams, PathTerms, evaluate, fleet_totals, normalisation, path_terms
+from .encoding import FreeEncoding, PlaneEncoding
+from .scenario import Scenario
+from .terrain import AnalyticSurface
+
+Encoding = PlaneEncoding | FreeEncoding
+
+TERMS = ("fuel", "angle", "height", "threat")
+
+
+def cost_params(scenario: Scenario, device: torch.device, dtype: torch.dtype,
+                surface: AnalyticSurface) -> CostParams:
+    """The scenario's :class:`~torchiso.uav.cost.CostParams` on ``device``/``dtype``."""
+    sc = scenario
+    widest = max((p.height / sc.tan_theta for p in sc.terrain.peaks), default=0.0)
+    scales = normalisation([u.start for u in sc.uavs], [u.target for u in sc.uavs],
+                           n_waypoints=sc.n_waypoints, samples=sc.samples_per_segment,
+                           z_max_m=sc.space[2], cone_reach_m=widest + sc.d_t_min)
+    return CostParams(
+        safe_alt=torch.tensor([u.safe_altitude for u in sc.uavs], dtype=dtype, device=device),
+        scale=torch.tensor(scales, dtype=dtype, device=device),
+        weights=tuple(float(w) for w in sc.weights),  # type: ignore[arg-type]
+        peak_h=surface.peak_h,
+        peak_xy=surface.peak_xy,
+        cot_theta=1.0 / sc.tan_theta,
+        d_t_min=float(sc.d_t_min),
+        samples=int(sc.samples_per_segment),
+        v_min=float(sc.v_min),
+        v_max=float(sc.v_max),
+        clearance_m=float(sc.clearance_m),
+        n_points=sc.n_points,
+    )
+
+
+class PlanningProblem:
+    """A scenario on ``device``/``dtype``: its surface, cost parameters and encoding.
+
+    Args:
+        scenario: the data.
+        encoding: decision vectors -> paths (default :class:`~torchiso.uav.encoding.PlaneEncoding`
+            of the scenario).
+        device, dtype: where and in what precision it is evaluated (default CPU, float32).
+    """
+
+    def __init__(self, scenario: Scenario, *, encoding: Encoding | None = None,
+                 device: torch.device | str | None = None, dtype: torch.dtype = torch.float32) -> None:
+        if not isinstance(scenario, Scenario):
+            raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+        if not dtype.is_floating_point:
+            raise ValueError(f"dtype must be a floating-point dtype, got {dtype}")
+        self.scenario = scenario
+        self.device = torch.device(device) if device is not None else torch.device("cpu")
+        self.dtype = dtype
+        self.encoding = PlaneEncoding(scenario) if encoding is None else encoding
+        if self.encoding.scenario is not scenario:
+            raise ValueError("encoding: built for another scenario")
+        self.surface = self.encoding.surface(self.device, dtype)
+        self.params = cost_params(scenario, self.device, dtype, self.surface)
+
+    # --- shapes -------------------------------------------------------------------------------
+    @property
+    def n_uavs(self) -> int:
+        return self.scenario.n_uavs
+
+    @property
+    def dim(self) -> int:
+        """``D``, decision variables per UAV."""
+        return self.encoding.dim
+
+    def bounds(self) -> tuple[Tensor, Tensor]:
+        """Per-UAV box ``lower, upper (U, D)``."""
+        return self.encoding.bounds(self.device, self.dtype)
+
+    def _check(self, name: str, t: Tensor) -> None:
+        d = t.device
+        same = d.type == self.device.type and (d.index is None or self.device.index is None
+                                               or d.index == self.device.index)
+        if not same or t.dtype != self.dtype:
+            raise ValueError(f"{name}: on {t.device} {t.dtype}, the problem on {self.device} "
+                             f"{self.dtype} (build a PlanningProblem for that device and dtype)")
+
+    # --- decoding -------------------------------------------------------------------------------
+    def decode(self, x: Tensor) -> Tensor:
+        """``x (*batch, U, D)`` -> paths ``(*batch, U, n+2, 3)`` metres."""
+        return self.encoding.decode(x)
+
+    def decode_population(self, x: Tensor) -> Tensor:
+        """``x (*batch, U, N, D)`` -> paths ``(*batch, U, N, n+2, 3)`` metres."""
+        return self.encoding.decode_population(x)
+
+    def _decoded(self, x: Tensor, population: bool) -> tuple[Tensor, Tensor | None]:
+        """``(paths, ground)``: the terrain heights under the waypoints from encodings that return
+        them, else None (path_terms then computes them)."""
+        decode = self.encoding.decode_population if population else self.encoding.decode
+        if getattr(self.encoding, "returns_ground", False):
+            return decode(x, with_ground=True)
+        return decode(x), None
+
+    # --- cost -----------------------------------------------------------------------------------
+    def path_terms(self, paths: Tensor, uav: int | None = None, uav_dim: int = -1) -> PathTerms:
+        """Single-path terms; see :func:`torchiso.uav.cost.path_terms`."""
+        self._check("paths", paths)
+        return path_terms(paths, self.params, self.surface, uav=uav, uav_dim=uav_dim)
+
+    def evaluate(self, paths: Tensor) -> CostBreakdown:
+        """Fleet cost of eq. (4) for paths ``(*batch, U, n+2, 3)`` (metres)."""
+        self._check("paths", paths)
+        return evaluate(paths, self.params, self.surface)
+
+    def objective(self, x: Tensor) -> Tensor:
+        """Fleet total ``(*batch,)`` of decision vectors ``x (*batch, U, D)``."""
+        return self.evaluate(self.decode(x)).total
+
+    def single_costs(self, x: Tensor) -> Tensor:
+        """Each individual's single-path cost (eq. 4 without ``J_coop``), ``x (*batch, U, N, D)``
+        -> ``(*batch, U, N)``."""
+        self._check("x", x)
+        paths, ground = self._decoded(x, population=True)
+        return path_terms(paths, self.params, self.surface, uav_dim=-2, ground=ground).single
+
+    def fleet_fitness(self, x: Tensor, representatives: Tensor) -> Tensor:
+        """Co-evolution fitness (§2.3, Fig. 5): individual ``i`` of UAV ``u`` in ``x (*batch, U, N,
+        D)`` scored by the fleet total of it flown with ``representatives (*batch, U, D)`` of the
+        other UAVs; ``(*batch, U, N)``. Each path is evaluated once (no ``U x N x U`` fleets)."""
+        self._check("x", x)
+        # the decoding's terrain heights under the waypoints serve eq. (7) too
+        paths, ground = self._decoded(x, population=True)
+        own = path_terms(paths, self.params, self.surface, uav_dim=-2, ground=ground)
+        paths, ground = self._decoded(representatives, population=False)
+        rep = path_terms(paths, self.params, self.surface, uav_dim=-1, ground=ground)
+        return fleet_totals(own, rep, self.params)
+
+    def contributions(self, cost: CostBreakdown) -> dict[str, Tensor]:
+        """``w_i k_i J_i`` averaged over the UAVs for the four path terms, and ``w5 J_coop``:
+        ``name -> (*batch,)``, adding up to ``cost.total`` (without a collision penalty)."""
+        w, scale = self.params.weights, self.params.scale.to(cost.total)
+        out = {name: (w[i] * scale[:, i] * getattr(cost, name)).mean(-1)
+               for i, name in enumerate(TERMS)}
+        out["coop"] = w[4] * cost.coop
+        return out
+
+    def __repr__(self) -> str:
+        return (f"PlanningProblem({self.scenario.name or 'scenario'!r}, U={self.n_uavs}, "
+                f"D={self.dim}, {self.device}, {str(self.dtype).replace('torch.', '')})")
+
+
+__all__ = ["TERMS", "PlanningProblem", "cost_params"]
