@@ -209,7 +209,6 @@ def test_de_rejects_bad_params():
 
 # --- IGWO ------------------------------------------------------------------------------------
 def test_igwo_neighbourhood_hand_example():
-    opt = IGWO(-10.0, 10.0, 4, dim=2, seed=0, dtype=torch.float64)
     x = torch.tensor([[0.0, 0.0], [1.0, 0.0], [0.0, 3.0], [4.0, 4.0]], dtype=torch.float64)
     # radii 1.5, 0.5, 3.0, 6.0 (distance from each wolf to its GWO candidate)
     x_gwo = x + torch.tensor([[1.5, 0.0], [0.0, 0.5], [3.0, 0.0], [0.0, -6.0]],

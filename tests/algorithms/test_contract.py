@@ -97,9 +97,13 @@ def test_state_dict_resume_is_exact(alg, device):
     run(fresh, 5)
     assert torch.equal(full.best_x, fresh.best_x)
     assert torch.equal(full.history, fresh.history)
+    theirs = fresh.state.tensors()
     for name, value in full.state.tensors().items():
-        other = getattr(fresh.state, name)
-        assert (value is None and other is None) or torch.equal(value, other), name
+        other = theirs[name]
+        if value is None:
+            assert other is None, name
+        else:  # bit for bit, NaN where NaN (CMA-ES keeps NaN for "no history yet")
+            torch.testing.assert_close(value, other, rtol=0, atol=0, equal_nan=True, msg=name)
     assert full.evaluations == fresh.evaluations
 
 

@@ -7,6 +7,7 @@ from ..core.optimizer import Optimizer
 from .evolution.de import DE
 from .sheep.iso import ISO
 from .sheep.so import SO
+from .strategies.cmaes import CMAES, SepCMAES
 from .swarm.pso import PSO
 from .wolves.cgwo import CGWO
 from .wolves.gwo import GWO
@@ -15,7 +16,10 @@ from .wolves.igwo import IGWO
 #: The seven algorithms of the paper's studies, in the order of its tables.
 PAPER_ALGORITHMS: tuple[type[Optimizer], ...] = (ISO, SO, GWO, PSO, DE, IGWO, CGWO)
 
-ALGORITHMS: dict[str, type[Optimizer]] = {cls.name: cls for cls in PAPER_ALGORITHMS}
+#: The field's reference evolution strategy, for the studies' anchors.
+ANCHOR_ALGORITHMS: tuple[type[Optimizer], ...] = (CMAES, SepCMAES)
+
+ALGORITHMS: dict[str, type[Optimizer]] = {cls.name: cls for cls in (*PAPER_ALGORITHMS, *ANCHOR_ALGORITHMS)}
 
 
 def register(cls: type[Optimizer]) -> type[Optimizer]:

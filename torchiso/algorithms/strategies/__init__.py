@@ -1,0 +1,1 @@
+"""Evolution strategies: CMA-ES (full and separable covariance, IPOP restarts)."""
