@@ -19,7 +19,7 @@ import torch
 
 from ..algorithms.registry import get_algorithm
 from ..monitors.progress import ProgressBar
-from ..problems.benchmarks import get_function, shift_vector, shifted
+from ..problems.benchmarks import FUNCTIONS, get_function, shift_vector, shifted
 from ..workflows.minimize import minimize
 
 
@@ -52,9 +52,12 @@ def run_study(
     bar = ProgressBar("bench", total=len(algos) * len(fns) * iters) if progress else None
     records: list[dict[str, Any]] = []
     try:
-        for k, fn in enumerate(fns):
+        for fn in fns:
             objective = fn.fn
             if shifted_optimum:
+                # seeded by the function's place in Table 1, not in the list asked for, so that
+                # a function has the same optimum whichever others run with it
+                k = list(FUNCTIONS).index(fn.name)
                 offset = shift_vector(fn, dim, seed + 1000 + k, device=device,
                                       dtype=dtype or torch.get_default_dtype())
                 objective = shifted(fn, offset)
