@@ -53,7 +53,7 @@ def test_compare_bad_input(argv, needle, capsys):
 
 
 def test_compare_records_curves(tmp_path):
-    from torchiso.uav.recording import read_rows
+    from torchiso.monitors.rerun import read_rows
 
     rrd = tmp_path / "c.rrd"
     assert main(["compare", "--case", "1", "--algorithms", "iso,gwo", "--runs", "2", "--iters",

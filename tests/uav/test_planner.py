@@ -7,8 +7,8 @@ import torch
 
 import torchiso
 from torchiso.cli import main
-from torchiso.uav import Scenario
-from torchiso.uav.planner import Planner, plan, term_contributions
+from torchiso.uav import PlanningProblem, Scenario
+from torchiso.uav.planner import Planner, plan
 from torchiso.uav.report import format_plan, plan_record
 
 
@@ -20,7 +20,8 @@ def case1():
 def test_coevolution_shapes(case1, device):
     p = Planner(case1, "iso", 8, 5, runs=2, seed=0, device=device)
     r = p.run()
-    u, d = case1.n_uavs, p.encoding.bounds()[0].shape[-1]
+    u, d = case1.n_uavs, p.problem.encoding.bounds()[0].shape[-1]
+    assert d == p.problem.dim
     assert p.optimizer.ask().shape == (2, u, 8, d)
     assert r.best_x.shape == (2, u, d)
     assert r.paths.shape == (2, u, case1.n_points, 3)
@@ -28,6 +29,10 @@ def test_coevolution_shapes(case1, device):
     assert r.cost.total.shape == (2,)
     # the runs are independent
     assert not torch.equal(r.best_x[0], r.best_x[1])
+    assert r.problem is p.problem and r.scenario is case1
+    assert p.population().shape == (2, u, 8, d)
+    assert torch.equal(p.population(3), p.optimizer.state.x[..., :3, :])
+    assert p.population_paths(3).shape == (2, u, 3, case1.n_points, 3)
 
 
 def test_paths_start_and_end_at_the_fixed_points(case1, device):
@@ -44,16 +49,21 @@ def test_fitness_is_the_fleet_cost_with_the_representatives(case1, device):
     p.run()
     reps = p.best_x
     # the stored best of each sub-population is the fleet cost of the representatives' fleet
-    fleet = case1.evaluate(p.encoding.decode(reps)).total
+    pr = p.problem
+    assert pr.dtype == torch.float64 and pr.device.type == device.type
+    fleet = pr.evaluate(pr.encoding.decode(reps)).total
     torch.testing.assert_close(p.cost.total, fleet)
-    fresh = case1.fleet_fitness(reps.unsqueeze(-2), reps).squeeze(-1)
+    fresh = pr.fleet_fitness(reps.unsqueeze(-2), reps).squeeze(-1)
     torch.testing.assert_close(fresh, fleet.expand_as(fresh))
 
 
 def test_contributions_add_up_to_the_total(case1, device):
     p = Planner(case1, "iso", 6, 3, seed=0, dtype=torch.float64, device=device)
     p.run()
-    parts = term_contributions(case1, p.cost)
+    parts = p.problem.contributions(p.cost)
+    assert set(parts) == {"fuel", "angle", "height", "threat", "coop"}
+    assert all(torch.equal(a, b) for a, b in zip(p.contributions().values(), parts.values(),
+                                                 strict=True))
     torch.testing.assert_close(sum(parts.values()), p.cost.total)
 
 
@@ -62,6 +72,37 @@ def test_every_algorithm_drives_the_planner(case1, alg):
     r = plan(case1, alg, 6, 4, seed=0)
     assert torch.isfinite(r.cost.total).all()
     assert r.history.shape == (4,)
+
+
+def test_planner_takes_a_problem(case1, device):
+    pr = PlanningProblem(case1, dtype=torch.float64, device=device)
+    p = Planner(pr, "iso", 6, 3, seed=2)
+    assert p.problem is pr and p.scenario is case1
+    r = p.run()
+    assert r.problem is pr and r.paths.dtype == torch.float64
+    # the same run from the scenario builds an equal problem
+    q = plan(case1, "iso", 6, 3, seed=2, dtype=torch.float64, device=device)
+    assert torch.equal(r.best_x, q.best_x)
+    torch.testing.assert_close(r.cost.total, pr.evaluate(pr.decode(r.best_x)).total)
+    with pytest.raises(ValueError, match="dtype"):
+        Planner(pr, "iso", 6, 3, dtype=torch.float32)
+
+
+def test_hook_handles(case1):
+    p = Planner(case1, "iso", 6, 5, seed=0)
+    seen = []
+    handle = p.register_generation_hook(lambda planner: seen.append(planner.generation))
+    p.step()
+    p.step()
+    handle.remove()
+    p.step()
+    assert seen == [1, 2]
+    # calling the handle (the 0.1 API) still removes it, with a DeprecationWarning
+    again = p.register_generation_hook(lambda planner: seen.append(planner.generation))
+    with pytest.warns(DeprecationWarning, match="remove"):
+        again()
+    p.step()
+    assert seen == [1, 2]
 
 
 def test_same_seed_same_plan(case1, device):
@@ -79,9 +120,11 @@ def test_ctrl_c_returns_the_partial_plan_marked(case1):
         if planner.generation == 4:
             raise KeyboardInterrupt
 
-    p.register_generation_hook(stop)
+    handle = p.register_generation_hook(stop)
     r = p.run()
     assert r.interrupted and r.history.shape == (4,)
+    handle.remove()  # the hook is gone: the run goes on to the end
+    assert p.run().history.shape == (50,)
     rec = plan_record(r, case=1)
     assert rec["interrupted"] is True and rec["generations"] == 4
     assert "INTERRUPTED" in format_plan(rec)

@@ -9,7 +9,7 @@ import pytest
 from torchiso.uav import Scenario, ScenarioError, default_safe_altitudes
 from torchiso.uav.scenario import UAV
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "experiments" / "scenario_example.toml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "scenario_example.toml"
 
 
 def base_dict():
@@ -210,3 +210,32 @@ def test_file_errors(tmp_path):
     p.write_text(json.dumps(d))
     with pytest.raises(ScenarioError, match="^weights"):
         Scenario.from_file(p)
+
+
+def test_clearance_round_trip_and_validation():
+    assert Scenario.paper_case(1).clearance_m == 10.0  # the default
+    assert Scenario.paper_case(1).to_dict()["clearance_m"] == 10.0
+    d = base_dict()
+    d["clearance_m"] = 25.0
+    sc = Scenario.from_dict(d)
+    assert sc.clearance_m == 25.0 and sc.to_dict()["clearance_m"] == 25.0
+    assert Scenario.from_dict(sc.to_dict()) == sc
+    d["clearance_m"] = 0.0  # no margin is allowed
+    assert Scenario.from_dict(d).clearance_m == 0.0
+    for bad in (-1.0, 500.0, 900.0, float("nan")):
+        d["clearance_m"] = bad
+        assert repr(bad) in _raises(d, "clearance_m")
+    d["clearance_m"] = "10"
+    _raises(d, "clearance_m")
+    with pytest.raises(ScenarioError, match="^clearance_m"):
+        Scenario.paper_case(1, clearance_m=-5.0)
+
+
+def test_scenario_is_data_only():
+    sc = Scenario.paper_case(1)
+    for name in ("encoding", "evaluate", "path_terms", "fleet_fitness", "objective"):
+        with pytest.raises(AttributeError, match="PlanningProblem") as info:
+            getattr(sc, name)
+        assert "\n" not in str(info.value)
+    with pytest.raises(AttributeError, match="no attribute"):
+        sc.no_such_thing  # noqa: B018

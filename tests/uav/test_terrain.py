@@ -8,7 +8,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from torchiso.uav.terrain import PAPER_PEAKS, Peak, Terrain
+from torchiso.uav.terrain import PAPER_PEAKS, AnalyticSurface, Peak, Terrain
 
 A, B, C, D, E, F, G = 0.1, 0.01, 1.0, 0.1, 0.2, 0.4, 0.02
 TABLE4 = [  # height m, centre km, slope km
@@ -87,7 +87,7 @@ def test_broadcasting_and_dtypes(device):
 
 
 def test_base_is_of_order_one_metre():
-    t = Terrain.paper()
+    t = Terrain.paper().surface(dtype=torch.float64)
     g = torch.linspace(0, 100_000, 201, dtype=torch.float64)
     z1 = t.base(g[:, None], g[None, :])
     assert -3.0 < z1.min().item() < 0.0 < z1.max().item() < 3.0
@@ -97,7 +97,10 @@ def test_custom_peaks_and_no_peaks():
     flat = Terrain(peaks=())
     x = torch.tensor([10_000.0, 20_000.0], dtype=torch.float64)
     # eq. (3) with an empty sum z2 = 0
-    assert torch.equal(flat.height(x, x), flat.base(x, x).clamp(min=0.0))
+    surface = flat.surface(dtype=torch.float64)
+    assert surface.peak_h.shape == (0,) and surface.peak_xy.shape == (0, 2)
+    assert torch.equal(flat.height(x, x), surface.base(x, x).clamp(min=0.0))
+    assert torch.equal(surface.height(x, x), flat.height(x, x))
     one = Terrain.from_peaks([Peak(200.0, (10_000.0, 10_000.0), (5.0, 5.0))])
     assert one.height(x[:1], x[:1]).item() == pytest.approx(200.0, abs=1e-9)
     assert len(PAPER_PEAKS) == 6
@@ -107,20 +110,22 @@ def test_custom_peaks_and_no_peaks():
 @given(st.floats(0, 100), st.floats(0, 100))
 def test_z_is_max_of_parts(x_km, y_km):
     t = Terrain.paper()
+    s = t.surface(dtype=torch.float64)
     x = torch.tensor(x_km * 1e3, dtype=torch.float64)
     y = torch.tensor(y_km * 1e3, dtype=torch.float64)
     z = t.height(x, y)
-    assert z >= t.base(x, y) and z >= t.peaks_height(x, y)
+    assert z >= s.base(x, y) and z >= s.peaks_height(x, y)
     assert z.item() == pytest.approx(z_numpy(x_km, y_km), rel=1e-9, abs=1e-9)
 
 
 def test_peaks_from_offsets_and_inputs_untouched(device):
-    t = Terrain.paper()
+    t = Terrain.paper().surface(device, torch.float64)
     g = torch.Generator().manual_seed(0)
     x = (torch.rand(40, 11, generator=g, dtype=torch.float64) * 100_000).to(device)
     y = (torch.rand(40, 11, generator=g, dtype=torch.float64) * 100_000).to(device)
     x0, y0 = x.clone(), y.clone()
-    _, centres, _ = t.peak_tensors(device, torch.float64)
+    _, centres, _ = Terrain.paper().peak_tensors(device, torch.float64)
+    assert torch.equal(centres, t.peak_xy)
     col = (-1, 1, 1)
     dx, dy = x - centres[:, 0].view(col), y - centres[:, 1].view(col)
     d2 = (dx * dx).addcmul_(dy, dy)  # as the threat samples compute it
@@ -138,6 +143,8 @@ def test_anisotropic_peaks_use_the_offsets(device):
     t = Terrain.from_peaks([Peak(200.0, (30_000.0, 40_000.0), (6.0, 12.0)),
                             Peak(120.0, (70_000.0, 60_000.0), (10.0, 10.0))])
     assert not t.isotropic
+    t = t.surface(device, torch.float64)
+    assert not t.isotropic
     x = torch.tensor([30_000.0, 36_000.0, 30_000.0, 70_000.0], dtype=torch.float64, device=device)
     y = torch.tensor([40_000.0, 40_000.0, 52_000.0, 60_000.0], dtype=torch.float64, device=device)
     # one e-folding length along x (6 km) and along y (12 km) from the first summit
@@ -151,3 +158,22 @@ def test_anisotropic_peaks_use_the_offsets(device):
                                          rel=1e-12)
     with pytest.raises(ValueError, match="not isotropic"):
         t.peaks_from_squared_distance(torch.zeros(2, 3, dtype=torch.float64, device=device))
+
+
+def test_surface_holds_the_tensors(device):
+    t = Terrain.paper()
+    assert not hasattr(t, "_cache")  # the terrain is data; the surface holds the tensors
+    s = t.surface(device, torch.float64)
+    assert isinstance(s, AnalyticSurface) and s.terrain is t
+    assert s.peak_h.device.type == device.type and s.peak_h.dtype == torch.float64
+    assert s.peak_h.tolist() == [float(row[0]) for row in TABLE4]
+    assert s.peak_xy.tolist() == [[1000.0 * row[1], 1000.0 * row[2]] for row in TABLE4]
+    assert s.peak_slope_m.tolist() == [[1000.0 * row[3], 1000.0 * row[4]] for row in TABLE4]
+    assert s.exponent_scale.tolist() == pytest.approx([-1.0 / (1000.0 * row[3]) ** 2 for row in TABLE4])
+    h, xy, slope = t.peak_tensors(device, torch.float64)
+    assert torch.equal(h, s.peak_h) and torch.equal(xy, s.peak_xy) and torch.equal(slope, s.peak_slope_m)
+    x = torch.tensor([1000.0, 56_000.0], dtype=torch.float64, device=device)
+    y = torch.tensor([1000.0, 82_000.0], dtype=torch.float64, device=device)
+    assert s.height(x, y).cpu().tolist() == pytest.approx([z_numpy(1, 1), z_numpy(56, 82)],
+                                                          rel=1e-12)
+    torch.testing.assert_close(s.height(x, y), t.height(x, y), rtol=0, atol=0)

@@ -1,0 +1,33 @@
+"""The compiled co-evolution fitness gives the values of the eager one."""
+
+import warnings
+
+import pytest
+import torch
+
+from torchiso.core.box import Box
+from torchiso.core.compile import maybe_compile
+from torchiso.uav import PlanningProblem, Scenario
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_compiled_fleet_fitness_equals_eager(dtype, device):
+    sc = Scenario.paper_case(3)
+    pr = PlanningProblem(sc, dtype=dtype, device=device)
+    box = Box(*pr.bounds())  # one box per UAV
+    g = torch.Generator(device=device).manual_seed(0)
+    x = box.uniform(40, g)  # (U, 40, D)
+    reps = box.uniform(1, g).squeeze(-2)  # (U, D)
+    eager = pr.fleet_fitness(x, reps)
+    torch._dynamo.reset()
+    with warnings.catch_warnings(record=True) as caught:
+        # torch's own DeprecationWarnings while compiling are not errors here (the suite may run
+        # with -W error::DeprecationWarning), and a fallback to eager is seen, not compared
+        warnings.simplefilter("always")
+        fn = maybe_compile(pr.fleet_fitness, True, dynamic=False)
+        compiled = fn(x, reps)
+    if any("running eagerly" in str(w.message) for w in caught):
+        pytest.skip("torch.compile has no working backend here")
+    tol = dict(rtol=1e-5, atol=1e-6) if dtype == torch.float32 else dict(rtol=1e-10, atol=1e-12)
+    torch.testing.assert_close(compiled, eager, **tol)
+    torch._dynamo.reset()
