@@ -71,7 +71,7 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
-from .terrain import AnalyticSurface, Terrain
+from .terrain import AnalyticSurface, Terrain, wants_grad
 
 __all__ = [
     "CostBreakdown",
@@ -100,6 +100,10 @@ __all__ = [
 
 COLLISION_STEP = 1.0
 COLLISION_SCALE_M = 1000.0
+#: The smooth cost for gradients (``smooth=True``): no step, depth counted at ``1 / SMOOTH_SCALE_M``
+#: per metre, below ``SMOOTH_MARGIN_M`` more clearance than the shipped cost asks.
+SMOOTH_SCALE_M = 1.0
+SMOOTH_MARGIN_M = 0.01
 
 
 class PathTerms(NamedTuple):
@@ -253,6 +257,8 @@ def _sample_terms(
     x = torch.addcmul(a[..., 0:1], d[..., 0:1], frac)
     y = torch.addcmul(a[..., 1:2], d[..., 1:2], frac)
     z = torch.addcmul(a[..., 2:3], d[..., 2:3], frac)
+    if wants_grad(x, y, z):
+        return _sample_terms_differentiable(x, y, z, cones, terrain, margin)
     col = (-1, 1, 1, 1)
     zero = p.new_zeros(p.shape[0])
     threat, dx, dy, z2 = zero, None, None, None
@@ -284,6 +290,30 @@ def _sample_terms(
         z2 = terrain.peaks_height(x, y) if dx is None else terrain.peaks_from_offsets(dx, dy)
     ground = torch.maximum(terrain.base(x, y), z2)
     underground = ground.add_(margin).sub_(z).relu_().sum((1, 2))
+    return torch.stack([threat, underground])
+
+
+def _sample_terms_differentiable(
+    x: Tensor, y: Tensor, z: Tensor, cones: tuple[Tensor, Tensor, float, float] | None,
+    terrain: AnalyticSurface | None, margin: float,
+) -> Tensor:
+    """:func:`_sample_terms` out of place, for autograd: the same formulas on the samples
+    ``x, y, z (b, S, m)`` (the horizontal distance floored at 1 nm, where its gradient is
+    undefined)."""
+    col = (-1, 1, 1, 1)
+    zero = x.new_zeros(x.shape[0])
+    threat = zero
+    if cones is not None and cones[0].numel() > 0:
+        peak_h, peak_xy, cot, d_min = cones
+        dx = x.unsqueeze(0) - peak_xy[:, 0].view(col)
+        dy = y.unsqueeze(0) - peak_xy[:, 1].view(col)
+        below = peak_h.view(col) - z.unsqueeze(0)  # H(k) - h
+        dist = torch.sqrt((dx * dx + dy * dy).clamp(min=1e-18))
+        t = torch.clamp(d_min - dist + cot * below, min=0.0) * (below > 0)
+        threat = t.sum((0, 2, 3))
+    if terrain is None:
+        return torch.stack([threat, zero])
+    underground = torch.relu(terrain.height(x, y) + margin - z).sum((1, 2))
     return torch.stack([threat, underground])
 
 
@@ -399,7 +429,7 @@ def _per_uav(t: Tensor, uav: int | None, uav_dim: int) -> Tensor:
 
 def path_terms(
     paths: Tensor, params: CostParams, surface: AnalyticSurface, *, uav: int | None = None,
-    uav_dim: int = -1, ground: Tensor | None = None,
+    uav_dim: int = -1, ground: Tensor | None = None, smooth: bool = False,
 ) -> PathTerms:
     """Single-path terms of eq. (4) (everything but ``J_coop``).
 
@@ -412,6 +442,8 @@ def path_terms(
         surface: the terrain on the same device and dtype.
         ground: ``(*batch, n)`` terrain height under the free waypoints, if the caller has it
             (``decode(..., with_ground=True)``); else computed.
+        smooth: the cost for gradients: the collision step replaced by a steep continuous
+            penalty (:func:`smooth_collision_penalty`); equal to the shipped cost on clear paths.
 
     Returns:
         :class:`PathTerms` of shape ``(*batch,)``.
@@ -431,16 +463,17 @@ def path_terms(
     agl = waypoint_clearance(paths, surface, ground)
     hgt = (agl - safe.unsqueeze(-1)).abs().sum(-1)
     cones = (cp.peak_h, cp.peak_xy, cp.cot_theta, cp.d_t_min)
-    thr, col = _sampled(paths, cp.samples, None, cones, surface, cp.clearance_m)
+    margin = cp.clearance_m + (SMOOTH_MARGIN_M if smooth else 0.0)
+    thr, col = _sampled(paths, cp.samples, None, cones, surface, margin)
     # the samples are section centres, so the waypoints themselves are checked here
-    col = col + (cp.clearance_m - agl).clamp(min=0.0).sum(-1)
+    col = col + (margin - agl).clamp(min=0.0).sum(-1)
     w = cp.weights
     single = (
         (w[0] * k[..., 0]) * fuel
         + (w[1] * k[..., 1]) * ang
         + (w[2] * k[..., 2]) * hgt
         + (w[3] * k[..., 3]) * thr
-        + collision_penalty(col)
+        + (smooth_collision_penalty(col) if smooth else collision_penalty(col))
     )
     return PathTerms(fuel, ang, hgt, thr, single, fuel, col)
 
@@ -452,9 +485,18 @@ def collision_penalty(depth: Tensor) -> Tensor:
     return (depth > 0).to(depth.dtype) * COLLISION_STEP + depth / COLLISION_SCALE_M
 
 
-def evaluate(paths: Tensor, params: CostParams, surface: AnalyticSurface) -> CostBreakdown:
-    """Fleet cost of eq. (4) for ``paths (*batch, U, n+2, 3)`` (metres)."""
-    terms = path_terms(paths, params, surface, uav_dim=-1)
+def smooth_collision_penalty(depth: Tensor) -> Tensor:
+    """The smooth cost's collision penalty: ``depth / SMOOTH_SCALE_M``, continuous, 0 on a clear
+    path (so clear paths rank as under the shipped cost), as steep as the step for the first metre
+    below the terrain, so that a gradient step does not trade clearance for length."""
+    return depth / SMOOTH_SCALE_M
+
+
+def evaluate(paths: Tensor, params: CostParams, surface: AnalyticSurface, *,
+             smooth: bool = False) -> CostBreakdown:
+    """Fleet cost of eq. (4) for ``paths (*batch, U, n+2, 3)`` (metres); ``smooth``: see
+    :func:`path_terms`."""
+    terms = path_terms(paths, params, surface, uav_dim=-1, smooth=smooth)
     coop, t_lo, t_hi = coop_cost(terms.length, params.v_min, params.v_max)
     total = terms.single.mean(-1) + params.weights[4] * coop
     return CostBreakdown(

@@ -118,19 +118,22 @@ class PlanningProblem:
         return decode(x), None
 
     # --- cost -----------------------------------------------------------------------------------
-    def path_terms(self, paths: Tensor, uav: int | None = None, uav_dim: int = -1) -> PathTerms:
+    def path_terms(self, paths: Tensor, uav: int | None = None, uav_dim: int = -1, *,
+                   smooth: bool = False) -> PathTerms:
         """Single-path terms; see :func:`torchiso.uav.cost.path_terms`."""
         self._check("paths", paths)
-        return path_terms(paths, self.params, self.surface, uav=uav, uav_dim=uav_dim)
+        return path_terms(paths, self.params, self.surface, uav=uav, uav_dim=uav_dim, smooth=smooth)
 
-    def evaluate(self, paths: Tensor) -> CostBreakdown:
-        """Fleet cost of eq. (4) for paths ``(*batch, U, n+2, 3)`` (metres)."""
+    def evaluate(self, paths: Tensor, *, smooth: bool = False) -> CostBreakdown:
+        """Fleet cost of eq. (4) for paths ``(*batch, U, n+2, 3)`` (metres). ``smooth``: the cost
+        for gradients (``docs/MODEL.md``, "The smooth cost"); the shipped one decides what is kept."""
         self._check("paths", paths)
-        return evaluate(paths, self.params, self.surface)
+        return evaluate(paths, self.params, self.surface, smooth=smooth)
 
-    def objective(self, x: Tensor) -> Tensor:
-        """Fleet total ``(*batch,)`` of decision vectors ``x (*batch, U, D)``."""
-        return self.evaluate(self.decode(x)).total
+    def objective(self, x: Tensor, *, smooth: bool = False) -> Tensor:
+        """Fleet total ``(*batch,)`` of decision vectors ``x (*batch, U, D)`` (differentiable in
+        ``x``; ``smooth``: see :meth:`evaluate`)."""
+        return self.evaluate(self.decode(x), smooth=smooth).total
 
     def single_costs(self, x: Tensor) -> Tensor:
         """Each individual's single-path cost (eq. 4 without ``J_coop``), ``x (*batch, U, N, D)``
@@ -139,16 +142,16 @@ class PlanningProblem:
         paths, ground = self._decoded(x, population=True)
         return path_terms(paths, self.params, self.surface, uav_dim=-2, ground=ground).single
 
-    def fleet_fitness(self, x: Tensor, representatives: Tensor) -> Tensor:
+    def fleet_fitness(self, x: Tensor, representatives: Tensor, *, smooth: bool = False) -> Tensor:
         """Co-evolution fitness (§2.3, Fig. 5): individual ``i`` of UAV ``u`` in ``x (*batch, U, N,
         D)`` scored by the fleet total of it flown with ``representatives (*batch, U, D)`` of the
         other UAVs; ``(*batch, U, N)``. Each path is evaluated once (no ``U x N x U`` fleets)."""
         self._check("x", x)
         # the decoding's terrain heights under the waypoints serve eq. (7) too
         paths, ground = self._decoded(x, population=True)
-        own = path_terms(paths, self.params, self.surface, uav_dim=-2, ground=ground)
+        own = path_terms(paths, self.params, self.surface, uav_dim=-2, ground=ground, smooth=smooth)
         paths, ground = self._decoded(representatives, population=False)
-        rep = path_terms(paths, self.params, self.surface, uav_dim=-1, ground=ground)
+        rep = path_terms(paths, self.params, self.surface, uav_dim=-1, ground=ground, smooth=smooth)
         return fleet_totals(own, rep, self.params)
 
     def contributions(self, cost: CostBreakdown) -> dict[str, Tensor]:

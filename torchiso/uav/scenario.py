@@ -29,7 +29,7 @@ Coordinates. The paper's Tables 5, 7 and 9 give ``(x, y)`` in km and ``z`` in m;
 coordinates here are metres: ``(1, 1, 0)`` in a table is ``(1000, 1000, 0)`` m.
 
 Files. :meth:`Scenario.from_file` reads TOML or JSON with the layout documented in
-``docs/MODEL.md`` ("Scenario") (example: ``experiments/scenario_example.toml``). Every field is
+``docs/MODEL.md`` ("Scenario") (example: ``examples/scenario_example.toml``). Every field is
 validated before any work; a problem raises :class:`ScenarioError` (a ``ValueError``) whose
 one-line message names the field and the offending value.
 """

@@ -24,6 +24,11 @@ Note that with the §3.2 coefficients the base terrain ``z1`` is of order 1 m (i
 about [-2.4, 2.4] m) while the peaks are 100-300 m high: the "base terrain" is a ripple.
 That is what the paper specifies and it is kept as is.
 
+Gradients. Every evaluation here runs in place on its temporaries (it runs at every threat sample
+of every path), which autograd cannot differentiate; when a gradient is asked for (grad mode on
+and an input that requires grad), the same formulas run out of place instead
+(:func:`wants_grad`), to rounding the same values.
+
 Data and evaluation. :class:`Terrain` is data (plain numbers, frozen, part of a scenario);
 :class:`AnalyticSurface` is that terrain on one device and dtype, with its tensors built once
 (``Terrain.surface(device, dtype)``): what the cost, the encoding and the planner evaluate.
@@ -38,7 +43,14 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-__all__ = ["AnalyticSurface", "Peak", "Terrain", "PAPER_COEFFICIENTS", "PAPER_PEAKS"]
+__all__ = ["AnalyticSurface", "Peak", "Terrain", "PAPER_COEFFICIENTS", "PAPER_PEAKS", "wants_grad"]
+
+
+def wants_grad(*tensors: Tensor | None) -> bool:
+    """Whether autograd will differentiate through an evaluation of ``tensors``: grad mode is on
+    and one of them requires grad (the kernels then run out of place)."""
+    return torch.is_grad_enabled() and any(
+        isinstance(t, Tensor) and t.requires_grad for t in tensors)
 
 #: Coefficients a..g of eq. (1) used in §3.2.
 PAPER_COEFFICIENTS: dict[str, float] = {
@@ -167,6 +179,10 @@ class AnalyticSurface:
         x_m, y_m = torch.broadcast_tensors(torch.as_tensor(x_m), torch.as_tensor(y_m))
         x = x_m * 1e-3
         y = y_m * 1e-3
+        if wants_grad(x, y):
+            r = torch.sqrt(x * x + y * y)
+            return (torch.sin(y + self.a) + torch.sin(x) * self.b + torch.cos(r * self.d) * self.c
+                    + torch.cos(y) * (self.e + self.g) + torch.sin(r * self.f) * self.f)
         r = (x * x).add_(y * y).sqrt_()
         # summed left to right as written, in place on temporaries: this runs at every threat
         # sample of every path
@@ -187,6 +203,8 @@ class AnalyticSurface:
         dx = x_m.unsqueeze(0) - centres[:, 0].view(col)
         dy = y_m.unsqueeze(0) - centres[:, 1].view(col)
         if self.isotropic:
+            if wants_grad(dx, dy):
+                return self.peaks_from_squared_distance(dx * dx + dy * dy)
             return self.peaks_from_squared_distance(dx.mul_(dx).addcmul_(dy, dy))
         return self.peaks_from_offsets(dx, dy)
 
@@ -200,8 +218,10 @@ class AnalyticSurface:
             raise ValueError("peaks_from_squared_distance: the peaks are not isotropic (xs != ys)")
         col = (-1,) + (1,) * (d2_m2.dim() - 1)
         # exponents beyond 80 clamped, as in peaks_from_offsets
-        e = torch.mul(d2_m2, self.exponent_scale.view(col)).clamp_(min=-80.0).exp_()
-        return self._weighted_sum(e)
+        e = torch.mul(d2_m2, self.exponent_scale.view(col))
+        if wants_grad(e):
+            return torch.tensordot(self.peak_h, torch.exp(torch.clamp(e, min=-80.0)), dims=1)
+        return self._weighted_sum(e.clamp_(min=-80.0).exp_())
 
     def _weighted_sum(self, e: Tensor) -> Tensor:
         """``sum_k peak_h[k] e[k]`` over the leading peak axis of ``e (K, ...)``."""
@@ -215,10 +235,14 @@ class AnalyticSurface:
         """Eq. (2) from the offsets ``(K, ...)`` (metres) of the points to each peak's centre.
 
         For callers that need the offsets for something else too (the threat cones of eq. 10
-        stand on the same peaks). ``dx_m`` and ``dy_m`` are overwritten.
+        stand on the same peaks). ``dx_m`` and ``dy_m`` are overwritten (unless a gradient is
+        asked for).
         """
         inv = 1.0 / self.peak_slope_m
         col = (-1,) + (1,) * (dx_m.dim() - 1)
+        if wants_grad(dx_m, dy_m):
+            q = (dx_m * inv[:, 0].view(col)) ** 2 + (dy_m * inv[:, 1].view(col)) ** 2
+            return torch.tensordot(self.peak_h, torch.exp(-torch.clamp(q, max=80.0)), dims=1)
         q = dx_m.mul_(inv[:, 0].view(col)).square_()
         v = dy_m.mul_(inv[:, 1].view(col))
         # exponents beyond 80 (a peak's contribution below 1e-34 of its height) are clamped: exp

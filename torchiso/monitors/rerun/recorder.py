@@ -208,7 +208,7 @@ class RerunRecorder:
             self._extensions[name] = factory(self)
         return self._extensions[name]
 
-    def attach(self, run: Any, *, prefix: str | None = None, params_fn: ParamsFn | None = None,
+    def attach(self, run: Any, /, *, prefix: str | None = None, params_fn: ParamsFn | None = None,
                **options: Any) -> Any:
         """Record ``run`` after every ``every``-th generation; returns the hook's handle.
 
