@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # GPU check: the test suite on CUDA, then the speed benchmark on CUDA, in about 5 minutes.
 #
-#   OUT=/some/dir bash experiments/gpu_check.sh      (from the repository root)
+#   OUT=/some/dir bash experiments/speed/gpu_check.sh      (from the repository root)
 #
 # Writes $OUT/pytest_cuda.log, $OUT/bench_cuda.log and $OUT/speed_cuda.json; OUT defaults to
 # ./gpu_check_out. Exits non-zero if CUDA is missing, the tests fail or the benchmark fails.
@@ -9,6 +9,7 @@ set -u
 OUT="${OUT:-gpu_check_out}"
 PY="${PYTHON:-python}"
 mkdir -p "$OUT"
+# the checkout's own torchiso, also where it is not installed (copied to a bare GPU machine)
 export PYTHONPATH="${PYTHONPATH:+$PYTHONPATH:}$(pwd)"
 
 if ! "$PY" -c "import torch, sys; sys.exit(0 if torch.cuda.is_available() else 1)"; then
@@ -29,10 +30,10 @@ echo "pytest on cuda: rc=$rc" | tee -a "$OUT/gpu_check.log"
 [ "$rc" -eq 0 ] || status=1
 
 # 2. the benchmark on CUDA, quick sizes, at most 130 s
-timeout -k 10 130 "$PY" experiments/bench_speed.py --device cuda --quick \
+timeout -k 10 130 "$PY" experiments/speed/run.py --device cuda --quick \
     --out "$OUT/speed_cuda.json" > "$OUT/bench_cuda.log" 2>&1
 rc=$?
 tail -n 8 "$OUT/bench_cuda.log" | tee -a "$OUT/gpu_check.log"
-echo "bench_speed on cuda: rc=$rc" | tee -a "$OUT/gpu_check.log"
+echo "speed/run.py on cuda: rc=$rc" | tee -a "$OUT/gpu_check.log"
 [ "$rc" -eq 0 ] || status=1
 exit $status

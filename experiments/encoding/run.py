@@ -1,6 +1,6 @@
 """Which decision-vector encoding should the UAV planner use? Measure it.
 
-Usage: PYTHONPATH=. python experiments/encoding_compare.py [--runs 10] [--iters 100]
+Usage: python experiments/encoding/run.py [--runs 10] [--iters 100]
        [--pop 50] [--cases 1 3] [--json out.json]
 
 Encodings (torchiso.uav.encoding):
@@ -26,7 +26,8 @@ import time
 
 import torch
 
-from torchiso.uav import FreeEncoding, PlaneEncoding, Scenario, check_plan
+import torchiso
+from torchiso.uav import FreeEncoding, PlaneEncoding, PlanningProblem, Scenario, check_plan
 
 
 def de_minimize(objective, lower, upper, pop, iters, runs, seed, f_w=0.5, cr=0.9):
@@ -56,8 +57,6 @@ def de_minimize(objective, lower, upper, pop, iters, runs, seed, f_w=0.5, cr=0.9
 
 
 def iso_minimize(objective, lower, upper, pop, iters, runs, seed):
-    import torchiso
-
     res = torchiso.minimize(
         objective, lower, upper, algorithm="iso", pop_size=pop, iters=iters,
         batch_shape=(runs,), seed=seed,
@@ -84,12 +83,13 @@ def main() -> None:
             "plane-agl": PlaneEncoding(sc, altitude="agl"),
         }
         for name, enc in encs.items():
-            lo, hi = enc.bounds(dtype=torch.float32)
+            problem = PlanningProblem(sc, encoding=enc, dtype=torch.float32)
+            lo, hi = problem.bounds()
             u, d = lo.shape
             lower, upper = lo.reshape(-1), hi.reshape(-1)
 
-            def objective(x, enc=enc, u=u, d=d, sc=sc):
-                return sc.evaluate(enc.decode(x.reshape(x.shape[:-1] + (u, d)))).total
+            def objective(x, problem=problem, u=u, d=d):
+                return problem.objective(x.reshape(x.shape[:-1] + (u, d)))
 
             for opt in args.optimizers:
                 fn = de_minimize if opt == "de" else iso_minimize
@@ -98,7 +98,7 @@ def main() -> None:
                 secs = time.perf_counter() - t0
                 plans = enc.decode(bx.reshape(args.runs, u, d))
                 feas = [check_plan(sc, p)["feasible"] for p in plans]
-                br = sc.evaluate(plans)
+                br = problem.evaluate(plans)
                 row = {
                     "case": case,
                     "encoding": name,

@@ -1,14 +1,16 @@
 """Speed and memory of torchiso on one device: UAV path evaluations per second, one ISO generation,
 the paper protocols' wall times, and the planner's peak memory per individual.
 
-    PYTHONPATH=. python experiments/bench_speed.py --device cpu|cuda --out FILE.json [--quick]
+    python experiments/speed/run.py --device cpu|cuda --out FILE.json [--quick]
+
+The README.md beside it is rendered from the JSON by ``python experiments/speed/report.py``.
 
 Sections (all timings are medians of a fixed number of repeats, after a warm-up
 call below 10^5 paths):
 
-1. ``fleet_fitness`` of paper case 3 (U = 6 UAVs) on ``(U, N, D)`` decision vectors with fixed
+1. ``PlanningProblem.fleet_fitness`` of paper case 3 (U = 6 UAVs) on ``(U, N, D)`` decision vectors with fixed
    representatives, total paths ``U N`` from 10^2 to 10^6, float32 and float64; eager, compiled
-   (``maybe_compile(partial(fleet_fitness, ...), True)``, a fresh static-shape compilation per
+   (``maybe_compile(problem.fleet_fitness, True, dynamic=False)``, a fresh static-shape compilation per
    size, compile time reported apart) and compiled on fixed chunks of ``CHUNK_PATHS`` paths looped
    by the caller (as ``Planner(compile=True, chunk_size=...)`` would run it; the last chunk is
    padded; CPU only). On the CPU the whole-batch compilation stops at ``CPU_COMPILE_MAX_PATHS``
@@ -43,15 +45,15 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import torch
 
 import torchiso
-from torchiso.benchmarks import FUNCTIONS
-from torchiso.compiled import maybe_compile
-from torchiso.uav import Scenario
-from torchiso.uav.cost import fleet_fitness
+from torchiso.core.compile import maybe_compile
+from torchiso.problems.benchmarks import FUNCTIONS
+from torchiso.uav import PlanningProblem, Scenario
 from torchiso.uav.planner import BYTES_PER_PATH_POINT, Planner, plan
 
 CHUNK_PATHS = 10_002  # paths per compiled chunk (1667 per UAV): the fastest compiled size measured
@@ -155,14 +157,14 @@ def first_call(fn: Callable[[], Any], device: torch.device) -> float:
 
 def case3_inputs(n: int, device: torch.device, dtype: torch.dtype):
     sc = Scenario.paper_case(3)
-    enc = sc.encoding()
-    lo, hi = enc.bounds(device, dtype)
+    problem = PlanningProblem(sc, device=device, dtype=dtype)
+    lo, hi = problem.bounds()
     g = torch.Generator(device=device).manual_seed(0)
     x = lo[:, None] + (hi - lo)[:, None] * torch.rand(
-        (sc.n_uavs, n, enc.dim), generator=g, device=device, dtype=dtype)
-    reps = lo + (hi - lo) * torch.rand((sc.n_uavs, enc.dim), generator=g, device=device,
+        (sc.n_uavs, n, problem.dim), generator=g, device=device, dtype=dtype)
+    reps = lo + (hi - lo) * torch.rand((sc.n_uavs, problem.dim), generator=g, device=device,
                                        dtype=dtype)
-    return sc, enc, x, reps
+    return sc, problem, x, reps
 
 
 # -- 1. fitness ------------------------------------------------------------------------------
@@ -180,13 +182,13 @@ def bench_fitness(device: torch.device, quick: bool, log: Callable[[str], None])
         dname = str(dtype).removeprefix("torch.")
         chunked = None
         for total in totals:
-            sc, enc, x, reps = case3_inputs(max(2, -(-total // 6)), device, dtype)
+            sc, problem, x, reps = case3_inputs(max(2, -(-total // 6)), device, dtype)
             n = x.shape[-2]
             paths = sc.n_uavs * n
             nreps = 3 if paths >= 1_000_000 else 5
             if quick:
                 nreps = min(nreps, 3)
-            eager = functools.partial(fleet_fitness, sc, x, reps, encoding=enc)
+            eager = functools.partial(problem.fleet_fitness, x, reps)
             if paths < 100_000:  # warm-up; above, one call's overhead is negligible
                 eager()
             t = median_time(eager, nreps, device)
@@ -198,8 +200,7 @@ def bench_fitness(device: torch.device, quick: bool, log: Callable[[str], None])
                 dtype != torch.float32 or (device.type == "cuda" and paths < max(totals))))
             if compile_here:
                 torch._dynamo.reset()
-                fn = maybe_compile(functools.partial(fleet_fitness, sc, encoding=enc), True,
-                                   dynamic=False)
+                fn = maybe_compile(problem.fleet_fitness, True, dynamic=False)
                 t0 = first_call(lambda fn=fn, x=x, r=reps: fn(x, r), device)
                 t = median_time(lambda fn=fn, x=x, r=reps: fn(x, r), nreps, device)
                 rows.append(dict(mode="compiled", dtype=dname, n_per_uav=n, paths=paths,
@@ -211,8 +212,7 @@ def bench_fitness(device: torch.device, quick: bool, log: Callable[[str], None])
                 nc = CHUNK_PATHS // sc.n_uavs
                 if chunked is None:
                     torch._dynamo.reset()
-                    fn = maybe_compile(functools.partial(fleet_fitness, sc, encoding=enc), True,
-                                       dynamic=False)
+                    fn = maybe_compile(problem.fleet_fitness, True, dynamic=False)
                     c0 = x[:, :nc].contiguous()
                     t0 = first_call(lambda fn=fn, c=c0, r=reps: fn(c, r), device)
                     tc = median_time(lambda fn=fn, c=c0, r=reps: fn(c, r), 5, device)
@@ -269,8 +269,8 @@ def bench_protocols(device: torch.device, quick: bool, log: Callable[[str], None
     log(f"case 3 default plan (ISO, 50/UAV, 100 gens): {t:.2f} s")
     if quick:
         return out
-    from torchiso.bench import run_study
-    from torchiso.compare import run_comparison
+    from torchiso.studies.comparison import run_comparison
+    from torchiso.studies.table3 import run_study
 
     t = first_call(lambda: run_study(device=device), device)
     out["table3_protocol_s"] = t
@@ -283,11 +283,11 @@ def bench_protocols(device: torch.device, quick: bool, log: Callable[[str], None
 
 # -- 4. memory -----------------------------------------------------------------------------
 def fitness_peak(n: int, device: torch.device, dtype: torch.dtype) -> dict:
-    sc, enc, x, reps = case3_inputs(n, device, dtype)
-    fleet_fitness(sc, x[:, :2], reps, encoding=enc)  # caches, lazy init
+    sc, problem, x, reps = case3_inputs(n, device, dtype)
+    problem.fleet_fitness(x[:, :2], reps)  # caches, lazy init
     peak = Peak(device)
     peak.reset()
-    fleet_fitness(sc, x, reps, encoding=enc)
+    problem.fleet_fitness(x, reps)
     b = peak.peak()
     points = sc.n_uavs * n * sc.n_points
     return dict(n_per_uav=n, dtype=str(dtype).removeprefix("torch."), paths=sc.n_uavs * n,
@@ -333,7 +333,8 @@ def planner_peak(n: int, device: torch.device, generations: int) -> dict:
 
 
 def _in_subprocess(kind: str, n: int, device: torch.device, extra: str) -> dict:
-    cmd = [sys.executable, __file__, "--device", str(device), "--probe", kind, str(n), extra]
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--device", str(device), "--probe", kind,
+           str(n), extra]
     res = subprocess.run(cmd, capture_output=True, text=True, check=True)
     return json.loads(res.stdout.strip().splitlines()[-1])
 
@@ -433,11 +434,11 @@ def main(argv: list[str] | None = None) -> None:
         device=str(device), torch=torch.__version__, python=platform.python_version(),
         threads=torch.get_num_threads(), cpus=os.cpu_count(), quick=args.quick,
         loadavg_before=os.getloadavg(), started=time.strftime("%Y-%m-%d %H:%M:%S"),
-        command=" ".join(["python", "experiments/bench_speed.py", *sys.argv[1:]]),
+        command=" ".join(["python", "experiments/speed/run.py", *sys.argv[1:]]),
     )
     if device.type == "cuda":
         meta["gpu"] = torch.cuda.get_device_name(device)
-    log(f"torchiso bench_speed on {device} ({meta.get('gpu', platform.processor() or 'cpu')}), "
+    log(f"torchiso speed benchmark on {device} ({meta.get('gpu', platform.processor() or 'cpu')}), "
         f"torch {torch.__version__}, {meta['threads']} threads, load {meta['loadavg_before']}")
     result: dict[str, Any] = {"meta": meta}
     sections = args.sections.split(",")

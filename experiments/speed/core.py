@@ -1,6 +1,6 @@
 """Speed of the optimizer core on this machine.
 
-    python experiments/bench_core.py [--threads 1,2] [--skip-protocol]
+    python experiments/speed/core.py [--threads 1,2] [--skip-protocol]
 
 Prints, for each torch thread count: one generation of each algorithm at N = 10,000, D = 30
 (median of repeated steps), and the wall time of the whole Table 3 protocol (4 algorithms x 4
@@ -16,8 +16,8 @@ import time
 import torch
 
 import torchiso
-from torchiso.bench import run_study
-from torchiso.benchmarks import FUNCTIONS
+from torchiso.problems.benchmarks import FUNCTIONS
+from torchiso.studies.table3 import run_study
 
 
 def generation_ms(alg: str, n: int, d: int, repeats: int = 30) -> float:

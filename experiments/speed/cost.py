@@ -1,11 +1,11 @@
 """Throughput of the UAV path cost (paths evaluated per second).
 
-Usage: PYTHONPATH=. python experiments/bench_cost.py [--paths 65536] [--dtype float32]
+Usage: python experiments/speed/cost.py [--paths 65536] [--dtype float32]
        [--device cpu] [--threads N]
 
-Times ``Scenario.evaluate`` (the full fleet cost, paper case 1: 3 UAVs, n = 10 waypoints
-(12 points), default samples per segment, 6 peaks), ``Scenario.path_terms`` (single-path
-terms) and ``Scenario.fleet_fitness`` (co-evolution fitness incl. decoding) and prints
+Times ``PlanningProblem.evaluate`` (the full fleet cost, paper case 1: 3 UAVs, n = 10 waypoints
+(12 points), default samples per segment, 6 peaks), ``PlanningProblem.path_terms`` (single-path
+terms) and ``PlanningProblem.fleet_fitness`` (co-evolution fitness incl. decoding) and prints
 UAV paths per second for each.
 """
 
@@ -16,7 +16,7 @@ import time
 
 import torch
 
-from torchiso.uav import Scenario
+from torchiso.uav import PlanningProblem, Scenario
 
 
 def _rate(fn, n_paths: int, device: torch.device, repeat: int = 10) -> float:
@@ -45,8 +45,9 @@ def main() -> None:
     dtype = getattr(torch, args.dtype)
     device = torch.device(args.device)
     sc = Scenario.paper_case(1)
-    enc = sc.encoding()
-    lo, hi = enc.bounds(device, dtype)
+    problem = PlanningProblem(sc, device=device, dtype=dtype)
+    enc = problem.encoding
+    lo, hi = problem.bounds()
     u = sc.n_uavs
     g = torch.Generator(device=device).manual_seed(0)
 
@@ -59,11 +60,11 @@ def main() -> None:
         f"points/path={sc.n_points} samples/segment={sc.samples_per_segment} "
         f"peaks={len(sc.terrain.peaks)} paths/call={n_paths}"
     )
-    r = _rate(lambda: sc.evaluate(paths), n_paths, device)
+    r = _rate(lambda: problem.evaluate(paths), n_paths, device)
     print(f"evaluate        {r:12.0f} paths/s")
-    r = _rate(lambda: sc.path_terms(paths), n_paths, device)
+    r = _rate(lambda: problem.path_terms(paths), n_paths, device)
     print(f"path_terms      {r:12.0f} paths/s")
-    r = _rate(lambda: sc.evaluate(enc.decode(x)), n_paths, device)
+    r = _rate(lambda: problem.evaluate(enc.decode(x)), n_paths, device)
     print(f"decode+evaluate {r:12.0f} paths/s")
 
     pop = 50
@@ -72,7 +73,7 @@ def main() -> None:
         (batch, u, pop, enc.dim), generator=g, device=device, dtype=dtype
     )
     reps = xp[:, :, 0]
-    r = _rate(lambda: sc.fleet_fitness(xp, reps), batch * u * (pop + 1), device)
+    r = _rate(lambda: problem.fleet_fitness(xp, reps), batch * u * (pop + 1), device)
     print(f"fleet_fitness   {r:12.0f} paths/s (incl. decode; N={pop}, batch={batch})")
 
 

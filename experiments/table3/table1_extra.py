@@ -1,6 +1,6 @@
 """Table 1 functions (D = 30, 30 runs, pop 30, 500 iterations) for the §3.3 baselines.
 
-Usage: ``python experiments/table1_extra.py [alg ...]`` (default: de igwo cgwo). Prints the mean,
+Usage: ``python experiments/table3/table1_extra.py [alg ...]`` (default: de igwo cgwo). Prints the mean,
 std and best of the 30 final best values and the wall time per run (the 30 runs are one batch, so
 this is the batch's time / 30). PSO is run as in §3.3 (``w_max = 0.96``).
 """
@@ -12,7 +12,7 @@ import sys
 import torch
 
 import torchiso
-from torchiso.benchmarks import FUNCTIONS
+from torchiso.problems.benchmarks import FUNCTIONS
 
 PARAMS = {"pso": {"w_max": 0.96}}
 

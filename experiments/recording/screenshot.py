@@ -5,7 +5,7 @@ written by the command line::
 
     torchiso plan --case 3 --rrd case3.rrd
 
-The viewer runs headless (``rerun.experimental.ViewerClient.spawn(headless=True)``); without a GPU
+The viewer runs headless (``rerun.Viewer.spawn(headless=True)``); without a GPU
 it needs a software Vulkan driver, on Debian/Ubuntu Mesa's lavapipe::
 
     apt-get install -y mesa-vulkan-drivers
@@ -15,7 +15,7 @@ planning layout for the picture (side panels collapsed, a fixed camera, see
 :func:`picture_layout`) and saves the window (1920 x 1080); the PNG is then scaled down with
 Pillow (``--width``)::
 
-    PYTHONPATH=. python experiments/screenshot.py [--rrd case3.rrd] [--out docs/images/case3_rerun.png]
+    python experiments/recording/screenshot.py [--rrd case3.rrd] [--out docs/images/case3_rerun.png]
 
 ``--rrd`` is recorded first if the file does not exist.
 """
@@ -29,7 +29,7 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def picture_layout(blueprint: dict, eye: dict) -> dict:
@@ -71,10 +71,10 @@ def main() -> int:
     args = parser.parse_args()
 
     from PIL import Image
-    from rerun.experimental import ViewerClient
+    from rerun import Viewer
 
     from torchiso.cli import main as cli
-    from torchiso.recording import read_properties
+    from torchiso.monitors.rerun import read_properties
 
     tmp = Path(tempfile.mkdtemp(prefix="torchiso-shot-"))
     rrd = Path(args.rrd) if args.rrd else tmp / "case3.rrd"
@@ -86,7 +86,7 @@ def main() -> int:
 
     exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
     raw = tmp / "screenshot.png"
-    viewer = ViewerClient.spawn(headless=True, port=args.port, executable_path=exe,
+    viewer = Viewer.spawn(headless=True, port=args.port, executable_path=exe,
                                 hide_welcome_screen=True)
     try:
         store = viewer.open(str(rrd.resolve())).store_ids[0]

@@ -1,12 +1,12 @@
-"""Render experiments/speed.md from a bench_speed.py JSON file.
+"""Render experiments/speed/README.md from a JSON file of experiments/speed/run.py.
 
-    python experiments/speed_report.py [experiments/speed_cpu.json]
+    python experiments/speed/report.py [experiments/speed/speed_cpu.json] [--out FILE.md]
 """
 
 from __future__ import annotations
 
+import argparse
 import json
-import sys
 from pathlib import Path
 
 HERE = Path(__file__).parent
@@ -24,7 +24,12 @@ def chunk_paths(d: dict) -> str:
 
 
 def main() -> None:
-    src = Path(sys.argv[1]) if len(sys.argv) > 1 else HERE / "speed_cpu.json"
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("json", nargs="?", default=str(HERE / "speed_cpu.json"), help="run.py output")
+    ap.add_argument("--out", default=str(HERE / "README.md"), help="report to write (Markdown)")
+    args = ap.parse_args()
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    src = Path(args.json)
     d = json.loads(src.read_text())
     m = d["meta"]
     out = [f"# Speed and memory ({m['device']})", "",
@@ -33,11 +38,12 @@ def main() -> None:
            f"{m['cpus']} cores, {m['seconds']:.0f} s; load average before "
            f"{m['loadavg_before'][0]:.2f}, after {m['loadavg_after'][0]:.2f} (the machine was "
            f"otherwise idle). Medians of repeated runs. Raw numbers: `{src.name}`. Rendered by "
-           "`python experiments/speed_report.py`.", "",
+           "`python experiments/speed/report.py`.", "",
            "**No GPU was available to this measurement.** On a CUDA machine run, from the "
-           "repository root, `OUT=/some/dir bash experiments/gpu_check.sh`: the test suite on "
+           "repository root, `OUT=/some/dir bash experiments/speed/gpu_check.sh`: the test suite on "
            "CUDA (`TORCHISO_DEVICE=cuda python -m pytest tests -q`) and "
-           "`bench_speed.py --device cuda --quick --out $OUT/speed_cuda.json`, within 5 minutes.",
+           "`experiments/speed/run.py --device cuda --quick --out $OUT/speed_cuda.json`, within 5 "
+           "minutes.",
            "", "## Targets", "", "| what | measured | target | met? |", "|---|---:|---:|---|"]
     rows = [(t["what"], f"{t['measured']:.4g}", f"{t['target']:.4g}", t["met"])
             for t in d["targets"]]
@@ -96,7 +102,7 @@ def main() -> None:
         "10^4 x 30": "- **ISO generation, 10^4 x 30.** It needs 1.2 x 10^6 random numbers (two uniforms "
         "for eqs. 18-19 and two normals for eq. 24 per coordinate), which PyTorch's CPU generator "
         "(one Mersenne twister behind a lock) draws in about 4.5 ms on one core: most of the "
-        "generation. `torchiso.random` splits draws of 2^21 numbers and more into seeded streams "
+        "generation. `torchiso.core.random` splits draws of 2^21 numbers and more into seeded streams "
         "filled by several threads (10^6 x 30: 1.12 s before, the figure above now), but at "
         "10^4 x 30 the split measured slower (8.6 ms against 7.6): between two operations "
         "PyTorch's OpenMP worker keeps spinning on the other core, and a filling thread competes "
@@ -112,7 +118,7 @@ def main() -> None:
     }
     out += [text for key, text in why.items() if key in missed] or ["None on this device."]
     out.append("")
-    (HERE / "speed.md").write_text("\n".join(out))
+    Path(args.out).write_text("\n".join(out))
     print("\n".join(out))
 
 

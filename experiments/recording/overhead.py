@@ -3,19 +3,20 @@
 ISO on the sphere (D = 30, N = 30, 100 generations, one batch entry and a batch of 32 runs), the
 median of ``--repeats`` interleaved runs each, the recorder in its default mode and with
 ``sync=True`` (flush every generation); the recorder's times include opening and closing the file.
-Also the time of one :meth:`RerunRecorder.log_plan_generation` call at the paper's planning sizes
+Also the time of one ``scene(recorder).log_plan_generation`` call
+(:meth:`torchiso.uav.recording.PlanningScene.log_plan_generation`) at the paper's planning sizes
 (3 UAVs, 10 waypoints, a 16-path population sample per UAV).
 
 Path planning: the default plan of paper case 3 (6 UAVs, population 50 per UAV, 100
 generations, ``Planner(Scenario.paper_case(3)).run()``) with and without a recorder attached
-(``attach_planner``, default ``every=1``, ``population_sample=16``), the median of
+(``recorder.attach(planner)``, default ``every=1``, ``population_sample=16``), the median of
 ``--plan-repeats`` interleaved runs each; the recorder's times include opening the file, logging
 the scene and closing. Target: at most 5 % slower. Measured on a shared 2-core CPU (1 thread):
 0.88 s without, 0.92 s with a recorder, ratio 1.04 (1.30 when every generation was logged with
 ``log`` calls as it came).
 
-    PYTHONPATH=. python experiments/recording_overhead.py [--repeats 7] [--plan-repeats 5]
-    PYTHONPATH=. python experiments/recording_overhead.py --plan-only
+    python experiments/recording/overhead.py [--repeats 7] [--plan-repeats 5]
+    python experiments/recording/overhead.py --plan-only
 """
 
 from __future__ import annotations
@@ -29,8 +30,9 @@ from pathlib import Path
 import torch
 
 import torchiso
-from torchiso.benchmarks import sphere
-from torchiso.recording import RerunRecorder
+from torchiso.monitors.rerun import RerunRecorder
+from torchiso.problems.benchmarks import sphere
+from torchiso.uav.recording import scene
 
 
 def run(batch: tuple[int, ...], recorder_kwargs: dict | None, directory: Path, i: int) -> float:
@@ -53,8 +55,8 @@ def plan_generation_seconds(directory: Path, calls: int = 200) -> float:
     with RerunRecorder(directory / "plan.rrd") as rec:
         start = time.perf_counter()
         for g in range(1, calls + 1):
-            rec.log_plan_generation(g, 0.01 * g, best, pop, costs, float(costs.sum()), terms,
-                                    {"a": 1.0, "levy_scale": 0.01}, [])
+            scene(rec).log_plan_generation(g, 0.01 * g, best, pop, costs, float(costs.sum()),
+                                           terms, {"a": 1.0, "levy_scale": 0.01}, [])
         return (time.perf_counter() - start) / calls
 
 
@@ -68,7 +70,7 @@ def plan_run(recorded: bool, directory: Path, i: int) -> tuple[float, float]:
     start = time.perf_counter()
     if recorded:
         with RerunRecorder(path) as rec:
-            rec.attach_planner(planner)
+            rec.attach(planner)
             planner.run()
     else:
         planner.run()
@@ -125,7 +127,8 @@ def main() -> None:
                 print(f"batch {str(batch):6s} with {label:18s} {rec:.4f} s  ratio {rec / base:.2f}  "
                       f"(+{(rec - base) / 100 * 1e3:.3f} ms/generation, {sizes[label]:.0f} KiB file)")
         per_call = plan_generation_seconds(directory)
-        print(f"log_plan_generation, 3 UAVs x 12 points, 16-path sample: {per_call * 1e3:.3f} ms/call")
+        print(f"scene(rec).log_plan_generation, 3 UAVs x 12 points, 16-path sample: "
+              f"{per_call * 1e3:.3f} ms/call")
 
 
 if __name__ == "__main__":
