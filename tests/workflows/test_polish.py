@@ -152,3 +152,20 @@ def test_bad_inputs():
         polish(lambda z: sphere()(z.detach()), starts(2, 2), -2.0, 2.0)
     with pytest.raises(ValueError, match="batch shape"):
         polish(sphere(), starts(2, 2), torch.full((3, 2), -2.0), 2.0)
+
+
+def test_minimize_polish_is_never_worse_and_improves():
+    import torchiso
+
+    def f(x):
+        return ((x - 0.3) ** 2).sum(-1)
+
+    plain = torchiso.minimize(f, -1.0, 1.0, "gwo", 8, 10, dim=5, batch_shape=(4,), seed=0,
+                              dtype=torch.float64)
+    polished = torchiso.minimize(f, -1.0, 1.0, "gwo", 8, 10, dim=5, batch_shape=(4,), seed=0,
+                                 dtype=torch.float64, polish=100)
+    assert torch.equal(plain.history, polished.history)
+    assert (polished.best_f <= 1e-2 * plain.best_f).all()
+    assert polished.evaluations == plain.evaluations + 101
+    with pytest.raises(ValueError, match="polish must be a number of steps"):
+        torchiso.minimize(f, -1.0, 1.0, "gwo", 8, 10, dim=5, polish=-3)

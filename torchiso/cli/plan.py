@@ -13,7 +13,16 @@ from ..core.io import check_writable, write_json_atomic
 from ..monitors.progress import ProgressBar
 from ..uav.planner import Planner
 from ..uav.report import format_plan, plan_record
-from .common import DTYPES, add_common, add_scenario_args, load_scenario, positive_int, recorder, validated
+from .common import (
+    DTYPES,
+    add_common,
+    add_scenario_args,
+    load_scenario,
+    non_negative_int,
+    positive_int,
+    recorder,
+    validated,
+)
 
 
 def add_parser(sub) -> None:
@@ -24,6 +33,8 @@ def add_parser(sub) -> None:
     p.add_argument("--iters", type=positive_int, default=100)
     p.add_argument("--rrd", default=None, help="record every generation to this .rrd file")
     p.add_argument("--rrd-every", type=positive_int, default=1, help="log every k-th generation")
+    p.add_argument("--polish", type=non_negative_int, default=0, metavar="K",
+                   help="K gradient steps on the final plan (smooth cost; never worse)")
     add_common(p)
 
 
@@ -34,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
         validated("--out", args.out, check_writable)
     planner = validated("--algorithm", args.algorithm, lambda a: Planner(
         sc, a, args.pop, args.iters, seed=args.seed, device=args.device,
-        dtype=DTYPES[args.dtype], compile=args.compile))
+        dtype=DTYPES[args.dtype], compile=args.compile, polish=args.polish))
     label = f"case {args.case}" if args.case else str(args.scenario)
 
     # Ctrl-C stops at the end of the running generation, after the recorder has logged it, so

@@ -1,7 +1,7 @@
 """Optional ``torch.compile`` of hot functions, with a fallback to eager execution.
 
 Compilation fuses the many small element-wise kernels of the cost evaluation (on this 2-core CPU
-the co-evolution fitness runs about 3x faster compiled; see ``experiments/bench_speed.py``). It
+the co-evolution fitness runs about 3x faster compiled; see ``experiments/speed/run.py``). It
 needs a working Inductor backend (a C++ compiler on the CPU, Triton on CUDA); where it fails, the
 first call warns once and the function runs eagerly from then on, with the same results.
 """

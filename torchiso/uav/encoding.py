@@ -3,7 +3,7 @@
 The paper represents a path by ``n`` free waypoints between the fixed start ``S`` and
 target ``E`` but does not say how a waypoint is encoded for the optimizer. Two encodings
 are provided; :class:`PlaneEncoding` is the default because it measured better (see
-``docs/MODEL.md``, "Encoding", and ``experiments/encoding_compare.py``):
+``docs/MODEL.md``, "Encoding", and ``experiments/encoding/run.py``):
 
 * :class:`FreeEncoding` (``D = 3n``): ``x = (x1, y1, z1, .., xn, yn, zn)``, each waypoint
   anywhere in the planning-space box, absolute altitude. Waypoints can be visited in any
@@ -212,6 +212,49 @@ class PlaneEncoding(_Encoding):
         else:
             wz = alt
         return torch.stack([wx, wy, wz], -1), ground
+
+
+    def encode(self, paths: Tensor) -> Tensor:
+        """Decision vectors ``(*batch, U, D)`` of polylines ``paths (*batch, U, P, 3)`` (metres,
+        any ``P >= 2``, e.g. a previous plan of another scenario): waypoint ``k`` is where the path
+        crosses plane ``k`` (the first crossing; linear between vertices, along the path's
+        progress towards the target), its lateral offset and its altitude (above terrain under the
+        waypoint, or absolute) clamped to the box. A warm start for :class:`Planner` (``x0=``)."""
+        if paths.dim() < 3 or paths.shape[-1] != 3 or paths.shape[-3] != self.scenario.n_uavs:
+            raise ValueError(f"paths: expected (..., {self.scenario.n_uavs}, P, 3), "
+                             f"got shape {tuple(paths.shape)}")
+        n = self.n
+        d, p, t = self._geometry(paths.device, paths.dtype)  # (U, 2), (U, 2), (n,)
+        s0, _ = self._endpoints(paths.device, paths.dtype)
+        length2 = (d * d).sum(-1, keepdim=True)  # (U, 1)
+        # progress along S -> E of every vertex, made non-decreasing so that the planes are
+        # crossed in order; then the segment and fraction where each plane's t_k is reached
+        along = ((paths[..., :2] - s0[:, None, :2]) * d[:, None]).sum(-1) / length2  # (*b, U, P)
+        along = torch.cummax(along, dim=-1).values
+        tk = t.expand(*along.shape[:-1], n).contiguous()
+        i = torch.searchsorted(along.contiguous(), tk).clamp(1, along.shape[-1] - 1)  # (*b, U, n)
+        a0, a1 = along.gather(-1, i - 1), along.gather(-1, i)
+        w = ((tk - a0) / (a1 - a0).clamp(min=1e-12)).clamp(0.0, 1.0).unsqueeze(-1)
+        idx = i.unsqueeze(-1).expand(*i.shape, 3)
+        q = paths.gather(-2, idx - 1) * (1 - w) + paths.gather(-2, idx) * w  # (*b, U, n, 3)
+        base = s0[:, None, :2] + t[:, None] * d[:, None]  # (U, n, 2)
+        off = ((q[..., :2] - base) * p[:, None]).sum(-1)  # (*b, U, n)
+        alt = q[..., 2]
+        if self.altitude == "agl":
+            xy = base + off.unsqueeze(-1) * p[:, None]
+            alt = alt - self.surface(paths.device, paths.dtype).height(xy[..., 0], xy[..., 1])
+        lo, hi = self.bounds(paths.device, paths.dtype)
+        return torch.cat([off, alt], dim=-1).clamp(lo, hi)
+
+    def straight_lines(self, device: torch.device | str | None = None,
+                       dtype: torch.dtype = torch.float32) -> Tensor:
+        """``(U, D)``: every UAV on its straight line (offsets 0) at its safe altitude above the
+        terrain (absolute altitude: the safe altitude over the datum), clamped to the box: the
+        obvious seed of a plan."""
+        lo, hi = self.bounds(device, dtype)
+        safe = torch.tensor([u.safe_altitude for u in self.scenario.uavs], dtype=dtype, device=device)
+        x = torch.cat([torch.zeros_like(lo[:, : self.n]), safe[:, None].expand(-1, self.n)], -1)
+        return x.clamp(lo, hi)
 
 
 class FreeEncoding(_Encoding):

@@ -38,6 +38,7 @@ from ..core.hooks import Observable
 from ..core.optimizer import Optimizer
 from ..core.rows import gather_rows
 from ..monitors.progress import ProgressBar
+from ..workflows.polish import PolishResult, polish
 from .cost import CostBreakdown
 from .problem import PlanningProblem
 from .scenario import Scenario
@@ -54,7 +55,8 @@ class PlanResult:
     ``history (generations, *runs)`` fleet total of the representatives after each generation,
     ``uav_history (generations, *runs, U)`` each UAV's own (single-path) cost,
     ``evaluations`` path evaluations per sub-population and run, ``seconds`` wall time,
-    ``interrupted`` whether the run was stopped early (Ctrl-C), ``problem`` what evaluated it.
+    ``interrupted`` whether the run was stopped early (Ctrl-C), ``problem`` what evaluated it,
+    ``polished`` what the gradient polish of the final plan did (``None`` without ``polish=``).
     """
 
     scenario: Scenario
@@ -70,6 +72,7 @@ class PlanResult:
     interrupted: bool = False
     optimizer: Optimizer | None = field(default=None, repr=False)
     problem: PlanningProblem | None = field(default=None, repr=False)
+    polished: PolishResult | None = field(default=None, repr=False)
 
 
 class Planner(Observable):
@@ -84,8 +87,12 @@ class Planner(Observable):
         chunk_size, max_memory: candidates per evaluation chunk, or the memory budget (bytes)
             that sets it (default a quarter of the device's free memory).
         compile: run the fitness through ``torch.compile``.
-        x0: decision vectors ``(U, D)`` (one fleet plan) or ``(K, U, D)`` seeded into every run's
-            initial population (a warm start: the previous plan, the straight lines).
+        x0: a warm start seeded into every run's initial population: decision vectors ``(U, D)``
+            (one fleet plan) or ``(K, U, D)``; or ``"straight"``, the straight lines at the safe
+            altitudes (:meth:`~torchiso.uav.encoding.PlaneEncoding.straight_lines`).
+        init_paths: a warm start given as paths ``(U, P, 3)`` or ``(K, U, P, 3)`` metres (the last
+            plan, also of a changed scenario), encoded by the encoding's ``encode``.
+        polish: gradient steps on the final plan (:meth:`polish`; 0: none).
         **params: the algorithm's hyper-parameters.
 
     ``step()`` runs one generation; hooks and monitors (:meth:`register_generation_hook`,
@@ -107,9 +114,13 @@ class Planner(Observable):
         chunk_size: int | None = None,
         max_memory: int | None = None,
         compile: bool = False,
-        x0: Tensor | None = None,
+        x0: Tensor | str | None = None,
+        init_paths: Tensor | None = None,
+        polish: int = 0,
         **params: Any,
     ) -> None:
+        if isinstance(polish, bool) or not isinstance(polish, int) or polish < 0:
+            raise ValueError(f"polish must be a number of steps >= 0, got {polish!r}")
         if runs is not None and (isinstance(runs, bool) or not isinstance(runs, int) or runs < 1):
             raise ValueError(f"runs must be a positive integer, got {runs!r}")
         if isinstance(problem, PlanningProblem):
@@ -127,7 +138,7 @@ class Planner(Observable):
         runs_shape = () if runs is None else (runs,)
         self.optimizer = get_algorithm(algorithm)(
             lower, upper, pop_size, iters=iters, batch_shape=(*runs_shape, problem.n_uavs),
-            seed=seed, generator=generator if seed is None else None, x0=self._seeds(x0),
+            seed=seed, generator=generator if seed is None else None, x0=self._seeds(x0, init_paths),
             **params)
         self.algorithm = self.optimizer.name
         self.chunk_size = resolve_chunk_size(
@@ -135,6 +146,8 @@ class Planner(Observable):
             points=self.scenario.n_points, device=self.optimizer.device, dtype=problem.dtype)
         self.seed = seed
         self.iters = iters
+        self.polish_steps = polish
+        self._polished: PolishResult | None = None
         self._fleet_fitness = maybe_compile(problem.fleet_fitness, compile)
         self._history: list[Tensor] = []
         self._uav_history: list[Tensor] = []
@@ -142,11 +155,22 @@ class Planner(Observable):
         self._init_hooks()
         self.optimizer.register_generation_hook(self._after_generation)
 
-    def _seeds(self, x0: Tensor | None) -> Tensor | None:
+    def _seeds(self, x0: Tensor | str | None, init_paths: Tensor | None) -> Tensor | None:
         """Fleet plans ``(U, D)`` or ``(K, U, D)`` as the optimizer's seeds ``(U, K, D)``."""
+        p = self.problem
+        if init_paths is not None:
+            if x0 is not None:
+                raise ValueError("give either x0 or init_paths, not both")
+            paths = torch.as_tensor(init_paths, device=p.device, dtype=p.dtype)
+            if not hasattr(p.encoding, "encode"):
+                raise ValueError(f"init_paths: the {type(p.encoding).__name__} cannot encode paths")
+            x0 = p.encoding.encode(paths)
+        if isinstance(x0, str):
+            if x0 != "straight" or not hasattr(p.encoding, "straight_lines"):
+                raise ValueError(f"x0 must be decision vectors or 'straight', got {x0!r}")
+            x0 = p.encoding.straight_lines(p.device, p.dtype)
         if x0 is None:
             return None
-        p = self.problem
         x0 = torch.as_tensor(x0, device=p.device, dtype=p.dtype)
         if x0.dim() == 2:
             x0 = x0.unsqueeze(0)
@@ -244,6 +268,33 @@ class Planner(Observable):
         self._uav_history.append(self._last.single)
         self._run_generation_hooks()
 
+    def polish(self, steps: int = 200, **options: Any) -> PolishResult:
+        """Polish the fleet plan of every run by ``steps`` of projected Adam
+        (:func:`~torchiso.workflows.polish.polish`) on the smooth cost (``docs/MODEL.md``, "The
+        smooth cost"), all UAVs' decision vectors at once so that the coupling term has its
+        gradient; the shipped cost decides what is kept, so the plan is never worse. The
+        representatives become the polished plan, each UAV scored by its fleet total."""
+        p = self.problem
+        u, d = p.n_uavs, p.dim
+        lower, upper = p.bounds()
+        fleet = self.best_x.detach().reshape(*self.best_x.shape[:-2], 1, u * d)
+
+        def unflat(x: Tensor) -> Tensor:
+            return x.reshape(*x.shape[:-1], u, d)
+
+        with torch.enable_grad():
+            out = polish(lambda x: p.objective(unflat(x), smooth=True), fleet, lower.reshape(-1),
+                         upper.reshape(-1), steps=steps, keep=lambda x: p.objective(unflat(x)),
+                         **options)
+        best = unflat(out.x.squeeze(-2))
+        total = out.f.squeeze(-1)  # (*runs,)
+        # every UAV's co-evolution fitness is the fleet total of the representatives
+        self.optimizer.best = type(self.optimizer.best)(best, total.unsqueeze(-1).expand_as(
+            self.optimizer.best.f).clone())
+        self._last = self.problem.evaluate(self.best_paths())
+        self._polished = out
+        return out
+
     def rerun_rows(self, recorder: Any, **options: Any) -> Any:
         """The Rerun monitor of this planner (the scene, the plans, the costs): what
         ``RerunRecorder.attach(planner)`` uses (:func:`torchiso.uav.recording.plan_rows`)."""
@@ -263,6 +314,8 @@ class Planner(Observable):
             interrupted = True
             if self.optimizer.generation == 0:
                 raise
+        if self.polish_steps and not interrupted:
+            self.polish(self.polish_steps)
         return self.result(time.perf_counter() - start, interrupted)
 
     def result(self, seconds: float = float("nan"), interrupted: bool = False) -> PlanResult:
@@ -270,7 +323,8 @@ class Planner(Observable):
             scenario=self.scenario, algorithm=self.algorithm, seed=self.seed,
             best_x=self.best_x, paths=self.best_paths(), cost=self.cost, history=self.history,
             uav_history=self.uav_history, evaluations=self.optimizer.evaluations,
-            seconds=seconds, interrupted=interrupted, optimizer=self.optimizer, problem=self.problem)
+            seconds=seconds, interrupted=interrupted, optimizer=self.optimizer, problem=self.problem,
+            polished=self._polished)
 
 
 # Bytes of cost-evaluation intermediates per path point (float32; float64 counts double): the
@@ -328,7 +382,7 @@ def plan(
     """Plan cooperative paths for the scenario's fleet.
 
     ``options`` are :class:`Planner`'s keywords (``runs``, ``seed``, ``device``, ``dtype``,
-    ``chunk_size``, ``max_memory``, ``compile``, ``x0``) and the algorithm's parameters.
+    ``chunk_size``, ``max_memory``, ``compile``, ``x0``, ``polish``) and the algorithm's parameters.
     ``callback(planner)`` runs after every generation; ``progress`` shows a tqdm bar (stderr).
     """
     planner = Planner(scenario, algorithm, pop_size, iters, **options)

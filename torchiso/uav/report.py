@@ -76,6 +76,10 @@ def plan_record(result: PlanResult, *, run: int | None = None, case: int | None 
             "uav_single": uav_history.double().cpu().T.tolist(),
         },
         "feasibility": feasibility,
+        **({} if result.polished is None else {"polish": {
+            "steps": result.polished.steps,
+            "improved": bool(_select(result.polished.improved.squeeze(-1), run).all()),
+            "seconds": result.polished.seconds}}),
     }
 
 

@@ -15,6 +15,7 @@ from ..core.box import Bound
 from ..core.hooks import Monitor
 from ..core.optimizer import GenerationHook, Optimizer
 from ..monitors.progress import ProgressBar
+from .polish import PolishResult, polish
 
 Objective = Callable[[torch.Tensor], torch.Tensor]
 
@@ -24,8 +25,9 @@ class Result:
     """Outcome of :func:`minimize`.
 
     ``best_x (*batch, D)``, ``best_f (*batch,)``, ``history (iters, *batch)`` the best-so-far
-    fitness after each generation, ``evaluations`` objective evaluations per batch entry,
-    ``seconds`` wall time of the loop.
+    fitness after each generation (before polishing), ``evaluations`` objective evaluations per
+    batch entry, ``seconds`` wall time of the loop (polishing included), ``polished`` what the
+    gradient polish did (``None`` without ``polish=``).
     """
 
     best_x: torch.Tensor
@@ -34,6 +36,7 @@ class Result:
     evaluations: int
     seconds: float
     optimizer: Optimizer
+    polished: PolishResult | None = None
 
 
 def minimize(
@@ -54,6 +57,8 @@ def minimize(
     monitors: Sequence[Monitor] = (),
     progress: bool = False,
     x0: torch.Tensor | None = None,
+    polish: int = 0,
+    polish_objective: Objective | None = None,
     **params: Any,
 ) -> Result:
     """Minimise ``objective: (*batch, N, D) -> (*batch, N)`` inside the box ``[lower, upper]``.
@@ -62,9 +67,14 @@ def minimize(
     best. ``callback(optimizer)`` runs after every generation, and so do the ``monitors``
     (:class:`~torchiso.core.hooks.Monitor`: a Rerun recorder, a progress bar); ``progress`` shows a
     tqdm bar on stderr. ``x0 (K, D)`` or ``(*batch, K, D)`` seeds the initial population (a run is
-    then never worse than its seeds). Extra keyword arguments are the algorithm's parameters.
+    then never worse than its seeds). ``polish=K`` runs ``K`` steps of projected Adam from each
+    batch entry's best (:func:`~torchiso.workflows.polish.polish`, scipy's ``polish``) on
+    ``polish_objective`` (a differentiable surrogate; default ``objective``), keeping a point only
+    where ``objective`` scores it lower. Extra keyword arguments are the algorithm's parameters.
     """
     cls = get_algorithm(algorithm)
+    if isinstance(polish, bool) or not isinstance(polish, int) or polish < 0:
+        raise ValueError(f"polish must be a number of steps >= 0, got {polish!r}")
     if generator is not None:
         seed = None
     opt = cls(lower, upper, pop_size, iters=iters, dim=dim, batch_shape=batch_shape, seed=seed,
@@ -85,8 +95,29 @@ def minimize(
     finally:
         if bar is not None:
             bar.close()
+    best_x, best_f, evaluations, polished = opt.best_x, opt.best_f, opt.evaluations, None
+    if polish:
+        polished = polish_best(objective, polish_objective, opt, polish)
+        better = polished.f.squeeze(-1) < best_f
+        best_x = torch.where(better.unsqueeze(-1), polished.x.squeeze(-2), best_x)
+        best_f = torch.where(better, polished.f.squeeze(-1), best_f)
+        evaluations += polish_evaluations(polish, polish_objective is not None)
     seconds = time.perf_counter() - start
-    return Result(opt.best_x, opt.best_f, opt.history, opt.evaluations, seconds, opt)
+    return Result(best_x, best_f, opt.history, evaluations, seconds, opt, polished)
+
+
+def polish_best(objective: Objective, surrogate: Objective | None, opt: Optimizer,
+                steps: int) -> PolishResult:
+    """Polish each batch entry's best of ``opt`` (``(*batch, 1, D)`` rows) in its box."""
+    with torch.enable_grad():
+        return polish(surrogate or objective, opt.best_x.unsqueeze(-2).detach(), opt.box.lower,
+                      opt.box.upper, steps=steps, keep=objective if surrogate is not None else None)
+
+
+def polish_evaluations(steps: int, surrogate: bool) -> int:
+    """Objective evaluations of a polish per row: one gradient evaluation a step (two with a
+    surrogate: it and the kept objective), and the final scoring."""
+    return steps * (2 if surrogate else 1) + 1
 
 
 def _call(objective: Objective, x: torch.Tensor) -> torch.Tensor:

@@ -21,7 +21,7 @@ post-lead positions and, where several pairs move the same sheep, keeps the move
 comes last in the loop's order (:func:`~torchiso.algorithms.operators.resolve_last_writer`).
 ``interaction="sequential"`` runs the paper's loop literally (a Python loop over sheep, vectorized
 over the batch only) as the reference the default is measured against
-(``experiments/iso_interaction.py``).
+(``experiments/iso_interaction/run.py``).
 """
 
 from __future__ import annotations
