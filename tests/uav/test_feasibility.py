@@ -103,3 +103,26 @@ def test_wrong_shape():
     sc = Scenario.paper_case(1)
     with pytest.raises(ValueError, match="paths"):
         check_plan(sc, level_plan(sc, 1.0)[:2])
+
+
+@pytest.mark.parametrize(("outside_m", "reported"), [(0.0005, False), (0.05, True)])
+def test_planning_space_tolerates_float32_rounding_only(outside_m, reported):
+    # a float32 run of case 3 decoded a waypoint of UAV 1 (start at y = 1 km) to y = -0.5 mm
+    sc = Scenario.paper_case(3)
+    paths = level_plan(sc, 450.0)
+    paths[0, 1, 1] = -outside_m
+    r = check_plan(sc, paths)
+    assert r["uavs"][0]["inside_space"] is not reported
+    leaves = [v for v in r["violations"] if "leaves the planning space" in v]
+    assert bool(leaves) is reported
+    if reported:
+        assert leaves[0].startswith("UAV 1: leaves the planning space by 0.05 m at")
+        assert r["uavs"][0]["space_excess_m"] == pytest.approx(outside_m)
+
+
+def test_space_tolerance_is_two_float32_ulps_of_the_extent_with_a_1_mm_floor():
+    from torchiso.uav.feasibility import space_tolerance
+
+    tol = space_tolerance((100000.0, 100000.0, 500.0)).tolist()
+    assert tol[0] == tol[1] == pytest.approx(2 * 2.0**-23 * 2.0**17)  # 1.6 cm at 100 km
+    assert tol[2] == 1e-3

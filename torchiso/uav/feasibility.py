@@ -7,7 +7,9 @@ the waypoints only. :func:`check_plan` re-checks a final plan densely, in float6
   ``z - z_terrain(x, y) >= min_clearance``, except within ``endpoint_radius`` (horizontal)
   of ``S`` and ``E``: the paper puts the starts on the ground at ``z = 0`` where the base
   terrain of eq. (1) is up to 2.4 m high, so take-off and landing are not clearance faults;
-* **planning space**: every point inside ``[0, X] x [0, Y] x [0, Z]``;
+* **planning space**: every point inside ``[0, X] x [0, Y] x [0, Z]`` up to the rounding of a
+  float32 run, :func:`space_tolerance` (a path that a float32 optimizer kept on a face of the box
+  may sit a few millimetres outside it after decoding; that is not a violation);
 * **threat cones** (eqs. 9-10): for each peak the largest ``R_T(h) + d_Tmin - d_T`` over the
   samples below the summit; positive means the path enters the cone widened by ``d_Tmin``.
   Eqs. 8-10 are a *cost* (threat exposure), not a constraint: a cone entry is reported under
@@ -34,7 +36,37 @@ from torch import Tensor
 
 from .scenario import Scenario
 
-__all__ = ["check_plan", "densify"]
+__all__ = ["check_plan", "densify", "space_excess", "space_tolerance"]
+
+# The absolute floor of the planning-space tolerance, metres: far below anything a flight
+# controller or a map resolves, so a point this close to a face counts as on it.
+SPACE_TOLERANCE_FLOOR_M = 1e-3
+# float32 ulps of an axis extent: decoding a waypoint takes a few float32 operations on
+# coordinates of the size of the space (offsets along S-E, clipping, interpolation), each rounding
+# by at most half an ulp of the extent; two ulps cover them (100 km: 1.6 cm; 500 m: the floor).
+SPACE_TOLERANCE_ULPS = 2
+
+
+def space_tolerance(space: tuple[float, float, float] | list[float]) -> Tensor:
+    """How far outside ``[0, X] x [0, Y] x [0, Z]`` a point may lie and still count as inside,
+    per axis (m, ``(3,)`` float64): ``max(1 mm, 2 ulp_float32(extent))``.
+
+    The same for every run dtype, so a plan's verdict does not depend on the precision it was
+    optimised in; float64 plans are as exact as the floor anyway."""
+    extent = torch.tensor(list(space), dtype=torch.float64)
+    ulp = torch.finfo(torch.float32).eps * 2.0 ** torch.ceil(torch.log2(extent))
+    return torch.clamp(SPACE_TOLERANCE_ULPS * ulp, min=SPACE_TOLERANCE_FLOOR_M)
+
+
+def space_excess(points: Tensor, space: tuple[float, float, float] | list[float]) -> Tensor:
+    """How far each point ``(..., 3)`` (m) lies outside the planning space beyond
+    :func:`space_tolerance`, ``(...,)`` metres (0 inside or within the tolerance). The one
+    comparison of positions with the space bounds."""
+    points = points.to(torch.float64)
+    big = torch.tensor(list(space), dtype=torch.float64, device=points.device)
+    tol = space_tolerance(space).to(points.device)
+    beyond = torch.maximum(-points, points - big)  # (..., 3) metres outside each face pair
+    return torch.where(beyond > tol, beyond, 0.0).amax(dim=-1).clamp(min=0.0)
 
 
 def densify(path: Tensor, step: float) -> tuple[Tensor, Tensor]:
@@ -91,7 +123,6 @@ def check_plan(
     warnings: list[str] = []
     heights, centres, _ = sc.terrain.peak_tensors("cpu", torch.float64)
     cot = 1.0 / sc.tan_theta
-    big = torch.tensor(sc.space, dtype=torch.float64)
     uavs: list[dict[str, Any]] = []
     dense_paths = []
     for u in range(sc.n_uavs):
@@ -112,7 +143,9 @@ def check_plan(
         clearance = torch.where(near < endpoint_radius, math.inf, clearance)
         worst = int(torch.argmin(clearance))
         checked = bool(torch.isfinite(clearance[worst]))
-        inside = bool(((dense >= 0) & (dense <= big)).all())
+        excess = space_excess(dense, sc.space)
+        outside = int(torch.argmax(excess))
+        inside = bool(excess[outside] == 0)
         if heights.numel():
             below = heights - dense[:, 2:3]  # (M, K)
             dist = torch.linalg.vector_norm(dense[:, None, :2] - centres, dim=-1)
@@ -126,6 +159,7 @@ def check_plan(
             "window_s": [length / sc.v_max, length / sc.v_min],
             "endpoints_ok": ends_ok,
             "inside_space": inside,
+            "space_excess_m": float(excess[outside]),
             "min_clearance_m": float(clearance[worst]) if checked else None,
             "min_clearance_at": [float(v) for v in dense[worst]] if checked else None,
             "clearance_ok": bool(clearance[worst] >= min_clearance),  # True if none checked
@@ -136,7 +170,9 @@ def check_plan(
         if not ends_ok:
             violations.append(f"UAV {u + 1}: path does not run from its start to its target")
         if not inside:
-            violations.append(f"UAV {u + 1}: leaves the planning space")
+            at = [round(v, 3) for v in dense[outside].tolist()]
+            violations.append(f"UAV {u + 1}: leaves the planning space by {float(excess[outside]):.3g} m "
+                              f"at {at}")
         if not info["clearance_ok"]:
             violations.append(
                 f"UAV {u + 1}: terrain clearance {info['min_clearance_m']:.1f} m < {min_clearance} m "
