@@ -1,16 +1,23 @@
-"""What every command shares: the one-line usage errors, argument types, the scenario and recorder
-options."""
+"""What every command shares: the one-line usage errors, argument types, the scenario, recorder
+and checkpoint options."""
 
 from __future__ import annotations
 
 import argparse
 import contextlib
 import dataclasses
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
 
 import torch
 
+from ..core.io import check_writable
 from ..monitors.rerun import RerunRecorder
+from ..monitors.rerun.stream import partial_path
 from ..uav import Scenario
+from ..workflows.checkpoint import Checkpoint, load_checkpoint
+from .signals import Stop
 
 DTYPES = {"float32": torch.float32, "float64": torch.float64}
 
@@ -63,7 +70,8 @@ def add_common(p: argparse.ArgumentParser) -> None:
 
 
 def add_scenario_args(p: argparse.ArgumentParser, default_case: int | None = None) -> None:
-    src = p.add_mutually_exclusive_group(required=default_case is None)
+    # not required by the parser: a resumed run takes its scenario from the checkpoint
+    src = p.add_mutually_exclusive_group()
     src.add_argument("--case", type=int, choices=[1, 2, 3], default=default_case,
                      help="paper case (Tables 5, 7, 9)")
     src.add_argument("--scenario", default=None, help="a scenario file (TOML or JSON)")
@@ -71,7 +79,13 @@ def add_scenario_args(p: argparse.ArgumentParser, default_case: int | None = Non
                    help="free waypoints per path (default: the scenario's, 10 in the paper)")
 
 
-def load_scenario(args: argparse.Namespace):
+def load_scenario(args: argparse.Namespace, checkpoint: Checkpoint | None = None) -> Scenario:
+    """The scenario of ``--case``/``--scenario``, or the one a resumed checkpoint holds."""
+    if checkpoint is not None:
+        return validated("--resume", str(checkpoint.path), lambda _: Scenario.from_dict(
+            checkpoint.state["scenario"]))
+    if args.scenario is None and args.case is None:
+        raise UsageError(f"torchiso {args.command}: one of the arguments --case --scenario is required")
     if args.scenario is None:
         sc = validated("--case", args.case, Scenario.paper_case)
     else:
@@ -82,14 +96,93 @@ def load_scenario(args: argparse.Namespace):
     return sc
 
 
-def recorder(args: argparse.Namespace, name: str):
-    """A RerunRecorder for ``--rrd`` (checked before any work), or a null context."""
+@contextlib.contextmanager
+def recorder(args: argparse.Namespace, name: str, stop: Stop | None = None) -> Iterator[Any]:
+    """A RerunRecorder for ``--rrd`` (checked before any work), or ``None``. It is closed in
+    ``stop.shielded()``, so that a second signal cannot cut its footer."""
     if not getattr(args, "rrd", None):
-        return contextlib.nullcontext(None)
+        yield None
+        return
     props = {k: (str(v) if not isinstance(v, int | float | str | bool) else v)
-             for k, v in vars(args).items() if v is not None}
-    return validated("--rrd", args.rrd, lambda p: RerunRecorder(
+             for k, v in vars(args).items() if v is not None and k != "given"}
+    rec = validated("--rrd", args.rrd, lambda p: RerunRecorder(
         p, recording_name=name, properties=props, every=getattr(args, "rrd_every", 1)))
+    try:
+        yield rec
+    finally:
+        with stop.shielded() if stop is not None else contextlib.nullcontext():
+            rec.close()
+
+
+# --- checkpoints and resuming ---------------------------------------------------------------------
+def add_checkpoint_args(p: argparse.ArgumentParser, unit: str) -> None:
+    p.add_argument("--checkpoint", default=None,
+                   help=f"write the whole run state to this file every --checkpoint-every {unit} "
+                        "and when the run stops (default with --resume: the resumed file)")
+    p.add_argument("--checkpoint-every", type=positive_int, default=None,
+                   help=f"{unit} between two checkpoints (default {CHECKPOINT_EVERY[unit]})")
+    p.add_argument("--resume", default=None,
+                   help="continue the run a --checkpoint file holds, with its settings")
+
+
+# Default spacing of periodic checkpoints: a checkpoint of case 3 at 10^4 individuals per UAV
+# (14 MB) is written in well under a second, a hundred generations take minutes.
+CHECKPOINT_EVERY = {"generations": 100, "records": 1}
+
+
+def settings_of(args: argparse.Namespace, names: Sequence[str]) -> dict[str, Any]:
+    """The run-defining settings ``names`` of the command line, JSON-ready."""
+    return {n: (str(v) if isinstance(v, torch.device) else v)
+            for n, v in ((n, getattr(args, n)) for n in names)}
+
+
+def resume_from(args: argparse.Namespace, names: Sequence[str]) -> Checkpoint | None:
+    """Load ``--resume`` (one-line error, exit 2, for a missing, corrupt or foreign file) and take
+    the settings ``names`` from it; an option written on the command line that contradicts the
+    checkpoint is an error naming it."""
+    if args.resume is None:
+        return None
+    ck = validated("--resume", args.resume, lambda p: load_checkpoint(p, args.command))
+    mine = settings_of(args, names)
+    for name in names:
+        if name not in ck.settings:
+            raise UsageError(f"torchiso: --resume {args.resume!r}: the checkpoint lacks the setting "
+                             f"{name!r}")
+        theirs = ck.settings[name]
+        if name in getattr(args, "given", ()) and mine[name] != theirs:
+            flag = "--" + name.replace("_", "-")
+            raise UsageError(f"torchiso: {flag} {mine[name]!r} contradicts the checkpoint "
+                             f"{args.resume!r} ({flag} {theirs!r}); a resumed run keeps its settings")
+        setattr(args, name, validated("--resume", theirs, device_arg) if name == "device" else theirs)
+    return ck
+
+
+def checkpoint_target(args: argparse.Namespace) -> Path | None:
+    """Where checkpoints go (checked before any work): ``--checkpoint``, or the resumed file. An
+    existing file that is not the one resumed is never overwritten: it holds another run."""
+    path = args.checkpoint or args.resume
+    if path is None:
+        return None
+    target = validated("--checkpoint", path, lambda p: check_writable(p, "checkpoint"))
+    resumed = args.resume is not None and Path(args.resume).resolve() == target.resolve()
+    if target.exists() and not resumed:
+        raise UsageError(f"torchiso: --checkpoint {path!r}: the file exists (continue it with "
+                         f"--resume {path}, or remove it)")
+    if args.checkpoint_every is None:
+        args.checkpoint_every = CHECKPOINT_EVERY["generations" if args.command == "plan" else "records"]
+    return target
+
+
+def check_resumed_recording(args: argparse.Namespace) -> None:
+    """A resumed run records to a new file: refuse one that exists (the first part of the run,
+    or what a killed run left in ``<path>.partial``), so that no recording is overwritten."""
+    if args.resume is None or not getattr(args, "rrd", None):
+        return
+    for p in (Path(args.rrd), partial_path(Path(args.rrd))):
+        if p.exists():
+            raise UsageError(f"torchiso: --rrd {args.rrd!r}: {str(p)!r} exists; a resumed run records "
+                             "to a new file (its generation timeline continues where the checkpoint "
+                             "stopped)")
 
 
 def validated(flag: str, value, check):

@@ -14,26 +14,43 @@ from collections.abc import Sequence
 from .._version import __version__
 from . import bench, compare, plan
 from .common import Parser, UsageError
+from .signals import Abort
 
 COMMANDS = {"bench": bench, "plan": plan, "compare": compare}
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(*, defaults: bool = True) -> argparse.ArgumentParser:
+    """The parser; ``defaults=False`` leaves out every option not written on the command line
+    (what :func:`given_options` reads)."""
     parser = Parser(prog="torchiso", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"torchiso {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     for command in COMMANDS.values():
         command.add_parser(sub)
+    if not defaults:
+        for p in sub.choices.values():
+            for action in p._actions:  # set_defaults() would store SUPPRESS as a value
+                action.default = argparse.SUPPRESS
     return parser
+
+
+def given_options(argv: Sequence[str] | None) -> frozenset[str]:
+    """The options written on the command line (their ``dest``), defaults left out: what
+    ``--resume`` checks against the checkpoint's settings."""
+    return frozenset(vars(build_parser(defaults=False).parse_args(argv))) - {"command"}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
+        args.given = given_options(argv)
         return COMMANDS[args.command].run(args)
     except UsageError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except Abort as exc:  # a second signal: stopped at once, every file written is whole
+        print(f"stopped at once by a second {exc}", file=sys.stderr)
+        return exc.exit_code
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

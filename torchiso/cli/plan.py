@@ -1,19 +1,44 @@
-"""``torchiso plan``: cooperative multi-UAV path planning (paper §3.2, Tables 6/8/10)."""
+"""``torchiso plan``: cooperative multi-UAV path planning (paper §3.2, Tables 6/8/10).
+
+Long runs: SIGINT and SIGTERM stop at the end of the running generation (:mod:`.signals`), with
+the result, the checkpoint and the recording written; ``--checkpoint`` saves the whole run state
+(:mod:`torchiso.workflows.checkpoint`: the scenario, the settings, ``Planner.state_dict``) every
+``--checkpoint-every`` generations and when the run stops, for whatever reason; ``--resume``
+continues it bit for bit (same device).
+"""
 
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
-import time
+from pathlib import Path
+from typing import Any
 
 from ..algorithms.registry import get_algorithm
 from ..core.io import check_writable, write_json_atomic
 from ..monitors.progress import ProgressBar
 from ..uav.planner import Planner
 from ..uav.report import format_plan, plan_record
-from .common import DTYPES, add_common, add_scenario_args, load_scenario, positive_int, recorder, validated
+from ..workflows.checkpoint import save_checkpoint
+from .common import (
+    DTYPES,
+    add_checkpoint_args,
+    add_common,
+    add_scenario_args,
+    check_resumed_recording,
+    checkpoint_target,
+    load_scenario,
+    positive_int,
+    recorder,
+    resume_from,
+    settings_of,
+    validated,
+)
+from .signals import stopping
+
+# What defines a run; a resumed run takes them from its checkpoint.
+SETTINGS = ("case", "scenario", "waypoints", "algorithm", "pop", "iters", "seed", "device", "dtype",
+            "compile")
 
 
 def add_parser(sub) -> None:
@@ -24,61 +49,79 @@ def add_parser(sub) -> None:
     p.add_argument("--iters", type=positive_int, default=100)
     p.add_argument("--rrd", default=None, help="record every generation to this .rrd file")
     p.add_argument("--rrd-every", type=positive_int, default=1, help="log every k-th generation")
+    add_checkpoint_args(p, "generations")
     add_common(p)
 
 
+class Checkpointer:
+    """Saves the planner to the checkpoint file: a generation hook (every ``every`` generations)
+    and :meth:`save` when the run stops."""
+
+    def __init__(self, path: Path, every: int, settings: dict[str, Any], planner: Planner) -> None:
+        self.path, self.every, self.settings, self.planner = path, every, settings, planner
+        self.saved_at = -1
+
+    def __call__(self, planner: Planner) -> None:
+        if planner.generation % self.every == 0:
+            self.save()
+
+    def save(self) -> None:
+        p = self.planner
+        if p.generation == self.saved_at or not p.consistent:  # a failed generation: keep the last
+            return
+        save_checkpoint(self.path, "plan", self.settings,
+                        {"scenario": p.scenario.to_dict(), "planner": p.state_dict()})
+        self.saved_at = p.generation
+
+
 def run(args: argparse.Namespace) -> int:
-    sc = load_scenario(args)
+    ck = resume_from(args, SETTINGS)
+    sc = load_scenario(args, ck)
     validated("--algorithm", args.algorithm, get_algorithm)
     if args.out:
         validated("--out", args.out, check_writable)
+    target = checkpoint_target(args)
+    check_resumed_recording(args)
     planner = validated("--algorithm", args.algorithm, lambda a: Planner(
         sc, a, args.pop, args.iters, seed=args.seed, device=args.device,
         dtype=DTYPES[args.dtype], compile=args.compile))
+    if ck is not None:
+        validated("--resume", args.resume, lambda _: load_planner(planner, ck.state))
+    checkpointer = None if target is None else Checkpointer(
+        target, args.checkpoint_every, settings_of(args, SETTINGS), planner)
     label = f"case {args.case}" if args.case else str(args.scenario)
 
-    # Ctrl-C stops at the end of the running generation, after the recorder has logged it, so
-    # the recording and the result file hold the same generations; a second Ctrl-C stops at once.
-    stop: list[bool] = []
-
-    def on_sigint(signum, frame):
-        if stop:
-            raise KeyboardInterrupt
-        stop.append(True)
-
-    def stop_requested(p) -> None:
-        if stop:
-            raise KeyboardInterrupt
-
     error = None
-    with recorder(args, f"plan {label} {planner.algorithm} seed {args.seed}") as rec:
+    with stopping() as stop, recorder(args, f"plan {label} {planner.algorithm} seed {args.seed}",
+                                      stop) as rec:
         if rec is not None:
-            rec.attach(planner)
+            rec.attach(planner)  # its timeline continues at the generation a checkpoint holds
         bar = None
         if not args.quiet:
             bar = ProgressBar(f"plan {planner.algorithm}", lambda p: f"best={p.cost.total.item():.4g}")
             planner.attach(bar)
-        planner.register_generation_hook(stop_requested)  # last: after the recorder
-        previous = None
-        if (threading.current_thread() is threading.main_thread()
-                and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
-            previous = signal.signal(signal.SIGINT, on_sigint)
-        start = time.perf_counter()
+        if checkpointer is not None:
+            planner.register_generation_hook(checkpointer)
+        # last: a stop comes after the recorder and the checkpoint have seen the generation
+        planner.register_generation_hook(stop.check)
         try:
             result = planner.run()
         except Exception as exc:  # keep what was found; the recorder closes the file valid
             error = f"{type(exc).__name__}: {exc}".splitlines()[0]
             result = None
-            if planner.generation > 0:
+            if planner.generation > 0 and planner.consistent:
                 try:
-                    result = planner.result(time.perf_counter() - start, interrupted=True)
+                    result = planner.result(interrupted=True)
                 except Exception:
                     result = None
         finally:
-            if previous is not None:
-                signal.signal(signal.SIGINT, previous)
             if bar is not None:
                 bar.close()
+        if checkpointer is not None:
+            checkpointer.save()
+    if checkpointer is not None and checkpointer.saved_at >= 0:
+        print(f"wrote {checkpointer.path} (generation {checkpointer.saved_at}; continue with "
+              f"--resume {checkpointer.path})")
     if error is not None:
         at = f"generation {planner.generation}"
         if result is not None and args.out:
@@ -98,8 +141,19 @@ def run(args: argparse.Namespace) -> int:
     if args.rrd:
         print(f"wrote {args.rrd} (open with: rerun {args.rrd})")
     if result.interrupted:
-        return 130
+        print(f"stopped by {stop.name or 'SIGINT'} at generation {result.history.shape[0]}",
+              file=sys.stderr)
+        return stop.exit_code or 130
     if not record["feasibility"].get("feasible"):
         print("error: the plan violates its constraints (see Feasibility above)", file=sys.stderr)
         return 1
     return 0
+
+
+def load_planner(planner: Planner, state: dict[str, Any]) -> None:
+    """Load a checkpoint's planner state; a state that does not fit is one ``ValueError`` line."""
+    try:
+        planner.load_state_dict(state["planner"])
+    except (KeyError, TypeError, RuntimeError, IndexError) as exc:
+        raise ValueError(f"the checkpoint's planner state does not fit ({type(exc).__name__}: "
+                         f"{exc})".splitlines()[0]) from None

@@ -5,8 +5,9 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 
 def check_writable(path: str | os.PathLike, what: str = "output file") -> Path:
@@ -25,8 +26,10 @@ def check_writable(path: str | os.PathLike, what: str = "output file") -> Path:
     return p
 
 
-def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
-    """Write ``data`` as JSON to a temporary file beside ``path``, then rename it into place."""
+def write_atomic(path: str | os.PathLike, write: Callable[[BinaryIO], None]) -> None:
+    """Write a file through ``write(fh)`` into a temporary file beside ``path``, flushed to disk,
+    then renamed into place: ``path`` holds the old file or the whole new one, never a part,
+    whatever stops the process (an exception, a signal, ``kill -9``, a power cut)."""
     p = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
     try:
@@ -34,9 +37,8 @@ def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh, indent=1, allow_nan=True)
-            fh.write("\n")
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, p)
@@ -44,3 +46,26 @@ def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    _fsync_directory(p.parent if str(p.parent) else Path("."))
+
+
+def _fsync_directory(directory: Path) -> None:
+    """Make a rename durable (POSIX); a no-op where directories cannot be opened."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
+    """Write ``data`` as JSON atomically (:func:`write_atomic`)."""
+    def write(fh: BinaryIO) -> None:
+        fh.write(json.dumps(data, indent=1, allow_nan=True).encode("utf-8") + b"\n")
+
+    write_atomic(path, write)

@@ -17,6 +17,13 @@ planner's concern; the optimizer only offers the re-scoring.
 
 ``compile=True`` runs the fitness through ``torch.compile`` (see :mod:`torchiso.core.compile`).
 
+Resuming. :meth:`Planner.state_dict` is the optimizer's ``state_dict`` (population, best so far,
+which are the representatives, history, generator) beside the planner's own state: its fleet and
+per-UAV histories, the fleet cost of the representatives after the last generation, the wall time
+spent, and what it was built for (scenario, algorithm, population, runs, dtype, device), which
+:meth:`Planner.load_state_dict` checks. A planner built the same way and loaded with it continues
+bit for bit as the saved one would have (on the same device).
+
 Any registered optimizer is the engine (``algorithm=``, ISO by default). Independent runs are one
 more leading batch dimension (``runs=``).
 """
@@ -139,6 +146,7 @@ class Planner(Observable):
         self._history: list[Tensor] = []
         self._uav_history: list[Tensor] = []
         self._last: CostBreakdown | None = None
+        self.seconds = 0.0  # wall time spent in step(), over every session of this run
         self._init_hooks()
         self.optimizer.register_generation_hook(self._after_generation)
 
@@ -229,13 +237,17 @@ class Planner(Observable):
 
     def step(self) -> Tensor:
         """One generation; returns the fleet total of the representatives ``(*runs,)``."""
+        start = time.perf_counter()
         target = self.optimizer.generation + 1
-        while self.optimizer.generation < target:
-            x = self.optimizer.ask()
-            f, fresh = self.fitness(x)
-            if fresh is not None:
-                self.optimizer.rescore_best(fresh)
-            self.optimizer.tell(f)
+        try:
+            while self.optimizer.generation < target:
+                x = self.optimizer.ask()
+                f, fresh = self.fitness(x)
+                if fresh is not None:
+                    self.optimizer.rescore_best(fresh)
+                self.optimizer.tell(f)
+        finally:
+            self.seconds += time.perf_counter() - start
         return self.cost.total
 
     def _after_generation(self, optimizer: Optimizer) -> None:
@@ -243,6 +255,59 @@ class Planner(Observable):
         self._history.append(self._last.total)
         self._uav_history.append(self._last.single)
         self._run_generation_hooks()
+
+    # --- persistence ----------------------------------------------------------------------
+    def _identity(self) -> dict[str, Any]:
+        """What a state must have been saved from to be loaded here."""
+        opt = self.optimizer
+        return {"scenario": self.scenario.to_dict(), "algorithm": self.algorithm,
+                "pop_size": opt.pop_size, "iters": self.iters, "batch_shape": list(opt.batch_shape),
+                "dim": opt.dim, "dtype": str(opt.dtype).replace("torch.", ""),
+                "device": opt.device.type}
+
+    @property
+    def consistent(self) -> bool:
+        """Whether the planner's state is whole: every completed generation of the optimizer has
+        its planner rows (false only when a generation failed between the two)."""
+        return len(self._history) == self.optimizer.generation
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue the run exactly (see the module docstring): plain
+        Python values and tensors, so ``torch.load(weights_only=True)`` reads it."""
+        if not self.consistent:
+            raise RuntimeError(f"the planner's state is not whole: generation {self.generation} "
+                               f"has {len(self._history)} history rows")
+        return {
+            **self._identity(),
+            "optimizer": self.optimizer.state_dict(),
+            "history": [h.clone() for h in self._history],
+            "uav_history": [h.clone() for h in self._uav_history],
+            "last": None if self._last is None else {k: v.clone() for k, v in self._last._asdict().items()},
+            "seconds": self.seconds,
+        }
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        """Restore a :meth:`state_dict`; a state saved from another scenario, algorithm,
+        population, horizon, batch, dtype or device is a one-line ``ValueError``."""
+        mine = self._identity()
+        for key, value in mine.items():
+            theirs = state_dict.get(key)
+            if theirs != value:
+                what = "another scenario" if key == "scenario" else f"{key} {theirs!r}"
+                shown = "" if key == "scenario" else f" (this planner: {value!r})"
+                raise ValueError(f"the planner state is for {what}{shown}")
+        generations = state_dict["optimizer"]["generation"]
+        if not len(state_dict["history"]) == len(state_dict["uav_history"]) == generations:
+            raise ValueError(f"the planner state has {len(state_dict['history'])} history rows "
+                             f"for {generations} generations")
+        self.optimizer.load_state_dict(state_dict["optimizer"])
+        device = self.optimizer.device
+        self._history = [h.to(device).clone() for h in state_dict["history"]]
+        self._uav_history = [h.to(device).clone() for h in state_dict["uav_history"]]
+        last = state_dict["last"]
+        self._last = None if last is None else CostBreakdown(
+            **{k: v.to(device).clone() for k, v in last.items()})
+        self.seconds = float(state_dict["seconds"])
 
     def rerun_rows(self, recorder: Any, **options: Any) -> Any:
         """The Rerun monitor of this planner (the scene, the plans, the costs): what
@@ -252,9 +317,8 @@ class Planner(Observable):
         return plan_rows(recorder, self, **options)
 
     def run(self) -> PlanResult:
-        """Run to ``iters`` generations. Ctrl-C stops early and returns what was found, marked
-        ``interrupted``."""
-        start = time.perf_counter()
+        """Run to ``iters`` generations (from where a loaded state left off). Ctrl-C stops early
+        and returns what was found, marked ``interrupted``."""
         interrupted = False
         try:
             while self.optimizer.generation < self.iters:
@@ -263,9 +327,11 @@ class Planner(Observable):
             interrupted = True
             if self.optimizer.generation == 0:
                 raise
-        return self.result(time.perf_counter() - start, interrupted)
+        return self.result(interrupted=interrupted)
 
-    def result(self, seconds: float = float("nan"), interrupted: bool = False) -> PlanResult:
+    def result(self, seconds: float | None = None, interrupted: bool = False) -> PlanResult:
+        """The plan so far; ``seconds`` defaults to the wall time spent in :meth:`step`."""
+        seconds = self.seconds if seconds is None else seconds
         return PlanResult(
             scenario=self.scenario, algorithm=self.algorithm, seed=self.seed,
             best_x=self.best_x, paths=self.best_paths(), cost=self.cost, history=self.history,
