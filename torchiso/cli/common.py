@@ -157,7 +157,7 @@ def resume_from(args: argparse.Namespace, names: Sequence[str]) -> Checkpoint | 
     return ck
 
 
-def checkpoint_target(args: argparse.Namespace) -> Path | None:
+def checkpoint_target(args: argparse.Namespace, unit: str) -> Path | None:
     """Where checkpoints go (checked before any work): ``--checkpoint``, or the resumed file. An
     existing file that is not the one resumed is never overwritten: it holds another run."""
     path = args.checkpoint or args.resume
@@ -169,7 +169,7 @@ def checkpoint_target(args: argparse.Namespace) -> Path | None:
         raise UsageError(f"torchiso: --checkpoint {path!r}: the file exists (continue it with "
                          f"--resume {path}, or remove it)")
     if args.checkpoint_every is None:
-        args.checkpoint_every = CHECKPOINT_EVERY["generations" if args.command == "plan" else "records"]
+        args.checkpoint_every = CHECKPOINT_EVERY[unit]
     return target
 
 

@@ -1,4 +1,10 @@
-"""``torchiso compare``: the comparison study of paper §3.3 (Figs. 14-15)."""
+"""``torchiso compare``: the comparison study of paper §3.3 (Figs. 14-15).
+
+Long runs: SIGINT/SIGTERM stop at the end of a generation; ``--checkpoint`` holds the finished
+algorithms and the state of the running one (every ``--checkpoint-every`` generations, after each
+algorithm, when the study stops); ``--resume`` skips the finished ones and continues the running
+one where it was (:mod:`torchiso.studies.comparison`).
+"""
 
 from __future__ import annotations
 
@@ -6,17 +12,33 @@ import argparse
 
 from ..algorithms.registry import get_algorithm
 from ..core.io import check_writable, write_json_atomic
-from ..studies.comparison import DEFAULT_ALGORITHMS, format_comparison, plot_comparison, run_comparison
+from ..studies.comparison import (
+    DEFAULT_ALGORITHMS,
+    check_state,
+    format_comparison,
+    plot_comparison,
+    run_comparison,
+)
 from .common import (
     DTYPES,
+    add_checkpoint_args,
     add_common,
     add_scenario_args,
+    check_resumed_recording,
+    checkpoint_target,
     csv_list,
     load_scenario,
     positive_int,
     recorder,
+    resume_from,
+    settings_of,
     validated,
 )
+from .signals import stopping
+from .study import StudySaver, stopped
+
+SETTINGS = ("case", "scenario", "waypoints", "algorithms", "runs", "iters", "pop", "seed", "device",
+            "dtype", "compile")
 
 
 def add_parser(sub) -> None:
@@ -29,11 +51,13 @@ def add_parser(sub) -> None:
     c.add_argument("--plot", default=None, help="write Figs. 14-15 to this PNG (needs matplotlib)")
     c.add_argument("--rrd", default=None, help="record the cost curves to this .rrd file")
     c.add_argument("--rrd-runs", action="store_true", help="record every run's curve too")
+    add_checkpoint_args(c, "generations")
     add_common(c)
 
 
 def run(args: argparse.Namespace) -> int:
-    sc = load_scenario(args)
+    ck = resume_from(args, SETTINGS)
+    sc = load_scenario(args, ck)
     for a in args.algorithms:
         validated("--algorithms", a, get_algorithm)
     for flag in ("out", "plot"):
@@ -41,18 +65,30 @@ def run(args: argparse.Namespace) -> int:
             validated(f"--{flag}", getattr(args, flag), check_writable)
     if args.plot:
         validated("--plot", args.plot, lambda _: __import__("matplotlib"))
-    with recorder(args, f"compare {sc.name or args.scenario} seed {args.seed}") as rec:
-        study = run_comparison(sc, args.algorithms, runs=args.runs, iters=args.iters,
-                               pop_size=args.pop, seed=args.seed, device=args.device,
-                               dtype=DTYPES[args.dtype], progress=not args.quiet,
-                               compile=args.compile, recorder=rec, record_runs=args.rrd_runs)
+    if ck is not None:
+        validated("--resume", args.resume, lambda _: check_state(
+            sc, ck.state, args.algorithms, runs=args.runs, iters=args.iters, pop_size=args.pop,
+            seed=args.seed, device=args.device, dtype=DTYPES[args.dtype]))
+    save = StudySaver(checkpoint_target(args, "generations"), "compare", settings_of(args, SETTINGS),
+                      {"scenario": sc.to_dict()})
+    check_resumed_recording(args)
+    with stopping() as stop, recorder(args, f"compare {sc.name or args.scenario} seed {args.seed}",
+                                      stop) as rec:
+        study = run_comparison(
+            sc, args.algorithms, runs=args.runs, iters=args.iters, pop_size=args.pop, seed=args.seed,
+            device=args.device, dtype=DTYPES[args.dtype], progress=not args.quiet,
+            compile=args.compile, recorder=rec, record_runs=args.rrd_runs, callback=stop.check,
+            state=None if ck is None else ck.state, save=save, save_every=args.checkpoint_every)
     if args.scenario is None:
         study["case"] = args.case
     print(format_comparison(study))
     if args.out:
         write_json_atomic(args.out, study)
         print(f"wrote {args.out}")
-    if args.plot:
+    if args.plot and not study["interrupted"]:
         plot_comparison(study, args.plot)
         print(f"wrote {args.plot}")
+    save.report()
+    if study["interrupted"]:
+        return stopped(stop, f"during {list(study['algorithms'])[-1]}")
     return 0

@@ -80,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     validated("--algorithm", args.algorithm, get_algorithm)
     if args.out:
         validated("--out", args.out, check_writable)
-    target = checkpoint_target(args)
+    target = checkpoint_target(args, "generations")
     check_resumed_recording(args)
     planner = validated("--algorithm", args.algorithm, lambda a: Planner(
         sc, a, args.pop, args.iters, seed=args.seed, device=args.device,

@@ -33,8 +33,10 @@ class ProgressBar:
         if self.bar is None:
             from tqdm.auto import tqdm
 
-            total = self.total if self.total is not None else getattr(run, "iters", None)
-            self.bar = tqdm(total=total, desc=self.desc, unit="gen", leave=False)
+            total, initial = self.total, 0
+            if total is None:  # one run: a resumed one starts where it was
+                total, initial = getattr(run, "iters", None), getattr(run, "generation", 0)
+            self.bar = tqdm(total=total, initial=initial, desc=self.desc, unit="gen", leave=False)
 
     def on_generation(self, run: Any) -> None:
         self.bar.update(1)

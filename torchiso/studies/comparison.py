@@ -8,13 +8,20 @@ final cost, and a two-sided Mann-Whitney U test of its final costs against ISO's
 
 §3.3's settings: population 50 per UAV, 150 generations, PSO inertia 0.96 -> 0.2 (``w_max``), DE
 scaling factor in [0.2, 0.6], mutation rate 0.5, crossover 0.6 (the DE defaults).
+
+Stopping and resuming. ``save(state)`` receives the study's state (plain values and tensors) after
+every finished algorithm, every ``save_every`` generations of the running one and when the study
+stops: ``{"done": {algorithm: record}, "running": None | {"algorithm": name, "planner":
+Planner.state_dict()}}``. Given back as ``state=``, the study skips the finished algorithms and
+continues the running one where it was, bit for bit (same device). A ``KeyboardInterrupt`` (Ctrl-C,
+or the ``callback`` raising one at the end of a generation) stops the whole study: the record of
+the stopped algorithm is marked ``interrupted``, and so is the study.
 """
 
 from __future__ import annotations
 
 import math
-import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import torch
@@ -46,11 +53,18 @@ def run_comparison(
     compile: bool = False,
     recorder: Any = None,
     record_runs: bool = False,
+    callback: Callable[[Planner], None] | None = None,
+    state: Mapping[str, Any] | None = None,
+    save: Callable[[dict[str, Any]], None] | None = None,
+    save_every: int | None = None,
 ) -> dict[str, Any]:
     """Run the study; returns a JSON-ready dict (see the module docstring).
 
     ``recorder`` (a :class:`~torchiso.monitors.rerun.RerunRecorder`) receives each algorithm's cost
-    curve (the mean over runs; every run too with ``record_runs``) under ``/curves/compare``.
+    curve (the mean over runs; every run too with ``record_runs``) under ``/curves/compare``; the
+    algorithms a resumed study had finished are logged from their records (the mean curve only).
+    ``callback(planner)`` runs after every generation, last. ``state``, ``save``, ``save_every``:
+    see the module docstring.
     """
     for name, value in (("runs", runs), ("iters", iters), ("pop_size", pop_size)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -60,35 +74,52 @@ def run_comparison(
     bar = ProgressBar("compare", total=len(names) * iters) if progress else None
     problem = PlanningProblem(scenario, device=device, dtype=dtype)
     out: dict[str, Any] = {}
+    done = dict(state["done"]) if state else {}
+    running = state.get("running") if state else None
+    interrupted = False
     try:
         for alg in names:
+            if alg in done:
+                out[alg] = done[alg]
+                if recorder is not None:
+                    recorder.log_curves(scenario.name or "compare",
+                                        {alg: torch.tensor(done[alg]["curve"])})
+                continue
             planner = Planner(problem, alg, pop_size, iters, runs=runs, seed=seed, compile=compile,
                               **per_alg.get(alg, {}))
+            if running is not None and running["algorithm"] == alg:
+                planner.load_state_dict(running["planner"])
+
+            def snapshot(finished: dict[str, Any], planner: Planner = planner,
+                         alg: str = alg) -> dict[str, Any]:
+                return {"done": dict(finished),
+                        "running": {"algorithm": alg, "planner": planner.state_dict()}}
+
             if bar is not None:
                 bar.status = lambda p, alg=alg: f"{alg} mean={p.cost.total.mean().item():.4g}"
                 planner.attach(bar)
-            start = time.perf_counter()
-            result = planner.run()
-            seconds = time.perf_counter() - start
-            finals = result.cost.total.double().cpu()
+            if save is not None and save_every:
+                planner.register_generation_hook(
+                    lambda p, snap=snapshot: save(snap(out)) if p.generation % save_every == 0 else None)
+            if callback is not None:
+                planner.register_generation_hook(callback)
+            try:
+                result = planner.run()
+            except Exception:
+                if save is not None and planner.generation > 0 and planner.consistent:
+                    save(snapshot(out))
+                raise
+            out[alg] = _record(scenario, planner, result, runs)
             if recorder is not None:
                 recorder.log_curves(scenario.name or "compare",
                                     {alg: result.history.double().cpu().T}, runs=record_runs)
-            feas = [check_plan(scenario, result.paths[k])["feasible"] for k in range(runs)]
-            out[alg] = {
-                "params": dict(planner.optimizer.params),
-                "curve": result.history.double().mean(dim=-1).cpu().tolist(),
-                "finals": finals.tolist(),
-                "mean": finals.mean().item(),
-                "std": finals.std().item() if runs > 1 else 0.0,
-                "best": finals.min().item(),
-                "worst": finals.max().item(),
-                "median": finals.median().item(),
-                "feasible_share": sum(feas) / runs,
-                "seconds": seconds,
-                "evaluations_per_uav": result.evaluations,
-                "interrupted": result.interrupted,
-            }
+            if result.interrupted:
+                interrupted = True
+                if save is not None:
+                    save(snapshot({a: r for a, r in out.items() if a != alg}))
+                break
+            if save is not None:
+                save({"done": dict(out), "running": None})
     finally:
         if bar is not None:
             bar.close()
@@ -103,8 +134,57 @@ def run_comparison(
         "scenario": scenario.name,
         "settings": {"runs": runs, "iters": iters, "pop_size": pop_size, "seed": seed,
                      "device": str(device or "cpu"), "dtype": str(dtype).replace("torch.", "")},
+        "interrupted": interrupted,
         "algorithms": out,
     }
+
+
+def _record(scenario: Scenario, planner: Planner, result: Any, runs: int) -> dict[str, Any]:
+    """The JSON-ready record of one algorithm's runs (see the module docstring)."""
+    finals = result.cost.total.double().cpu()
+    feas = [check_plan(scenario, result.paths[k])["feasible"] for k in range(runs)]
+    return {
+        "params": dict(planner.optimizer.params),
+        "curve": result.history.double().mean(dim=-1).cpu().tolist(),
+        "finals": finals.tolist(),
+        "mean": finals.mean().item(),
+        "std": finals.std().item() if runs > 1 else 0.0,
+        "best": finals.min().item(),
+        "worst": finals.max().item(),
+        "median": finals.median().item(),
+        "feasible_share": sum(feas) / runs,
+        "seconds": result.seconds,
+        "evaluations_per_uav": result.evaluations,
+        "interrupted": result.interrupted,
+    }
+
+
+def check_state(scenario: Scenario, state: Mapping[str, Any], algorithms: Sequence[str], *,
+                runs: int, iters: int, pop_size: int, seed: int,
+                device: torch.device | str | None = None, dtype: torch.dtype = torch.float32,
+                params: Mapping[str, Mapping[str, Any]] | None = None) -> None:
+    """A one-line ``ValueError`` unless ``state`` (what ``save`` received) can resume this study:
+    its finished algorithms are among ``algorithms`` and its running one loads into the planner
+    the study would build for it (the state of that planner is checked, then dropped)."""
+    names = [get_algorithm(a).name for a in algorithms]
+    done, running = state.get("done"), state.get("running")
+    if not isinstance(done, Mapping) or not (running is None or isinstance(running, Mapping)):
+        raise ValueError("the study state lacks its finished records or running algorithm")
+    extra = sorted(set(done) - set(names))
+    if extra:
+        raise ValueError(f"the study state holds algorithm {extra[0]!r}, not among {names}")
+    if running is not None:
+        alg = running.get("algorithm")
+        if alg not in names or alg in done:
+            raise ValueError(f"the study state runs algorithm {alg!r}, not an unfinished one of {names}")
+        per_alg = {**STUDY_PARAMS, **(params or {})}
+        planner = Planner(PlanningProblem(scenario, device=device, dtype=dtype), alg, pop_size, iters,
+                          runs=runs, seed=seed, **per_alg.get(alg, {}))
+        try:
+            planner.load_state_dict(running["planner"])
+        except (KeyError, TypeError, RuntimeError, IndexError) as exc:
+            raise ValueError(f"the study state of {alg} does not fit ({type(exc).__name__}: "
+                             f"{exc})".splitlines()[0]) from None
 
 
 def format_comparison(study: dict[str, Any]) -> str:

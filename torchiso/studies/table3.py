@@ -6,13 +6,20 @@ Protocol (the paper's): every algorithm runs ``runs`` (30) times on each Table 1
 numbers). With ``shifted=True`` each function's optimum is moved to a seeded random point (see
 :mod:`torchiso.problems.benchmarks`); reporting both is what keeps the origin bias of GWO-type updates
 visible.
+
+Stopping and resuming, one record (function, algorithm) at a time: a record takes seconds at the
+paper's sizes, so a stopped study repeats at most the one it was in. ``save(state)`` receives
+``{"done": [records]}`` after every ``save_every`` finished records and when the study stops;
+given back as ``state=``, the study skips the finished records (each record is seeded on its own,
+so the others come out the same). A ``KeyboardInterrupt`` (Ctrl-C, or the ``callback`` raising one
+at the end of a generation) stops the study after the last finished record and returns the
+finished ones; the ranks of a function whose algorithms did not all finish are ``None``.
 """
 
 from __future__ import annotations
 
 import math
-import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import torch
@@ -38,11 +45,17 @@ def run_study(
     progress: bool = False,
     recorder: Any = None,
     record_runs: bool = False,
+    callback: Callable[[Any], None] | None = None,
+    state: dict[str, Any] | None = None,
+    save: Callable[[dict[str, Any]], None] | None = None,
+    save_every: int = 1,
 ) -> list[dict[str, Any]]:
     """Run the protocol; one record per (function, algorithm), ranks by mean within a function.
 
     ``recorder`` (a :class:`~torchiso.monitors.rerun.RerunRecorder`) receives the convergence curves of
-    each function (log10 of the best-so-far; every run too with ``record_runs``).
+    each function (log10 of the best-so-far; every run too with ``record_runs``; the mean only for
+    the records a resumed study had finished). ``callback(optimizer)`` runs after every
+    generation. ``state``, ``save``, ``save_every``: see the module docstring.
     """
     for name, value in (("runs", runs), ("pop_size", pop_size), ("iters", iters), ("dim", dim)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -51,6 +64,13 @@ def run_study(
     fns = [get_function(f) for f in functions]
     bar = ProgressBar("bench", total=len(algos) * len(fns) * iters) if progress else None
     records: list[dict[str, Any]] = []
+    done = {(r["function"], r["algorithm"]): r for r in (state or {}).get("done", [])}
+    finished: list[dict[str, Any]] = []  # in the order they finished, for save()
+
+    def saved() -> None:
+        if save is not None:
+            save({"done": [dict(r) for r in finished]})
+
     try:
         for fn in fns:
             objective = fn.fn
@@ -64,18 +84,27 @@ def run_study(
             group = []
             histories: dict[str, torch.Tensor] = {}
             for alg in algos:
+                if (fn.name, alg) in done:
+                    rec = dict(done[fn.name, alg])
+                    group.append(rec)
+                    finished.append(rec)
+                    histories[alg] = torch.tensor(rec["curve"])
+                    continue
                 if bar is not None:
                     bar.status = (lambda o, alg=alg, fn=fn:
                                   f"{fn.name} {alg} best={o.best_f.min().item():.3g}")
 
-                start = time.perf_counter()
-                res = minimize(objective, fn.low, fn.high, alg, pop_size, iters, dim=dim,
-                               batch_shape=(runs,), seed=seed, device=device, dtype=dtype,
-                               monitors=() if bar is None else (bar,))
-                seconds = time.perf_counter() - start
+                try:
+                    res = minimize(objective, fn.low, fn.high, alg, pop_size, iters, dim=dim,
+                                   batch_shape=(runs,), seed=seed, device=device, dtype=dtype,
+                                   monitors=() if bar is None else (bar,), callback=callback)
+                except KeyboardInterrupt:
+                    records.extend(group)
+                    saved()
+                    return records
                 final = res.best_f.double().cpu()
                 curve = res.history.double().mean(dim=-1).cpu()
-                group.append({
+                rec = {
                     "function": fn.name,
                     "algorithm": alg,
                     "shifted": shifted_optimum,
@@ -84,21 +113,40 @@ def run_study(
                     "mean": final.mean().item(),
                     "std": final.std().item() if runs > 1 else 0.0,
                     "rank": None,
-                    "seconds": seconds,
+                    "seconds": res.seconds,
                     "evaluations": res.evaluations,
                     "curve": curve.tolist(),
                     "finals": final.tolist(),
-                })
+                }
+                group.append(rec)
+                finished.append(rec)
+                if len(finished) % save_every == 0:
+                    saved()
                 histories[alg] = res.history.double().cpu().T  # (runs, iters)
             if recorder is not None:
                 recorder.log_curves(f"{fn.name}{' shifted' if shifted_optimum else ''}",
                                     histories, runs=record_runs, log10=True)
             _rank(group)
             records.extend(group)
+        saved()
     finally:
         if bar is not None:
             bar.close()
     return records
+
+
+def check_state(state: dict[str, Any], algorithms: Sequence[str], functions: Sequence[str]) -> None:
+    """A one-line ``ValueError`` unless ``state`` (what ``save`` received) can resume a study of
+    ``algorithms`` on ``functions``."""
+    done = state.get("done")
+    if not isinstance(done, list) or not all(isinstance(r, dict) for r in done):
+        raise ValueError("the study state lacks its finished records")
+    algos = {get_algorithm(a).name for a in algorithms}
+    fns = {get_function(f).name for f in functions}
+    for r in done:
+        if r.get("algorithm") not in algos or r.get("function") not in fns:
+            raise ValueError(f"the study state holds a record of {r.get('algorithm')!r} on "
+                             f"{r.get('function')!r}, not of this study")
 
 
 def _rank(group: list[dict[str, Any]]) -> None:
