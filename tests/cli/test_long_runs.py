@@ -37,13 +37,17 @@ def verify(path: Path) -> None:
     assert out.returncode == 0, out.stderr
 
 
-def stop_at(monkeypatch, generation: int, signum: int = signal.SIGTERM) -> None:
-    """Deliver ``signum`` as the handler would, during ``generation``."""
+def stop_at(monkeypatch, generation: int, signum: int = signal.SIGTERM, nth: int = 1) -> None:
+    """Deliver ``signum`` as the handler would, during the ``nth`` time a run reaches
+    ``generation``."""
     check = signals.Stop.check
+    seen = []
 
     def at(self, run=None):
-        if run.generation == generation and not self.requested:
-            self.handle(signum, None)
+        if run.generation == generation:
+            seen.append(run)
+            if len(seen) == nth:
+                self.handle(signum, None)
         check(self, run)
 
     monkeypatch.setattr(signals.Stop, "check", at)
@@ -105,12 +109,18 @@ def wait_for(path: Path, proc: subprocess.Popen, timeout: float = 60.0) -> None:
         time.sleep(0.01)
 
 
-LONG = [*PLAN, "--iters", "400", "--checkpoint", "ck.pt", "--checkpoint-every", "2"]
+LONG = [*PLAN, "--iters", "200", "--checkpoint", "ck.pt", "--checkpoint-every", "2"]
+
+
+@pytest.fixture(scope="module")
+def long_run(tmp_path_factory) -> dict:
+    out = tmp_path_factory.mktemp("full") / "full.json"
+    assert main([*PLAN, "--iters", "200", "--quiet", "--out", str(out)]) == 0
+    return record(out)
 
 
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGKILL])
-def test_a_killed_run_resumes_from_its_checkpoint(tmp_path, signum, capsys):
-    assert main([*PLAN, "--iters", "400", "--out", str(tmp_path / "full.json")]) == 0
+def test_a_killed_run_resumes_from_its_checkpoint(tmp_path, signum, long_run, capsys):
     proc = start([*LONG, "--out", "part.json", "--rrd", "run.rrd"], tmp_path)
     wait_for(tmp_path / "ck.pt", proc)
     proc.send_signal(signum)
@@ -132,7 +142,7 @@ def test_a_killed_run_resumes_from_its_checkpoint(tmp_path, signum, capsys):
     again = ["plan", "--resume", str(tmp_path / "ck.pt"), "--quiet", "--out", str(tmp_path / "res.json"),
              "--rrd", str(tmp_path / "run2.rrd")]
     assert main(again) == 0
-    assert record(tmp_path / "res.json") == record(tmp_path / "full.json")
+    assert record(tmp_path / "res.json") == long_run
     verify(tmp_path / "run2.rrd")
 
 
@@ -194,6 +204,62 @@ def test_an_existing_checkpoint_of_another_run_is_not_overwritten(checkpoint, ca
     err = one_line_error([*PLAN, "--iters", "3", "--checkpoint", str(checkpoint)], capsys)
     assert "--checkpoint" in err and "exists" in err
     assert checkpoint.read_bytes() == before
+
+
+# --- the studies ------------------------------------------------------------------------------
+def without_seconds(study):
+    if isinstance(study, list):
+        return [{k: v for k, v in r.items() if k != "seconds"} for r in study]
+    for r in study["algorithms"].values():
+        r.pop("seconds")
+    return study
+
+
+COMPARE = ["compare", "--case", "1", "--algorithms", "iso,gwo,pso", "--runs", "2", "--iters", "6",
+           "--pop", "8", "--quiet"]
+
+
+def test_a_stopped_comparison_resumes_inside_the_running_algorithm(tmp_path, monkeypatch, capsys):
+    full, part, res, ck = (tmp_path / n for n in ("full.json", "part.json", "res.json", "ck.pt"))
+    assert main([*COMPARE, "--out", str(full)]) == 0
+    with monkeypatch.context() as m:
+        stop_at(m, 3, nth=2)  # generation 3 of GWO, the second algorithm
+        assert main([*COMPARE, "--out", str(part), "--checkpoint", str(ck)]) == 143
+    stopped = json.loads(part.read_text())
+    assert stopped["interrupted"] is True and list(stopped["algorithms"]) == ["iso", "gwo"]
+    assert stopped["algorithms"]["gwo"]["interrupted"] is True
+    state = torch.load(ck, weights_only=True)["state"]
+    assert list(state["done"]) == ["iso"] and state["running"]["algorithm"] == "gwo"
+    assert state["running"]["planner"]["optimizer"]["generation"] == 3
+    capsys.readouterr()
+    assert "--runs 3 contradicts" in one_line_error(["compare", "--resume", str(ck), "--runs", "3"],
+                                                    capsys)
+    assert main(["compare", "--resume", str(ck), "--quiet", "--out", str(res)]) == 0
+    assert without_seconds(json.loads(res.read_text())) == without_seconds(json.loads(full.read_text()))
+
+
+BENCH = ["bench", "--runs", "2", "--iters", "8", "--dim", "3", "--functions", "f1,f3",
+         "--algorithms", "iso,gwo", "--quiet"]
+
+
+def test_a_stopped_benchmark_resumes_without_repeating_finished_records(tmp_path, monkeypatch):
+    full, part, res, ck = (tmp_path / n for n in ("full.json", "part.json", "res.json", "ck.pt"))
+    assert main([*BENCH, "--out", str(full)]) == 0
+    with monkeypatch.context() as m:
+        stop_at(m, 4, nth=3)  # during the third record (f3, iso)
+        assert main([*BENCH, "--out", str(part), "--checkpoint", str(ck)]) == 143
+    stopped = json.loads(part.read_text())
+    assert [(r["function"], r["algorithm"], r["rank"]) for r in stopped] == [
+        ("f1", "iso", stopped[0]["rank"]), ("f1", "gwo", stopped[1]["rank"])]
+    assert len(torch.load(ck, weights_only=True)["state"]["done"]) == 2
+    ran = []
+    import torchiso.studies.table3 as table3
+
+    minimize = table3.minimize
+    monkeypatch.setattr(table3, "minimize", lambda *a, **k: ran.append(a[3]) or minimize(*a, **k))
+    assert main(["bench", "--resume", str(ck), "--quiet", "--out", str(res)]) == 0
+    assert ran == ["iso", "gwo"]  # only the records of f3
+    assert without_seconds(json.loads(res.read_text())) == without_seconds(json.loads(full.read_text()))
 
 
 # --- the signal helper ------------------------------------------------------------------------
