@@ -293,3 +293,17 @@ def test_handlers_only_in_the_main_thread_and_restored():
     t.start()
     t.join()
     assert seen == [before[signal.SIGTERM]]
+
+
+def test_a_resumed_recording_continues_the_generation_timeline(tmp_path, monkeypatch):
+    from torchiso.monitors.rerun.read import read_rows
+
+    ck, first, second = tmp_path / "ck.pt", tmp_path / "a.rrd", tmp_path / "b.rrd"
+    with monkeypatch.context() as m:
+        stop_at(m, 4)
+        assert main([*PLAN, "--iters", "8", "--checkpoint", str(ck), "--rrd", str(first)]) == 143
+    assert main(["plan", "--resume", str(ck), "--quiet", "--rrd", str(second)]) in (0, 1)
+    verify(first)
+    verify(second)
+    gens = [read_rows(p, "cost/uav", "Scalars:scalars")[0] for p in (first, second)]
+    assert list(gens[0]) == [1, 2, 3, 4] and list(gens[1]) == [5, 6, 7, 8]

@@ -429,7 +429,8 @@ class PlanRows:
         rec.set_property("plan.params", dict(opt.params))
         self.rows = HeldRows(planner, self.run, min(rec.population_sample, opt.pop_size), rec.every)
         rec.columns.producers.append(self.rows)
-        self.start = time.perf_counter()
+        # a resumed planner has spent time in earlier sessions: ``elapsed`` continues from there
+        self.start = time.perf_counter() - getattr(planner, "seconds", 0.0)
 
     def on_generation(self, planner: Any) -> None:
         rec, rows = self.recorder, self.rows
