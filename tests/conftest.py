@@ -20,7 +20,7 @@ def pytest_report_header(config):
 @pytest.fixture(scope="session")
 def device(request) -> torch.device:
     """The device of the tests that take this fixture: ``--device`` or ``$TORCHISO_DEVICE``
-    (``cuda`` on a GPU machine, see experiments/gpu_check.sh), else the CPU."""
+    (``cuda`` on a GPU machine, see experiments/speed/gpu_check.sh), else the CPU."""
     name = _device_name(request.config)
     if name.startswith("cuda") and not torch.cuda.is_available():
         pytest.skip("CUDA requested but not available")
