@@ -169,3 +169,15 @@ def test_minimize_polish_is_never_worse_and_improves():
     assert polished.evaluations == plain.evaluations + 101
     with pytest.raises(ValueError, match="polish must be a number of steps"):
         torchiso.minimize(f, -1.0, 1.0, "gwo", 8, 10, dim=5, polish=-3)
+
+
+def test_minimize_until_ends_an_open_ended_run():
+    import torchiso
+
+    def f(x):
+        return (x * x).sum(-1)
+
+    r = torchiso.minimize(f, -1.0, 1.0, "pso", 10, 10_000, dim=3, seed=0,
+                          until=lambda o: o.best_f.max().item() < 1e-4)
+    assert r.history.shape[0] < 10_000 and r.best_f.item() < 1e-4
+    assert r.history[-2].item() >= 1e-4  # it stopped at the first generation that met the goal

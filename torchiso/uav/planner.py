@@ -281,24 +281,10 @@ class Planner(Observable):
         self._run_generation_hooks()
 
     def polish(self, steps: int = 200, **options: Any) -> PolishResult:
-        """Polish the fleet plan of every run by ``steps`` of projected Adam
-        (:func:`~torchiso.workflows.polish.polish`) on the smooth cost (``docs/MODEL.md``, "The
-        smooth cost"), all UAVs' decision vectors at once so that the coupling term has its
-        gradient; the shipped cost decides what is kept, so the plan is never worse. The
-        representatives become the polished plan, each UAV scored by its fleet total."""
-        p = self.problem
-        u, d = p.n_uavs, p.dim
-        lower, upper = p.bounds()
-        fleet = self.best_x.detach().reshape(*self.best_x.shape[:-2], 1, u * d)
-
-        def unflat(x: Tensor) -> Tensor:
-            return x.reshape(*x.shape[:-1], u, d)
-
-        with torch.enable_grad():
-            out = polish(lambda x: p.objective(unflat(x), smooth=True), fleet, lower.reshape(-1),
-                         upper.reshape(-1), steps=steps, keep=lambda x: p.objective(unflat(x)),
-                         **options)
-        best = unflat(out.x.squeeze(-2))
+        """Polish the fleet plan of every run (:func:`polish_plan`); the representatives become the
+        polished plan, each UAV scored by its fleet total."""
+        out = polish_plan(self.problem, self.best_x, steps, **options)
+        best = out.x.squeeze(-2).reshape(self.best_x.shape)
         total = out.f.squeeze(-1)  # (*runs,)
         # every UAV's co-evolution fitness is the fleet total of the representatives
         self.optimizer.best = type(self.optimizer.best)(best, total.unsqueeze(-1).expand_as(
@@ -392,6 +378,24 @@ class Planner(Observable):
             uav_history=self.uav_history, evaluations=self.optimizer.evaluations,
             seconds=seconds, interrupted=interrupted, optimizer=self.optimizer, problem=self.problem,
             polished=self._polished)
+
+
+def polish_plan(problem: PlanningProblem, x: Tensor, steps: int = 200, **options: Any) -> PolishResult:
+    """``steps`` of projected Adam (:func:`~torchiso.workflows.polish.polish`) on fleet plans
+    ``x (*runs, U, D)``: on the smooth cost (``docs/MODEL.md``, "The smooth cost"), all UAVs'
+    decision vectors at once so that the coupling term has its gradient; the shipped cost decides
+    what is kept, so a plan is never worse. Rows of the result are ``(*runs, 1, U * D)``."""
+    u, d = problem.n_uavs, problem.dim
+    lower, upper = problem.bounds()
+    fleet = x.detach().reshape(*x.shape[:-2], 1, u * d)
+
+    def unflat(v: Tensor) -> Tensor:
+        return v.reshape(*v.shape[:-1], u, d)
+
+    with torch.enable_grad():
+        return polish(lambda v: problem.objective(unflat(v), smooth=True), fleet, lower.reshape(-1),
+                      upper.reshape(-1), steps=steps, keep=lambda v: problem.objective(unflat(v)),
+                      **options)
 
 
 # Bytes of cost-evaluation intermediates per path point (float32; float64 counts double): the

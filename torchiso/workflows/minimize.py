@@ -59,6 +59,7 @@ def minimize(
     x0: torch.Tensor | None = None,
     polish: int = 0,
     polish_objective: Objective | None = None,
+    until: Callable[[Optimizer], bool] | None = None,
     **params: Any,
 ) -> Result:
     """Minimise ``objective: (*batch, N, D) -> (*batch, N)`` inside the box ``[lower, upper]``.
@@ -70,7 +71,9 @@ def minimize(
     then never worse than its seeds). ``polish=K`` runs ``K`` steps of projected Adam from each
     batch entry's best (:func:`~torchiso.workflows.polish.polish`, scipy's ``polish``) on
     ``polish_objective`` (a differentiable surrogate; default ``objective``), keeping a point only
-    where ``objective`` scores it lower. Extra keyword arguments are the algorithm's parameters.
+    where ``objective`` scores it lower. ``until(optimizer) -> bool``, checked after every
+    generation, ends an open-ended run early (``iters`` is then the horizon of the schedules and the
+    most generations). Extra keyword arguments are the algorithm's parameters.
     """
     cls = get_algorithm(algorithm)
     if isinstance(polish, bool) or not isinstance(polish, int) or polish < 0:
@@ -92,6 +95,8 @@ def minimize(
         while opt.generation < iters:
             x = opt.ask()
             opt.tell(_call(objective, x))
+            if until is not None and until(opt):
+                break
     finally:
         if bar is not None:
             bar.close()
