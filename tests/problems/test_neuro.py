@@ -185,3 +185,20 @@ def test_bad_arguments():
         obj(space.center().expand(2, -1))
     with pytest.raises(ValueError, match=r"x must have shape \(\*batch, N, 33\), got \(2, 5\)"):
         obj(torch.zeros(2, 5, dtype=torch.float64))
+
+
+@pytest.mark.parametrize("alg", sorted(torchiso.ALGORITHMS))
+def test_every_algorithm_fits_a_small_network(alg):
+    net = mlp()
+    space = ParameterSpace(net)
+    X, Y = regression()
+
+    def loss(f):
+        return ((f(X) - Y) ** 2).mean()
+
+    start = loss(net).item()
+    lo, hi = space.box(spread=2.0)
+    r = torchiso.minimize(population_objective(net, loss, space), lo, hi, alg, 16, 30, seed=0,
+                          x0=space.center()[None])
+    # seeded with the current weights, a run ends below them (never worse, and here better)
+    assert r.best_f.item() < start
