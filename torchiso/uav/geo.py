@@ -1,0 +1,167 @@
+"""Geographic coordinates of the local planning frame.
+
+The planner works in a local frame in metres: ``x`` east, ``y`` north, ``z`` altitude. A
+:class:`GeoOrigin` ties that frame to the Earth. The frame is a **map plane plus altitude
+above mean sea level**:
+
+* horizontal: ``(x, y)`` are the east/north coordinates of the local tangent plane (ENU) at
+  the origin, WGS 84 ellipsoid, the plane touching it at the origin's altitude ``alt_m``
+  (``pymap3d.enu2geodetic(x, y, 0, lat0, lon0, alt0)`` gives latitude and longitude);
+* vertical: ``z`` is the altitude above mean sea level on the elevation model's datum, passed
+  through unchanged (it is *not* the ENU "up" coordinate).
+
+Why not plain ENU with ``z`` as "up": the tangent plane leaves the ellipsoid (8 cm at 1 km,
+7.8 m at 10 km, 196 m at 50 km from the origin), so ENU "up" is not a height above the ground
+a DEM gives; altitudes would drift with distance from the origin. On the map plane the only
+approximation is horizontal: the tangent-plane projection shortens distances from the origin
+by about ``d^3 / (6 R^2)`` (4 cm at 22 km, 0.3 m at 50 km, 4 m at 100 km). Beyond
+``WARN_DISTANCE_M`` (20 km) from the origin a :class:`UserWarning` says so. The geoid
+undulation (ellipsoid height minus sea level, tens of metres) is not modelled: it shifts the
+tangent plane's height by a constant and changes horizontal scale by under 1e-5.
+
+:func:`GeoOrigin.to_local` inverts :func:`GeoOrigin.to_geodetic` exactly (to micrometres): for
+the east/north of a latitude/longitude it finds the ellipsoidal height at which the point lies
+on the plane (``up = 0``) by a few fixed-point steps, since ``geodetic2enu`` at any other height
+gives a slightly different east/north.
+
+``pymap3d`` (pure Python, WGS 84) is an optional dependency: ``pip install 'torchiso[geo]'``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["GeoOrigin", "GeoError", "WARN_DISTANCE_M", "require_pymap3d"]
+
+#: Distance from the origin beyond which conversions warn about the flat-map approximation.
+WARN_DISTANCE_M = 20_000.0
+
+
+class GeoError(ValueError):
+    """Invalid geographic input; the message is one line naming the field and the value."""
+
+
+def require_pymap3d() -> Any:
+    """Import ``pymap3d`` or raise a one-line error saying how to install it."""
+    try:
+        import pymap3d
+    except ImportError as err:  # pragma: no cover - depends on the environment
+        raise ImportError(
+            "geographic conversions need pymap3d: pip install 'torchiso[geo]' (or pip install pymap3d)"
+        ) from err
+    return pymap3d
+
+
+def _finite(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise GeoError(f"{name}: must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise GeoError(f"{name}: must be finite, got {value!r}")
+    return v
+
+
+def _array(name: str, value: Any) -> np.ndarray:
+    a = np.asarray(value, dtype=np.float64)
+    if not np.all(np.isfinite(a)):
+        bad = np.flatnonzero(~np.isfinite(a))[0]
+        raise GeoError(f"{name}: must be finite, got {a.reshape(-1)[bad]!r} at flat index {int(bad)}")
+    return a
+
+
+@dataclass(frozen=True)
+class GeoOrigin:
+    """Origin of the local planning frame: WGS 84 latitude/longitude (degrees) and altitude
+    ``alt_m`` (metres above sea level) of the point ``(x, y) = (0, 0)``.
+
+    ``alt_m`` sets the height of the tangent plane (the horizontal scale); it does not offset
+    ``z``, which is always altitude above sea level.
+    """
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        lat = _finite("origin.lat_deg", self.lat_deg)
+        lon = _finite("origin.lon_deg", self.lon_deg)
+        alt = _finite("origin.alt_m", self.alt_m)
+        # the east/north axes are undefined at the poles
+        if not -89.0 <= lat <= 89.0:
+            raise GeoError(f"origin.lat_deg: must lie in [-89, 89] degrees, got {self.lat_deg!r}")
+        if not -180.0 <= lon <= 180.0:
+            raise GeoError(f"origin.lon_deg: must lie in [-180, 180] degrees, got {self.lon_deg!r}")
+        if not -500.0 <= alt <= 10_000.0:
+            raise GeoError(f"origin.alt_m: must lie in [-500, 10000] m, got {self.alt_m!r}")
+        object.__setattr__(self, "lat_deg", lat)
+        object.__setattr__(self, "lon_deg", lon)
+        object.__setattr__(self, "alt_m", alt)
+
+    @classmethod
+    def from_mapping(cls, value: Any, name: str = "origin") -> GeoOrigin:
+        """From ``{"lat_deg": .., "lon_deg": .., "alt_m": ..}`` (``alt_m`` optional)."""
+        if not isinstance(value, dict):
+            raise GeoError(f"{name}: must be a table with lat_deg, lon_deg[, alt_m], got {value!r}")
+        unknown = sorted(set(value) - {"lat_deg", "lon_deg", "alt_m"})
+        if unknown:
+            raise GeoError(f"{name}.{unknown[0]}: unknown key (allowed: alt_m, lat_deg, lon_deg)")
+        for key in ("lat_deg", "lon_deg"):
+            if key not in value:
+                raise GeoError(f"{name}.{key}: missing")
+        return cls(value["lat_deg"], value["lon_deg"], value.get("alt_m", 0.0))
+
+    # -- conversions -------------------------------------------------------------------
+    def _warn_far(self, x_m: np.ndarray, y_m: np.ndarray, warn_beyond_m: float | None) -> None:
+        if warn_beyond_m is None or x_m.size == 0:
+            return
+        d = float(np.sqrt(np.max(x_m * x_m + y_m * y_m)))
+        if d > warn_beyond_m:
+            err = d**3 / (6.0 * 6_371_000.0**2)
+            warnings.warn(
+                f"points up to {d / 1000:.1f} km from the origin ({self.lat_deg:.6f}, {self.lon_deg:.6f}): "
+                f"the flat map plane shortens such distances by about {err:.2f} m; "
+                "pick an origin nearer the middle of the area",
+                UserWarning,
+                stacklevel=3,
+            )
+
+    def to_geodetic(
+        self, x_m: Any, y_m: Any, z_m: Any = 0.0, *, warn_beyond_m: float | None = WARN_DISTANCE_M
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Local ``(x, y, z)`` metres -> ``(lat_deg, lon_deg, alt_m)`` (numpy float64 arrays of
+        the broadcast shape; ``alt_m`` is ``z_m``: altitude above sea level)."""
+        pm = require_pymap3d()
+        x, y, z = np.broadcast_arrays(_array("x_m", x_m), _array("y_m", y_m), _array("z_m", z_m))
+        self._warn_far(x, y, warn_beyond_m)
+        lat, lon, _ = pm.enu2geodetic(x, y, np.zeros_like(x), self.lat_deg, self.lon_deg, self.alt_m)
+        return np.asarray(lat, dtype=np.float64), np.asarray(lon, dtype=np.float64), z.astype(np.float64)
+
+    def to_local(
+        self, lat_deg: Any, lon_deg: Any, alt_m: Any = 0.0, *, warn_beyond_m: float | None = WARN_DISTANCE_M
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(lat_deg, lon_deg, alt_m)`` -> local ``(x, y, z)`` metres, the exact inverse of
+        :meth:`to_geodetic` (``z_m`` is ``alt_m``)."""
+        pm = require_pymap3d()
+        lat, lon, alt = np.broadcast_arrays(
+            _array("lat_deg", lat_deg), _array("lon_deg", lon_deg), _array("alt_m", alt_m)
+        )
+        if np.any(np.abs(lat) > 90.0):
+            raise GeoError(f"lat_deg: must lie in [-90, 90], got {lat[np.abs(lat) > 90.0].flat[0]!r}")
+        if np.any(np.abs(lon) > 360.0):
+            raise GeoError(f"lon_deg: must lie in [-360, 360], got {lon[np.abs(lon) > 360.0].flat[0]!r}")
+        # the ellipsoidal height at which (lat, lon) lies on the plane: start at the plane's own
+        # height and remove the residual "up"; du/dh = cos(angle to the origin) ~ 1, so each step
+        # gains about (d / R)^2, three steps reach micrometres at 100 km
+        h = np.full(lat.shape, self.alt_m, dtype=np.float64)
+        for _ in range(3):
+            e, n, u = pm.geodetic2enu(lat, lon, h, self.lat_deg, self.lon_deg, self.alt_m)
+            h = h - np.asarray(u)
+        e, n, _ = pm.geodetic2enu(lat, lon, h, self.lat_deg, self.lon_deg, self.alt_m)
+        x, y = np.asarray(e, dtype=np.float64), np.asarray(n, dtype=np.float64)
+        self._warn_far(x, y, warn_beyond_m)
+        return x, y, alt.astype(np.float64)

@@ -1,0 +1,675 @@
+"""Elevation grids (digital elevation models) in the local planning frame, sampled on the device.
+
+:class:`ElevationGrid` is data only: heights in metres above sea level on a grid, row 0 north,
+and a georeference in the local frame (see :mod:`torchiso.uav.geo`: ``x`` east, ``y`` north,
+metres): a :class:`PixelMap` from local metres to fractional **pixel-centre** indices, and the
+local rectangle ``bounds_m`` the data covers. :class:`RasterSurface` holds the grid as a tensor
+on a device and evaluates the bilinear surface at batched points, entirely in torch.
+
+Pixel-centre convention. A value ``heights[r, c]`` belongs to the **centre** of its cell; the
+fractional index ``(col, row) = (c, r)`` is that centre, ``(c - 1/2, r - 1/2)`` the cell's
+north-west corner. For a regular local grid (:meth:`ElevationGrid.regular`) with outer
+``west_m``/``south_m`` **edges** (as GeoTIFFs store them), cell sizes ``dx_m``/``dy_m`` and
+``north = south + rows dy``::
+
+    col = (x - west) / dx - 1/2,    row = (north - y) / dy - 1/2
+
+Sampling (:meth:`RasterSurface.height`): bilinear between the four surrounding centres, so a
+centre returns its cell's value and the midpoint of two centres their mean. Beyond the outer
+centres (the outer half cell and everything off the grid) the indices are **clamped to the
+border**: such points read the nearest border value (as ``grid_sample(...,
+padding_mode="border", align_corners=False)`` would), with zero gradient across the clamp. Use
+:meth:`ElevationGrid.require_covers` to reject a planning space the data does not cover. The
+sampler is an explicit four-point gather on the flattened grid rather than ``grid_sample``: it
+takes any broadcastable shapes without reshaping to ``(N, H, W, 2)``, keeps float64, has
+gradients with respect to ``x`` and ``y``, and compiles with ``torch.compile``.
+
+Geographic sources (lon/lat or another projection) keep their **native cells**: a local point
+is mapped to native pixel indices by a polynomial fitted once on the host (a cubic in local
+metres: over tens of kilometres the exact map, local -> lon/lat -> pixel, departs from affine
+only by terms of relative size ``(d / R)^2``; the fit is checked to 1e-4 pixel, a few
+millimetres). The device then samples the source's own bilinear surface at the cost of a few
+multiply-adds per point, with no per-query geodesy and no resampling. Resampling onto a regular
+local grid was the alternative; it interpolates twice and, on the Jacksboro DEM at half the
+native spacing, was off by up to 7.8 m (mean 0.4 m) on steep slopes.
+
+Loaders, each returning an :class:`ElevationGrid` (problems raise :class:`RasterError`, one
+line naming the file):
+
+* :func:`load_array`: ``.npy`` / ``.npz`` with the georeference given explicitly (a scenario
+  table, local metres);
+* :func:`load_geotiff`: any GeoTIFF with a CRS through ``rasterio`` (optional: ``pip install
+  'torchiso[geo]'``), placed in the local frame of a :class:`GeoOrigin`;
+* :func:`load_jacksboro_dem`: matplotlib's sample DEM ``jacksboro_fault_dem.npz`` (3 arc-second
+  lon/lat grid north of Jacksboro, Tennessee; its ``ymin`` key is the *northern* edge, the
+  bounds are pixel edges).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import zipfile
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from .geo import GeoOrigin
+
+__all__ = [
+    "ElevationGrid",
+    "RasterError",
+    "RasterSurface",
+    "bilinear_sample",
+    "load_array",
+    "load_geotiff",
+    "load_jacksboro_dem",
+    "jacksboro_dem_path",
+]
+
+
+class RasterError(ValueError):
+    """Invalid elevation data; the message is one line naming the file and the problem."""
+
+
+def _label(source: str | os.PathLike | None) -> str:
+    return str(source) if source is not None else "elevation grid"
+
+
+@dataclass(frozen=True)
+class PixelMap:
+    """Polynomial map from local metres to fractional pixel-centre indices of a grid.
+
+    With ``u = (x - cx) / scale``, ``v = (y - cy) / scale``:
+    ``col = sum_k col_coeffs[k] u^i v^j`` and ``row = sum_k row_coeffs[k] u^i v^j`` over the
+    monomials of :func:`monomials` (``i + j <= degree``, ordered by total degree, then by
+    falling ``i``). A regular local grid is the affine case (``degree = 1``); a geographic grid
+    uses a fitted cubic (see :func:`fit_pixel_map`).
+    """
+
+    centre_m: tuple[float, float]
+    scale_m: float
+    degree: int
+    col_coeffs: tuple[float, ...]
+    row_coeffs: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        n = len(monomials(self.degree))
+        if len(self.col_coeffs) != n or len(self.row_coeffs) != n:
+            raise RasterError(f"pixel map: degree {self.degree} needs {n} coefficients per axis")
+        if not (self.scale_m > 0 and math.isfinite(self.scale_m)):
+            raise RasterError(f"pixel map: scale_m must be > 0, got {self.scale_m!r}")
+
+    @classmethod
+    def affine(cls, west_m: float, north_m: float, dx_m: float, dy_m: float) -> PixelMap:
+        """The map of a regular grid: ``col = (x - west)/dx - 1/2``, ``row = (north - y)/dy - 1/2``."""
+        # u = x / 1 m: the affine case needs no conditioning
+        return cls(
+            (0.0, 0.0),
+            1.0,
+            1,
+            (-west_m / dx_m - 0.5, 1.0 / dx_m, 0.0),
+            (north_m / dy_m - 0.5, 0.0, -1.0 / dy_m),
+        )
+
+    def __call__(self, x_m: Any, y_m: Any) -> tuple[Any, Any]:
+        """``(col, row)`` for numpy arrays or tensors ``x_m``, ``y_m`` (broadcast)."""
+        u = (x_m - self.centre_m[0]) * (1.0 / self.scale_m)
+        v = (y_m - self.centre_m[1]) * (1.0 / self.scale_m)
+        col = row = 0.0
+        powers: dict[tuple[int, int], Any] = {}
+        for k, (i, j) in enumerate(monomials(self.degree)):
+            if (i, j) == (0, 0):
+                term = 1.0
+            elif j == 0:
+                term = u if i == 1 else powers[(i - 1, 0)] * u
+            else:
+                term = v if (i, j) == (0, 1) else powers[(i, j - 1)] * v
+            powers[(i, j)] = term
+            if self.col_coeffs[k] != 0.0:
+                col = col + self.col_coeffs[k] * term
+            if self.row_coeffs[k] != 0.0:
+                row = row + self.row_coeffs[k] * term
+        return col, row
+
+
+def monomials(degree: int) -> tuple[tuple[int, int], ...]:
+    """Exponents ``(i, j)`` of ``u^i v^j`` with ``i + j <= degree``."""
+    return tuple((d - j, j) for d in range(degree + 1) for j in range(d + 1))
+
+
+def fit_pixel_map(
+    name: str,
+    exact: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+    box_m: tuple[float, float, float, float],
+    tolerance_px: float = 1e-4,
+) -> PixelMap:
+    """Least-squares polynomial fit of ``exact(x, y) -> (col, row)`` over the local box
+    ``(west, south, east, north)``, checked on other points to ``tolerance_px`` pixels.
+
+    Over tens of kilometres the local-metre to lon/lat (or to another projection) map is affine
+    up to terms of relative size ``(d / R)^2``: a cubic leaves micro-pixels; degree 5 is tried
+    when the cubic misses the tolerance.
+    """
+    w, s, e, n = box_m
+    centre = (0.5 * (w + e), 0.5 * (s + n))
+    scale = max(0.5 * (e - w), 0.5 * (n - s), 1.0)
+    gx, gy = np.meshgrid(np.linspace(w, e, 41), np.linspace(s, n, 41))
+    rng = np.random.default_rng(0)
+    tx, ty = rng.uniform(w, e, 2000), rng.uniform(s, n, 2000)
+    col, row = exact(gx.ravel(), gy.ravel())
+    tcol, trow = exact(tx, ty)
+    worst = math.inf
+    for degree in (3, 5):
+        u = (gx.ravel() - centre[0]) / scale
+        v = (gy.ravel() - centre[1]) / scale
+        a = np.stack([u**i * v**j for i, j in monomials(degree)], axis=1)
+        cc = np.linalg.lstsq(a, col, rcond=None)[0]
+        rc = np.linalg.lstsq(a, row, rcond=None)[0]
+        pm = PixelMap(centre, scale, degree, tuple(float(c) for c in cc), tuple(float(c) for c in rc))
+        pc, pr = pm(tx, ty)
+        worst = float(max(np.abs(pc - tcol).max(), np.abs(pr - trow).max()))
+        if worst <= tolerance_px:
+            return pm
+    raise RasterError(
+        f"{name}: the local-to-pixel map is not polynomial to {tolerance_px} px ({worst:.2g}); "
+        "use a smaller area"
+    )
+
+
+# eq=False: an array field has no single truth value for ==
+@dataclass(frozen=True, eq=False)
+class ElevationGrid:
+    """Heights in metres above sea level on a grid, georeferenced in the local frame.
+
+    Attributes:
+        heights: ``(rows, cols)`` float64, read-only; row 0 north, column 0 west (as stored in
+            the source: for a geographic source these are its native cells).
+        pixel_map: local metres -> fractional pixel-centre ``(col, row)`` (affine for a
+            regular local grid, see :meth:`regular`).
+        bounds_m: ``(west, south, east, north)``, the local rectangle the data covers.
+        source: where the heights came from (file path), for messages.
+        crs: the source's coordinate reference system (e.g. ``"EPSG:4326"``), if known.
+    """
+
+    heights: np.ndarray
+    pixel_map: PixelMap
+    bounds_m: tuple[float, float, float, float]
+    source: str | None = None
+    crs: str | None = None
+
+    def __post_init__(self) -> None:
+        name = _label(self.source)
+        try:
+            h = np.array(self.heights, dtype=np.float64, copy=True)
+        except (TypeError, ValueError) as err:
+            raise RasterError(f"{name}: heights are not numeric ({err})") from None
+        if h.ndim != 2 or h.shape[0] < 2 or h.shape[1] < 2:
+            raise RasterError(
+                f"{name}: heights must be a 2-D array of at least 2 x 2 cells, got shape {h.shape}"
+            )
+        bad = ~np.isfinite(h)
+        if bad.any():
+            r, c = np.argwhere(bad)[0]
+            raise RasterError(
+                f"{name}: {int(bad.sum())} nodata/non-finite cells (first at row {r}, col {c}); "
+                "fill or crop them before planning"
+            )
+        b = tuple(float(v) for v in self.bounds_m)
+        if len(b) != 4 or not all(math.isfinite(v) for v in b) or not (b[0] < b[2] and b[1] < b[3]):
+            raise RasterError(
+                f"{name}: bounds_m must be finite (west, south, east, north), got {self.bounds_m!r}"
+            )
+        h.setflags(write=False)
+        object.__setattr__(self, "heights", h)
+        object.__setattr__(self, "bounds_m", b)
+
+    @classmethod
+    def regular(
+        cls,
+        heights: Any,
+        west_m: float,
+        south_m: float,
+        dx_m: float,
+        dy_m: float,
+        source: str | None = None,
+        crs: str | None = None,
+    ) -> ElevationGrid:
+        """A regular grid of the local frame: outer ``west_m``/``south_m`` edges and cell sizes
+        ``dx_m``/``dy_m`` (metres), row 0 north (see the module docstring)."""
+        name = _label(source)
+        for key, v in (("west_m", west_m), ("south_m", south_m), ("dx_m", dx_m), ("dy_m", dy_m)):
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+                raise RasterError(f"{name}: {key} must be a number, got {v!r}")
+            if not math.isfinite(float(v)):
+                raise RasterError(f"{name}: {key} must be finite, got {v!r}")
+        if dx_m <= 0 or dy_m <= 0:
+            raise RasterError(f"{name}: cell sizes must be > 0 m, got dx_m={dx_m!r}, dy_m={dy_m!r}")
+        shape = np.shape(heights)
+        rows, cols = (shape + (1, 1))[:2] if len(shape) < 2 else shape[:2]
+        north = float(south_m) + rows * float(dy_m)
+        bounds = (float(west_m), float(south_m), float(west_m) + cols * float(dx_m), north)
+        pm = PixelMap.affine(float(west_m), north, float(dx_m), float(dy_m))
+        return cls(heights, pm, bounds, source, crs)
+
+    # -- geometry -------------------------------------------------------------------------
+    @property
+    def rows(self) -> int:
+        return int(self.heights.shape[0])
+
+    @property
+    def cols(self) -> int:
+        return int(self.heights.shape[1])
+
+    def covers(self, x_min_m: float, y_min_m: float, x_max_m: float, y_max_m: float) -> bool:
+        """The rectangle lies within :attr:`bounds_m`."""
+        w, s, e, n = self.bounds_m
+        return w <= x_min_m and s <= y_min_m and x_max_m <= e and y_max_m <= n
+
+    def require_covers(self, x_min_m: float, y_min_m: float, x_max_m: float, y_max_m: float) -> None:
+        """Raise :class:`RasterError` unless the rectangle (e.g. the planning space
+        ``[0, X] x [0, Y]``) lies within :attr:`bounds_m`."""
+        if not self.covers(x_min_m, y_min_m, x_max_m, y_max_m):
+            w, s, e, n = self.bounds_m
+            raise RasterError(
+                f"{_label(self.source)}: grid covers x [{w:.1f}, {e:.1f}] y [{s:.1f}, {n:.1f}] m, "
+                f"not the planning space x [{x_min_m:.1f}, {x_max_m:.1f}] y [{y_min_m:.1f}, {y_max_m:.1f}] m"
+            )
+
+    def height(self, x_m: Any, y_m: Any) -> np.ndarray:
+        """Bilinear heights at local points on the host (float64 numpy), for checks and tests."""
+        col, row = self.pixel_map(np.asarray(x_m, dtype=np.float64), np.asarray(y_m, dtype=np.float64))
+        flat = torch.as_tensor(self.heights.reshape(-1).copy())
+        c = torch.as_tensor(np.asarray(col, dtype=np.float64))
+        r = torch.as_tensor(np.asarray(row, dtype=np.float64))
+        c, r = torch.broadcast_tensors(c, r)
+        return bilinear_sample(flat, self.rows, self.cols, c, r).numpy()
+
+    def surface(
+        self, device: torch.device | str | None = None, dtype: torch.dtype = torch.float32
+    ) -> RasterSurface:
+        return RasterSurface(self, device=device, dtype=dtype)
+
+
+# -- sampling -----------------------------------------------------------------------------
+def bilinear_sample(flat: Tensor, rows: int, cols: int, col: Tensor, row: Tensor) -> Tensor:
+    """Bilinear value of a ``(rows, cols)`` grid stored flattened in ``flat`` at fractional
+    pixel-centre indices ``(col, row)`` (same shape), clamped to the border.
+
+    Integer ``(col, row)`` return the cell values; ``col`` between ``c`` and ``c + 1`` blends
+    them linearly. Differentiable with respect to ``col`` and ``row`` inside the grid.
+    """
+    col = col.clamp(0.0, cols - 1.0)
+    row = row.clamp(0.0, rows - 1.0)
+    # the lower corner stays one cell inside so that the last centre is reached with t = 1
+    c0 = col.detach().floor().clamp_(max=cols - 2)
+    r0 = row.detach().floor().clamp_(max=rows - 2)
+    tc = col - c0
+    tr = row - r0
+    i = r0.long() * cols + c0.long()
+    v00 = flat[i]
+    v01 = flat[i + 1]
+    v10 = flat[i + cols]
+    v11 = flat[i + cols + 1]
+    top = v00 + tc * (v01 - v00)
+    bottom = v10 + tc * (v11 - v10)
+    return top + tr * (bottom - top)
+
+
+class RasterSurface:
+    """An :class:`ElevationGrid` on a device: ``height(x_m, y_m)`` for batched points.
+
+    The heights live flattened on ``device`` in ``dtype``; the georeference is kept as Python
+    floats, so evaluation is a handful of elementwise ops and four gathers (see the module
+    docstring for the pixel-centre convention and the border clamp). Same call signature as
+    :meth:`torchiso.uav.terrain.Terrain.height`.
+    """
+
+    def __init__(
+        self,
+        grid: ElevationGrid,
+        device: torch.device | str | None = None,
+        dtype: torch.dtype = torch.float32,
+    ) -> None:
+        if not dtype.is_floating_point:
+            raise RasterError(f"{_label(grid.source)}: dtype must be floating point, got {dtype}")
+        self.grid = grid
+        self.device = torch.device(device) if device is not None else torch.device("cpu")
+        self.dtype = dtype
+        self.flat = torch.as_tensor(grid.heights.reshape(-1).copy(), device=self.device).to(dtype)
+        self.rows, self.cols = grid.rows, grid.cols
+        self.pixel_map = grid.pixel_map
+        self.min_height_m = float(grid.heights.min())
+        self.max_height_m = float(grid.heights.max())
+
+    def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> RasterSurface:
+        return RasterSurface(self.grid, device if device is not None else self.device, dtype or self.dtype)
+
+    def height(self, x_m: Tensor, y_m: Tensor) -> Tensor:
+        """Terrain height in metres above sea level at local ``(x_m, y_m)`` metres.
+
+        ``x_m`` and ``y_m`` broadcast against each other (any shapes); they must be on the
+        surface's device. The result has their broadcast shape and the surface's dtype.
+        """
+        x_m = torch.as_tensor(x_m, device=self.device, dtype=self.dtype)
+        y_m = torch.as_tensor(y_m, device=self.device, dtype=self.dtype)
+        x_m, y_m = torch.broadcast_tensors(x_m, y_m)
+        col, row = self.pixel_map(x_m, y_m)
+        return bilinear_sample(self.flat, self.rows, self.cols, col, row)
+
+    __call__ = height
+
+    def __repr__(self) -> str:
+        w, s, e, n = self.grid.bounds_m
+        return (
+            f"RasterSurface({self.rows}x{self.cols}, x [{w:.0f}, {e:.0f}] y [{s:.0f}, {n:.0f}] m, "
+            f"{self.device}, {self.dtype})"
+        )
+
+
+# -- loaders ------------------------------------------------------------------------------
+_ARRAY_KEYS = {"path", "key", "west_m", "south_m", "dx_m", "dy_m", "nodata", "first_row", "crs"}
+
+
+def _nodata_to_nan(name: str, h: np.ndarray, nodata: Any) -> np.ndarray:
+    h = np.array(h, dtype=np.float64)
+    if nodata is not None:
+        if isinstance(nodata, bool) or not isinstance(nodata, (int, float, np.floating, np.integer)):
+            raise RasterError(f"{name}: nodata must be a number, got {nodata!r}")
+        h[h == float(nodata)] = np.nan
+    return h
+
+
+def load_array(path: str | os.PathLike, georef: Mapping[str, Any]) -> ElevationGrid:
+    """Heights from ``.npy`` or ``.npz`` with an explicit georeference.
+
+    ``georef`` keys (local metres): ``west_m``, ``south_m``, ``dx_m`` (required), ``dy_m``
+    (default ``dx_m``), ``key`` (the ``.npz`` array; default: the only array, else
+    ``"elevation"`` or ``"heights"``), ``nodata`` (a value marking missing cells),
+    ``first_row`` (``"north"``, the default, or ``"south"``), ``crs`` (informational).
+    """
+    name = str(path)
+    unknown = sorted(set(georef) - _ARRAY_KEYS)
+    if unknown:
+        raise RasterError(
+            f"{name}: unknown georeference key {unknown[0]!r} (allowed: {', '.join(sorted(_ARRAY_KEYS))})"
+        )
+    for key in ("west_m", "south_m", "dx_m"):
+        if key not in georef:
+            raise RasterError(f"{name}: georeference needs {key!r} (local metres)")
+    p = Path(path)
+    if not p.is_file():
+        raise RasterError(f"{name}: no such file")
+    try:
+        loaded = np.load(p, allow_pickle=False)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
+        raise RasterError(f"{name}: not a readable .npy/.npz file ({type(err).__name__}: {err})") from None
+    if isinstance(loaded, np.lib.npyio.NpzFile):
+        with loaded:
+            files = list(loaded.files)
+            key = georef.get("key")
+            if key is None:
+                key = (
+                    files[0]
+                    if len(files) == 1
+                    else next((k for k in ("elevation", "heights") if k in files), None)
+                )
+            if key not in files:
+                raise RasterError(
+                    f"{name}: no array {key!r} in the .npz (has: {', '.join(files)}); set 'key'"
+                )
+            h = loaded[key]
+    else:
+        h = loaded
+    first_row = georef.get("first_row", "north")
+    if first_row not in ("north", "south"):
+        raise RasterError(f"{name}: first_row must be 'north' or 'south', got {first_row!r}")
+    h = _nodata_to_nan(name, h, georef.get("nodata"))
+    if first_row == "south":
+        h = h[::-1]
+    return ElevationGrid.regular(
+        h,
+        georef["west_m"],
+        georef["south_m"],
+        georef["dx_m"],
+        georef.get("dy_m", georef["dx_m"]),
+        source=name,
+        crs=georef.get("crs"),
+    )
+
+
+def _geographic_grid(
+    name: str,
+    values: np.ndarray,
+    to_pixel: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+    edge_latlon: tuple[np.ndarray, ...],
+    origin: GeoOrigin,
+    bounds_m: tuple[float, float, float, float] | None,
+    crs: str | None,
+    warn_beyond_m: float | None,
+) -> ElevationGrid:
+    """An :class:`ElevationGrid` on a geographic (or projected) source grid.
+
+    ``values`` ``(R, C)``: native heights, NaN at nodata, row 0 north; ``to_pixel(lat, lon)``:
+    exact fractional pixel-centre ``(col, row)``; ``edge_latlon``: ``(lat, lon)`` samples, each
+    ``(2, K)``, along the western, southern, eastern and northern edges of the footprint.
+    Without ``bounds_m`` the local rectangle is the largest axis-aligned one inside the
+    footprint (meridians converge, so the footprint is not a local rectangle). The native cells
+    the rectangle needs are kept (cropped, one cell of margin) and a polynomial
+    :class:`PixelMap` replaces the per-point geodesy.
+    """
+    local = [origin.to_local(e[0], e[1], warn_beyond_m=warn_beyond_m)[:2] for e in edge_latlon]
+    inner = (
+        float(local[0][0].max()),
+        float(local[1][1].max()),
+        float(local[2][0].min()),
+        float(local[3][1].min()),
+    )
+    if bounds_m is None:
+        bounds_m = inner
+    w, s, e, n = (float(v) for v in bounds_m)
+    if not (w < e and s < n):
+        raise RasterError(f"{name}: empty local bounds {bounds_m!r}")
+    if w < inner[0] - 1e-6 or s < inner[1] - 1e-6 or e > inner[2] + 1e-6 or n > inner[3] + 1e-6:
+        raise RasterError(
+            f"{name}: data covers local x [{inner[0]:.1f}, {inner[2]:.1f}] "
+            f"y [{inner[1]:.1f}, {inner[3]:.1f}] m, "
+            f"not the requested x [{w:.1f}, {e:.1f}] y [{s:.1f}, {n:.1f}] m"
+        )
+
+    def exact(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lat, lon, _ = origin.to_geodetic(x, y, 0.0, warn_beyond_m=None)
+        return to_pixel(lat, lon)
+
+    pm = fit_pixel_map(name, exact, (w, s, e, n))
+    # the native cells the rectangle touches: its boundary maps to the extreme indices
+    t = np.linspace(0.0, 1.0, 65)
+    bx = np.concatenate([np.full(65, w), w + t * (e - w), np.full(65, e), w + t * (e - w)])
+    by = np.concatenate([s + t * (n - s), np.full(65, s), s + t * (n - s), np.full(65, n)])
+    bc, br = pm(bx, by)
+    rows, cols = values.shape
+    c0 = max(int(math.floor(bc.min())) - 1, 0)
+    c1 = min(int(math.ceil(bc.max())) + 1, cols - 1)
+    r0 = max(int(math.floor(br.min())) - 1, 0)
+    r1 = min(int(math.ceil(br.max())) + 1, rows - 1)
+    crop = values[r0 : r1 + 1, c0 : c1 + 1]
+    if not np.all(np.isfinite(crop)):
+        bad = np.argwhere(~np.isfinite(crop))[0]
+        raise RasterError(
+            f"{name}: {int((~np.isfinite(crop)).sum())} nodata cells in the requested area "
+            f"(first at native row {bad[0] + r0}, col {bad[1] + c0})"
+        )
+    shifted = PixelMap(
+        pm.centre_m,
+        pm.scale_m,
+        pm.degree,
+        (pm.col_coeffs[0] - c0,) + pm.col_coeffs[1:],
+        (pm.row_coeffs[0] - r0,) + pm.row_coeffs[1:],
+    )
+    return ElevationGrid(crop, shifted, (w, s, e, n), source=name, crs=crs)
+
+
+def _edges(south: float, north: float, west: float, east: float, k: int = 65) -> tuple[np.ndarray, ...]:
+    """``(lat, lon)`` samples along the W, S, E, N edges of a lon/lat rectangle."""
+    t = np.linspace(0.0, 1.0, k)
+    lat = south + t * (north - south)
+    lon = west + t * (east - west)
+    return (
+        np.stack([lat, np.full(k, west)]),
+        np.stack([np.full(k, south), lon]),
+        np.stack([lat, np.full(k, east)]),
+        np.stack([np.full(k, north), lon]),
+    )
+
+
+def jacksboro_dem_path() -> str:
+    """Path of matplotlib's ``jacksboro_fault_dem.npz`` (needs matplotlib)."""
+    try:
+        from matplotlib import cbook
+    except ImportError as err:  # pragma: no cover - depends on the environment
+        raise ImportError("the Jacksboro sample DEM ships with matplotlib: pip install matplotlib") from err
+    return str(cbook.get_sample_data("jacksboro_fault_dem.npz", asfileobj=False))
+
+
+def load_jacksboro_dem(
+    origin: GeoOrigin | None = None,
+    *,
+    bounds_m: tuple[float, float, float, float] | None = None,
+    path: str | os.PathLike | None = None,
+    warn_beyond_m: float | None = None,
+) -> tuple[ElevationGrid, GeoOrigin]:
+    """matplotlib's Jacksboro fault DEM in the local frame; returns ``(grid, origin)``.
+
+    The file holds ``elevation`` (int16, 344 x 403, metres), ``dx = dy`` = 3 arc-seconds and
+    the bounds ``xmin``/``xmax`` (west/east longitudes) and ``ymin``/``ymax`` whose names are
+    swapped: ``ymin`` is the **northern** latitude, and row 0 is the northern row. The bounds
+    are pixel edges (``403 dx = xmax - xmin``). No CRS is stored; the grid is taken as WGS 84
+    lon/lat with heights above sea level.
+
+    Args:
+        origin: the local frame's origin; default the DEM's centre at 0 m.
+        bounds_m: local ``(west, south, east, north)`` to resample; default the largest local
+            rectangle inside the DEM.
+        path: the ``.npz`` (default: matplotlib's copy).
+        warn_beyond_m: distance from the origin beyond which to warn about the flat map plane;
+            off by default since the whole DEM reaches 22 km from its centre (about 4 cm
+            horizontal error there, see :mod:`torchiso.uav.geo`).
+    """
+    p = str(path) if path is not None else jacksboro_dem_path()
+    try:
+        with np.load(p, allow_pickle=False) as d:
+            z = np.asarray(d["elevation"], dtype=np.float64)
+            dlon, dlat = float(d["dx"]), float(d["dy"])
+            west, east = float(d["xmin"]), float(d["xmax"])
+            north, south = float(d["ymin"]), float(d["ymax"])  # swapped names in the file
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
+        raise RasterError(f"{p}: not the Jacksboro DEM .npz ({type(err).__name__}: {err})") from None
+    rows, cols = z.shape
+    if abs(cols * dlon - (east - west)) > 1e-6 or abs(rows * dlat - (north - south)) > 1e-6:
+        raise RasterError(f"{p}: bounds and cell size disagree with the shape {z.shape}")
+    if origin is None:
+        origin = GeoOrigin(0.5 * (north + south), 0.5 * (west + east), 0.0)
+
+    def to_pixel(lat: np.ndarray, lon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return (lon - west) / dlon - 0.5, (north - lat) / dlat - 0.5
+
+    grid = _geographic_grid(
+        p, z, to_pixel, _edges(south, north, west, east), origin, bounds_m, "EPSG:4326", warn_beyond_m
+    )
+    return grid, origin
+
+
+def _require_rasterio() -> Any:
+    try:
+        import rasterio
+    except ImportError as err:  # pragma: no cover - depends on the environment
+        raise ImportError(
+            "reading GeoTIFFs needs rasterio: pip install 'torchiso[geo]' (or pip install rasterio)"
+        ) from err
+    return rasterio
+
+
+def load_geotiff(
+    path: str | os.PathLike,
+    origin: GeoOrigin,
+    *,
+    band: int = 1,
+    bounds_m: tuple[float, float, float, float] | None = None,
+    warn_beyond_m: float | None = None,
+) -> ElevationGrid:
+    """A GeoTIFF (any CRS rasterio knows) in the local frame of ``origin``.
+
+    Local points map to WGS 84 lon/lat (:meth:`GeoOrigin.to_geodetic`), then to the file's CRS
+    (PROJ, through ``rasterio.warp.transform``), then to pixel indices with the file's affine
+    transform; that chain is fitted once by a polynomial :class:`PixelMap`. Cells equal to the
+    file's nodata value (or NaN) raise :class:`RasterError` if the requested area touches them.
+
+    Args:
+        origin: the local frame's origin (a geographic conversion is always needed).
+        band: 1-based band index.
+        bounds_m: local ``(west, south, east, north)``; default the largest local rectangle
+            inside the file's footprint.
+    """
+    rasterio = _require_rasterio()
+    from rasterio.errors import RasterioIOError
+    from rasterio.warp import transform as warp_transform
+
+    name = str(path)
+    if not Path(path).is_file():
+        raise RasterError(f"{name}: no such file")
+    try:
+        with rasterio.open(path) as ds:
+            if ds.crs is None:
+                raise RasterError(f"{name}: no CRS in the file; a geographic conversion needs one")
+            if not 1 <= band <= ds.count:
+                raise RasterError(f"{name}: band {band} out of range 1..{ds.count}")
+            values = ds.read(band, masked=True).astype(np.float64).filled(np.nan)
+            crs, affine, nodata = ds.crs, ds.transform, ds.nodata
+            bounds = ds.bounds
+    except RasterioIOError as err:
+        raise RasterError(f"{name}: cannot read as a GeoTIFF ({err})") from None
+    if nodata is not None and not np.isnan(nodata):
+        values[values == nodata] = np.nan
+    if abs(affine.b) > 1e-12 or abs(affine.d) > 1e-12:
+        raise RasterError(f"{name}: rotated/sheared rasters are not supported (affine {tuple(affine)[:6]})")
+    crs_text = crs.to_string()
+    wgs84 = "EPSG:4326"
+    inverse = ~affine
+
+    def to_crs(lat: np.ndarray, lon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if crs.is_geographic and crs.to_epsg() == 4326:
+            return lon, lat
+        xs, ys = warp_transform(wgs84, crs, lon.reshape(-1).tolist(), lat.reshape(-1).tolist())
+        return np.asarray(xs).reshape(lat.shape), np.asarray(ys).reshape(lat.shape)
+
+    def to_pixel(lat: np.ndarray, lon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        X, Y = to_crs(lat, lon)
+        # the affine maps pixel corners; subtracting 1/2 gives pixel-centre indices
+        col_edge = inverse.a * X + inverse.b * Y + inverse.c
+        row_edge = inverse.d * X + inverse.e * Y + inverse.f
+        return col_edge - 0.5, row_edge - 0.5
+
+    # the footprint's edges in lon/lat: sample the CRS-space rectangle and convert back
+    k = 65
+    t = np.linspace(0.0, 1.0, k)
+    bx = bounds.left + t * (bounds.right - bounds.left)
+    by = bounds.bottom + t * (bounds.top - bounds.bottom)
+    sides = [
+        (np.full(k, bounds.left), by),
+        (bx, np.full(k, bounds.bottom)),
+        (np.full(k, bounds.right), by),
+        (bx, np.full(k, bounds.top)),
+    ]
+    edges = []
+    for sx, sy in sides:
+        if crs.is_geographic and crs.to_epsg() == 4326:
+            lon, lat = sx, sy
+        else:
+            lon, lat = (np.asarray(v) for v in warp_transform(crs, wgs84, sx.tolist(), sy.tolist()))
+        edges.append(np.stack([lat, lon]))
+    return _geographic_grid(name, values, to_pixel, tuple(edges), origin, bounds_m, crs_text, warn_beyond_m)
