@@ -45,7 +45,16 @@ from torch import Tensor
 
 from .geo import GeoOrigin
 
-__all__ = ["CircleZone", "PolygonZone", "Zone", "ZoneError", "ZoneSet", "load_zones", "zones_from_geojson"]
+__all__ = [
+    "CircleZone",
+    "PolygonZone",
+    "Zone",
+    "ZoneError",
+    "ZoneSet",
+    "load_zones",
+    "signed_area_m2",
+    "zones_from_geojson",
+]
 
 AltitudeRef = Literal["amsl", "agl"]
 ZoneKind = Literal["no_fly", "threat"]
@@ -109,7 +118,7 @@ class PolygonZone:
                 raise ZoneError(f"{label}: ring {k} needs at least 3 distinct vertices, got {len(ring)}")
             if not all(len(p) == 2 and math.isfinite(p[0]) and math.isfinite(p[1]) for p in ring):
                 raise ZoneError(f"{label}: ring {k} has a non-finite or malformed vertex")
-            if abs(_signed_area(ring)) <= 0.0:
+            if abs(signed_area_m2(ring)) <= 0.0:
                 raise ZoneError(f"{label}: ring {k} has zero area")
         _check_limits(label, self.floor_m, self.ceiling_m, self.altitude_ref, self.kind)
 
@@ -121,7 +130,7 @@ class PolygonZone:
 Zone = CircleZone | PolygonZone
 
 
-def _signed_area(ring: Sequence[Sequence[float]]) -> float:
+def signed_area_m2(ring: Sequence[Sequence[float]]) -> float:
     """Shoelace area, positive for counter-clockwise (x east, y north)."""
     a = np.asarray(ring, dtype=np.float64)
     x, y = a[:, 0], a[:, 1]
