@@ -43,6 +43,13 @@ line naming the file):
 * :func:`load_jacksboro_dem`: matplotlib's sample DEM ``jacksboro_fault_dem.npz`` (3 arc-second
   lon/lat grid north of Jacksboro, Tennessee; its ``ymin`` key is the *northern* edge, the
   bounds are pixel edges).
+
+In a scenario. :class:`RasterTerrain` is the terrain of a scenario as data: where the heights
+come from (the loader and its arguments, which is what a scenario file stores) and the grid,
+loaded **once**, when the scenario is built, into the read-only array of an
+:class:`ElevationGrid`. Loading at construction lets the scenario check before any work that the
+data covers its planning space and lies below its ceiling; the problem built from it then only
+copies the array to its device (:meth:`RasterTerrain.surface`).
 """
 
 from __future__ import annotations
@@ -51,7 +58,7 @@ import math
 import os
 import zipfile
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -65,6 +72,8 @@ __all__ = [
     "ElevationGrid",
     "RasterError",
     "RasterSurface",
+    "RasterTerrain",
+    "TERRAIN_SOURCES",
     "bilinear_sample",
     "load_array",
     "load_geotiff",
@@ -673,3 +682,102 @@ def load_geotiff(
             lon, lat = (np.asarray(v) for v in warp_transform(crs, wgs84, sx.tolist(), sy.tolist()))
         edges.append(np.stack([lat, lon]))
     return _geographic_grid(name, values, to_pixel, tuple(edges), origin, bounds_m, crs_text, warn_beyond_m)
+
+
+# -- the terrain of a scenario ------------------------------------------------------------
+#: The loaders a scenario can name (``[terrain] source``).
+TERRAIN_SOURCES = ("jacksboro", "geotiff", "array")
+
+
+@dataclass(frozen=True)
+class RasterTerrain:
+    """The terrain of a scenario from elevation data: the source (what a file stores) and the
+    grid loaded from it (see the module docstring).
+
+    Attributes:
+        grid: the heights, read-only; not compared (two terrains from the same source are equal).
+        source: ``"jacksboro"``, ``"geotiff"``, ``"array"``, or None for a grid made in memory
+            (which a scenario file cannot store).
+        path: the file (None: matplotlib's copy of the Jacksboro DEM).
+        georef: an array's georeference as sorted ``(key, value)`` pairs (see :func:`load_array`).
+        bounds_m: the local ``(west, south, east, north)`` asked for, or None for the data's.
+        band: the GeoTIFF band.
+    """
+
+    grid: ElevationGrid = field(compare=False, repr=False)
+    source: str | None = None
+    path: str | None = None
+    georef: tuple[tuple[str, Any], ...] = ()
+    bounds_m: tuple[float, float, float, float] | None = None
+    band: int = 1
+
+    @classmethod
+    def load(
+        cls,
+        source: str,
+        *,
+        origin: GeoOrigin | None = None,
+        path: str | os.PathLike | None = None,
+        georef: Mapping[str, Any] | None = None,
+        bounds_m: tuple[float, float, float, float] | None = None,
+        band: int = 1,
+    ) -> RasterTerrain:
+        """Load the grid of ``source`` (one of :data:`TERRAIN_SOURCES`); problems raise
+        :class:`RasterError` (one line). ``jacksboro`` and ``geotiff`` need the local frame's
+        ``origin``; ``array`` needs ``path`` and ``georef`` (local metres), and ``bounds_m`` must
+        then lie inside the array."""
+        if source not in TERRAIN_SOURCES:
+            raise RasterError(f"source: must be one of {', '.join(TERRAIN_SOURCES)}, got {source!r}")
+        if bounds_m is not None:
+            bounds_m = tuple(float(v) for v in bounds_m)  # type: ignore[assignment]
+        text = None if path is None else str(path)
+        if source in ("jacksboro", "geotiff") and origin is None:
+            raise RasterError(f"{source}: a geographic elevation source needs the scenario's [origin]")
+        if source == "jacksboro":
+            grid, _ = load_jacksboro_dem(origin, bounds_m=bounds_m, path=text)
+        elif source == "geotiff":
+            if text is None:
+                raise RasterError("geotiff: needs a path")
+            grid = load_geotiff(text, origin, band=band, bounds_m=bounds_m)  # type: ignore[arg-type]
+        else:
+            if text is None or georef is None:
+                raise RasterError("array: needs a path and a georef table (west_m, south_m, dx_m)")
+            grid = load_array(text, georef)
+            if bounds_m is not None:
+                grid.require_covers(bounds_m[0], bounds_m[1], bounds_m[2], bounds_m[3])
+        pairs = tuple(sorted((georef or {}).items()))
+        return cls(grid, source, text, pairs, bounds_m, int(band))  # type: ignore[arg-type]
+
+    @property
+    def area_m(self) -> tuple[float, float, float, float]:
+        """The local ``(west, south, east, north)`` this terrain offers for planning."""
+        return self.bounds_m if self.bounds_m is not None else self.grid.bounds_m
+
+    def surface(
+        self, device: torch.device | str | None = None, dtype: torch.dtype = torch.float32
+    ) -> RasterSurface:
+        """The grid on ``device``/``dtype``."""
+        return RasterSurface(self.grid, device=device, dtype=dtype)
+
+    def height(self, x_m: Tensor, y_m: Tensor) -> Tensor:
+        """Heights at ``(x_m, y_m)`` on the inputs' device and dtype (one-off use)."""
+        x_m = torch.as_tensor(x_m)
+        return self.surface(x_m.device, x_m.dtype).height(x_m, y_m)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario file's ``[terrain]`` table."""
+        if self.source is None:
+            raise RasterError(
+                "terrain: a grid made in memory cannot be written to a scenario file; save the "
+                "heights as .npy and use source = 'array'"
+            )
+        out: dict[str, Any] = {"source": self.source}
+        if self.path is not None:
+            out["path"] = self.path
+        if self.georef:
+            out["georef"] = dict(self.georef)
+        if self.bounds_m is not None:
+            out["bounds_m"] = list(self.bounds_m)
+        if self.source == "geotiff" and self.band != 1:
+            out["band"] = self.band
+        return out

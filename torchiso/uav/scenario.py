@@ -11,7 +11,11 @@ A :class:`Scenario` fixes everything the cost of eq. (4) depends on:
 * the number of waypoints ``n`` (paper: 10) and of threat samples per segment ``m`` (eq. 8);
 * the threat cone slope ``theta`` (eq. 10) and the minimum distance ``d_Tmin`` (eq. 9);
 * the clearance ``clearance_m`` the cost asks of every waypoint and threat sample above the
-  terrain (10 m; not in the paper, see ``docs/MODEL.md``, "Terrain collision").
+  terrain (10 m; not in the paper, see ``docs/MODEL.md``, "Terrain collision");
+* beyond the paper: a terrain from elevation data (:class:`~torchiso.uav.raster.RasterTerrain`)
+  instead of eqs. (1)-(3), declared threat sites and no-fly zones (:mod:`torchiso.uav.zones`),
+  and a geographic ``origin`` (:class:`~torchiso.uav.geo.GeoOrigin`) that ties the local frame to
+  WGS 84 so that starts, targets and zones can be given in latitude/longitude.
 
 A scenario is data: frozen, validated on construction, serialisable (:meth:`Scenario.to_dict`,
 :meth:`Scenario.from_dict`, files). What evaluates it on a device is
@@ -26,7 +30,19 @@ holding different layers above the same ground point are vertically separated, s
 above terrain deconflicts crossing paths as well as absolute altitude would.
 
 Coordinates. The paper's Tables 5, 7 and 9 give ``(x, y)`` in km and ``z`` in m; all
-coordinates here are metres: ``(1, 1, 0)`` in a table is ``(1000, 1000, 0)`` m.
+coordinates here are metres: ``(1, 1, 0)`` in a table is ``(1000, 1000, 0)`` m. The planning
+space is the box ``[x0, x0 + X] x [y0, y0 + Y] x [0, Z]`` with ``space_min = (x0, y0)``
+(``(0, 0)`` in the paper). With an ``origin``, ``x`` is east and ``y`` north on the map plane
+of :mod:`torchiso.uav.geo` and ``z`` the altitude above sea level; a planning space reaching
+more than 20 km from the origin warns (the flat map plane shortens distances there).
+
+Elevation data. A raster terrain's grid is loaded once, when the scenario is built (the data
+stays frozen: :class:`~torchiso.uav.raster.RasterTerrain` keeps the source, which is what the
+file stores, and a read-only array). Without ``space`` the planning area is the grid's area and
+the ceiling ``Z`` the highest ground rounded up to 100 m plus 500 m (the paper's space height);
+a given ``space`` must lie inside the data. Starts and targets over elevation data must lie at
+least ``clearance_m`` above the ground: they are the points the UAVs take off to and descend
+from, vertically, at their launch and landing sites.
 
 Files. :meth:`Scenario.from_file` reads TOML or JSON with the layout documented in
 ``docs/MODEL.md`` ("Scenario") (example: ``examples/scenario_example.toml``). Every field is
@@ -38,12 +54,18 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import torch
+
+from .geo import WARN_DISTANCE_M, GeoError, GeoOrigin
+from .raster import RasterError, RasterTerrain
 from .terrain import PAPER_COEFFICIENTS, PAPER_PEAKS, Peak, Terrain
+from .zones import CircleZone, PolygonZone, Zone, ZoneError, load_zones
 
 __all__ = [
     "UAV",
@@ -52,7 +74,12 @@ __all__ = [
     "default_safe_altitudes",
     "PAPER_WEIGHTS",
     "PAPER_SPACE",
+    "DEM_HEADROOM_M",
 ]
+
+#: Height of the planning space above the highest ground of a raster terrain when ``space`` is
+#: not given (the paper's 500 m space height).
+DEM_HEADROOM_M = 500.0
 
 PAPER_SPACE: tuple[float, float, float] = (100_000.0, 100_000.0, 500.0)
 PAPER_WEIGHTS: tuple[float, float, float, float, float] = (0.4, 0.2, 0.1, 0.2, 0.1)
@@ -167,10 +194,19 @@ _TOP_KEYS = {
     "clearance_m",
     "terrain",
     "uavs",
+    "origin",
+    "space_min",
+    "zones",
+    "threats",
+    "no_fly",
 }
-_TERRAIN_KEYS = set(PAPER_COEFFICIENTS) | {"peaks"}
+_TERRAIN_KEYS = set(PAPER_COEFFICIENTS) | {"peaks", "source"}
+_RASTER_KEYS = {"source", "path", "georef", "bounds_m", "band"}
 _PEAK_KEYS = {"height", "center", "slope_km"}
-_UAV_KEYS = {"start", "target", "safe_altitude"}
+_UAV_KEYS = {"start", "target", "safe_altitude", "start_geo", "target_geo"}
+_GEO_POINT_KEYS = {"lat_deg", "lon_deg", "alt_m", "agl_m"}
+_ZONE_KEYS = {"center", "center_geo", "radius_m", "polygon", "holes", "floor_m", "ceiling_m",
+              "altitude_ref", "name"}
 
 
 @dataclass(frozen=True)
@@ -179,8 +215,9 @@ class Scenario:
 
     Attributes:
         uavs: the fleet, ``U >= 1``.
-        terrain: eqs. (1)-(3).
-        space: ``(X, Y, Z)`` metres; the planning space is ``[0, X] x [0, Y] x [0, Z]``.
+        terrain: eqs. (1)-(3), or elevation data (:class:`~torchiso.uav.raster.RasterTerrain`).
+        space: ``(X, Y, Z)`` metres; the planning space is ``[x0, x0 + X] x [y0, y0 + Y] x
+            [0, Z]`` with ``(x0, y0) = space_min``.
         v_min, v_max: speed range, m/s.
         weights: ``(w1, .., w5)`` of eq. (4): fuel, angle, height, threat, coop.
         n_waypoints: ``n``, free waypoints per path (paths have ``n + 2`` points).
@@ -188,10 +225,14 @@ class Scenario:
         cone_slope_deg: ``theta`` of eq. (10), degrees.
         d_t_min: ``d_Tmin`` of eq. (9), metres.
         clearance_m: height above the terrain below which the cost counts a collision, metres.
+        origin: the geographic origin of the local frame, or None (a plain metric frame).
+        space_min: ``(x0, y0)``, the south-west corner of the planning space, metres.
+        zones: declared threat sites (``kind="threat"``) and no-fly zones (``kind="no_fly"``),
+            local metres (:mod:`torchiso.uav.zones`).
     """
 
     uavs: tuple[UAV, ...]
-    terrain: Terrain = field(default_factory=Terrain.paper)
+    terrain: Terrain | RasterTerrain = field(default_factory=Terrain.paper)
     space: tuple[float, float, float] = PAPER_SPACE
     v_min: float = 40.0
     v_max: float = 60.0
@@ -202,6 +243,9 @@ class Scenario:
     d_t_min: float = 1000.0
     name: str = ""
     clearance_m: float = 10.0
+    origin: GeoOrigin | None = None
+    space_min: tuple[float, float] = (0.0, 0.0)
+    zones: tuple[Zone, ...] = ()
 
     def __post_init__(self) -> None:
         self._validate()
@@ -235,17 +279,30 @@ class Scenario:
             raise _fail("clearance_m", f"must be in [0, {space[2]!r}) m", self.clearance_m)
         if not isinstance(self.name, str):
             raise _fail("name", "must be a string", self.name)
-        if not isinstance(self.terrain, Terrain):
-            raise _fail("terrain", "must be a Terrain", self.terrain)
-        for c in PAPER_COEFFICIENTS:
-            _number(f"terrain.{c}", getattr(self.terrain, c))
-        for k, p in enumerate(self.terrain.peaks):
-            if _number(f"terrain.peaks[{k}].height", p.height) <= 0:
-                raise _fail(f"terrain.peaks[{k}].height", "must be > 0", p.height)
-            _vector(f"terrain.peaks[{k}].center", p.center, 2)
-            for j, s in enumerate(_vector(f"terrain.peaks[{k}].slope_km", p.slope_km, 2)):
-                if s <= 0:
-                    raise _fail(f"terrain.peaks[{k}].slope_km[{j}]", "must be > 0", s)
+        lo_xy = _vector("space_min", self.space_min, 2)
+        low = (lo_xy[0], lo_xy[1], 0.0)
+        high = (lo_xy[0] + space[0], lo_xy[1] + space[1], space[2])
+        if self.origin is not None and not isinstance(self.origin, GeoOrigin):
+            raise _fail("origin", "must be a GeoOrigin or None", self.origin)
+        if isinstance(self.terrain, RasterTerrain):
+            self._validate_raster(low, high)
+        elif not isinstance(self.terrain, Terrain):
+            raise _fail("terrain", "must be a Terrain or a RasterTerrain", self.terrain)
+        else:
+            for c in PAPER_COEFFICIENTS:
+                _number(f"terrain.{c}", getattr(self.terrain, c))
+            for k, p in enumerate(self.terrain.peaks):
+                if _number(f"terrain.peaks[{k}].height", p.height) <= 0:
+                    raise _fail(f"terrain.peaks[{k}].height", "must be > 0", p.height)
+                _vector(f"terrain.peaks[{k}].center", p.center, 2)
+                for j, s in enumerate(_vector(f"terrain.peaks[{k}].slope_km", p.slope_km, 2)):
+                    if s <= 0:
+                        raise _fail(f"terrain.peaks[{k}].slope_km[{j}]", "must be > 0", s)
+        if isinstance(self.zones, (str, bytes)) or not isinstance(self.zones, Sequence):
+            raise _fail("zones", "must be a list of zones", self.zones)
+        for k, z in enumerate(self.zones):
+            if not isinstance(z, (CircleZone, PolygonZone)):
+                raise _fail(f"zones[{k}]", "must be a CircleZone or a PolygonZone", z)
         if isinstance(self.uavs, (str, bytes)) or not isinstance(self.uavs, Sequence):
             raise _fail("uavs", "must be a list of UAVs", self.uavs)
         if len(self.uavs) < 1:
@@ -255,12 +312,21 @@ class Scenario:
                 raise _fail(f"uavs[{u}]", "must be a UAV", uav)
             for which in ("start", "target"):
                 pt = _vector(f"uavs[{u}].{which}", getattr(uav, which), 3)
-                for i, (axis, v, hi) in enumerate(zip("xyz", pt, space, strict=True)):
-                    if not 0.0 <= v <= hi:
+                for i, (axis, v, lo, hi) in enumerate(zip("xyz", pt, low, high, strict=True)):
+                    if not lo <= v <= hi:
                         raise _fail(
                             f"uavs[{u}].{which}[{i}]",
-                            f"{axis} outside the planning space [0, {hi!r}] m",
+                            f"{axis} outside the planning space [{lo!r}, {hi!r}] m",
                             v,
+                        )
+                if isinstance(self.terrain, RasterTerrain):
+                    ground = float(self.terrain.grid.height(pt[0], pt[1]))
+                    if pt[2] < ground + self.clearance_m:
+                        raise _fail(
+                            f"uavs[{u}].{which}[2]",
+                            f"must be >= clearance_m = {self.clearance_m!r} m above the ground "
+                            f"({ground:.1f} m there; take-off and landing are vertical below it)",
+                            pt[2],
                         )
             s, e = uav.start, uav.target
             if math.hypot(e[0] - s[0], e[1] - s[1]) < 1.0:
@@ -270,6 +336,34 @@ class Scenario:
                 raise _fail(
                     f"uavs[{u}].safe_altitude", f"must be in [0, {space[2]!r}] m", uav.safe_altitude
                 )
+        if self.origin is not None:
+            corners = [(x, y) for x in (low[0], high[0]) for y in (low[1], high[1])]
+            far = max(math.hypot(x, y) for x, y in corners)
+            if far > WARN_DISTANCE_M:
+                warnings.warn(
+                    f"space: the planning space reaches {far / 1000:.1f} km from the origin "
+                    f"(more than {WARN_DISTANCE_M / 1000:.0f} km): the flat map plane shortens "
+                    f"distances there by about {far**3 / (6 * 6_371_000.0**2):.2f} m; put the "
+                    "origin nearer the middle of the area",
+                    UserWarning,
+                    stacklevel=4,
+                )
+
+    def _validate_raster(self, low: tuple[float, ...], high: tuple[float, ...]) -> None:
+        """The elevation data covers the planning space and lies below its ceiling."""
+        grid = self.terrain.grid  # type: ignore[union-attr]
+        if not grid.covers(low[0], low[1], high[0], high[1]):
+            w, s, e, n = grid.bounds_m
+            raise _fail(
+                "space",
+                f"the planning space x [{low[0]:.1f}, {high[0]:.1f}] y [{low[1]:.1f}, {high[1]:.1f}] m "
+                f"is not covered by the elevation data (x [{w:.1f}, {e:.1f}] y [{s:.1f}, {n:.1f}] m)",
+                [list(self.space_min), list(self.space)],
+            )
+        top = float(grid.heights.max())
+        if high[2] <= top + self.clearance_m:
+            raise _fail("space[2]", f"the ceiling must lie above the highest ground ({top:.1f} m) "
+                        "plus clearance_m", high[2])
 
     # -- constructors ------------------------------------------------------------------
     @classmethod
@@ -306,14 +400,25 @@ class Scenario:
         return cls.make(starts, targets, **kwargs)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> Scenario:
-        """Build from a mapping with the file layout of ``docs/MODEL.md`` ("Scenario") (metres)."""
+    def from_dict(cls, data: Mapping[str, Any], *, base_dir: str | Path | None = None) -> Scenario:
+        """Build from a mapping with the file layout of ``docs/MODEL.md`` ("Scenario") (metres,
+        or latitude/longitude with an ``origin``). Relative file paths (elevation data, GeoJSON)
+        are taken from ``base_dir`` (default: the working directory)."""
         data = _mapping("", data, _TOP_KEYS)
         if "uavs" not in data:
             raise _fail("uavs", "missing (need at least 1 UAV)", None)
         kw: dict[str, Any] = {}
+        origin = None
+        if "origin" in data:
+            try:
+                origin = GeoOrigin.from_mapping(data["origin"])
+            except GeoError as err:
+                raise ScenarioError(str(err)) from None
+            kw["origin"] = origin
         if "space" in data:
             kw["space"] = _vector("space", data["space"], 3)
+        if "space_min" in data:
+            kw["space_min"] = _vector("space_min", data["space_min"], 2)
         for key in ("v_min", "v_max", "cone_slope_deg", "d_t_min", "clearance_m"):
             if key in data:
                 kw[key] = _number(key, data[key])
@@ -326,8 +431,13 @@ class Scenario:
             if not isinstance(data["name"], str):
                 raise _fail("name", "must be a string", data["name"])
             kw["name"] = data["name"]
+        terrain: Terrain | RasterTerrain = Terrain.paper()
         if "terrain" in data:
-            kw["terrain"] = _terrain_from_dict(data["terrain"])
+            terrain = _terrain_from_dict(data["terrain"], origin, base_dir)
+            kw["terrain"] = terrain
+        if isinstance(terrain, RasterTerrain):
+            _raster_space(terrain, kw)
+        kw["zones"] = _zones_from_dict(data, origin, base_dir)
         raw_uavs = data["uavs"]
         if isinstance(raw_uavs, (str, bytes, Mapping)) or not isinstance(raw_uavs, Sequence):
             raise _fail("uavs", "must be a list of UAV tables", raw_uavs)
@@ -338,18 +448,24 @@ class Scenario:
         uavs = []
         for u, raw in enumerate(raw_uavs):
             raw = _mapping(f"uavs[{u}]", raw, _UAV_KEYS)
+            ends = []
             for key in ("start", "target"):
-                if key not in raw:
-                    raise _fail(f"uavs[{u}].{key}", "missing", None)
-            start = _vector(f"uavs[{u}].start", raw["start"], 3)
-            target = _vector(f"uavs[{u}].target", raw["target"], 3)
+                geo_key = f"{key}_geo"
+                if (key in raw) == (geo_key in raw):
+                    raise _fail(f"uavs[{u}].{key}", f"give exactly one of {key} (m) and {geo_key}",
+                                raw.get(key, raw.get(geo_key)))
+                if key in raw:
+                    ends.append(_vector(f"uavs[{u}].{key}", raw[key], 3))
+                else:
+                    ends.append(_geo_point(f"uavs[{u}].{geo_key}", raw[geo_key], origin, terrain))
             h = raw.get("safe_altitude", defaults[u])
-            uavs.append(UAV(start, target, _number(f"uavs[{u}].safe_altitude", h)))  # type: ignore[arg-type]
+            uavs.append(UAV(ends[0], ends[1], _number(f"uavs[{u}].safe_altitude", h)))  # type: ignore[arg-type]
         return cls(uavs=tuple(uavs), **kw)
 
     @classmethod
     def from_file(cls, path: str | Path) -> Scenario:
-        """Read a ``.toml`` or ``.json`` scenario file (see ``docs/MODEL.md`` ("Scenario"))."""
+        """Read a ``.toml`` or ``.json`` scenario file (see ``docs/MODEL.md`` ("Scenario"));
+        relative paths inside it are relative to the file."""
         path = Path(path)
         suffix = path.suffix.lower()
         if suffix == ".json":
@@ -367,12 +483,26 @@ class Scenario:
                     raise ScenarioError(f"{path}: invalid TOML ({exc})") from None
         else:
             raise _fail("path", "scenario file must end in .toml or .json", str(path))
-        return cls.from_dict(data)
+        return cls.from_dict(data, base_dir=path.parent)
 
     def to_dict(self) -> dict[str, Any]:
-        """Inverse of :meth:`from_dict` (JSON/TOML-ready plain data)."""
+        """Inverse of :meth:`from_dict` (JSON/TOML-ready plain data; points in metres, file
+        paths as stored)."""
         t = self.terrain
-        return {
+        if isinstance(t, RasterTerrain):
+            try:
+                terrain = t.to_dict()
+            except RasterError as err:
+                raise ScenarioError(str(err)) from None
+        else:
+            terrain = {
+                **{c: getattr(t, c) for c in PAPER_COEFFICIENTS},
+                "peaks": [
+                    {"height": p.height, "center": list(p.center), "slope_km": list(p.slope_km)}
+                    for p in t.peaks
+                ],
+            }
+        out: dict[str, Any] = {
             "name": self.name,
             "space": list(self.space),
             "v_min": self.v_min,
@@ -383,18 +513,22 @@ class Scenario:
             "cone_slope_deg": self.cone_slope_deg,
             "d_t_min": self.d_t_min,
             "clearance_m": self.clearance_m,
-            "terrain": {
-                **{c: getattr(t, c) for c in PAPER_COEFFICIENTS},
-                "peaks": [
-                    {"height": p.height, "center": list(p.center), "slope_km": list(p.slope_km)}
-                    for p in t.peaks
-                ],
-            },
+            "terrain": terrain,
             "uavs": [
                 {"start": list(u.start), "target": list(u.target), "safe_altitude": u.safe_altitude}
                 for u in self.uavs
             ],
         }
+        if self.origin is not None:
+            o = self.origin
+            out["origin"] = {"lat_deg": o.lat_deg, "lon_deg": o.lon_deg, "alt_m": o.alt_m}
+        if tuple(self.space_min) != (0.0, 0.0):
+            out["space_min"] = list(self.space_min)
+        for key, kind in (("threats", "threat"), ("no_fly", "no_fly")):
+            tables = [_zone_to_dict(z) for z in self.zones if z.kind == kind]
+            if tables:
+                out[key] = tables
+        return out
 
     # -- convenience -------------------------------------------------------------------
     @property
@@ -409,6 +543,31 @@ class Scenario:
     @property
     def tan_theta(self) -> float:
         return math.tan(math.radians(self.cone_slope_deg))
+
+    @property
+    def raster(self) -> bool:
+        """The terrain comes from elevation data."""
+        return isinstance(self.terrain, RasterTerrain)
+
+    @property
+    def cone_peaks(self) -> tuple[Peak, ...]:
+        """The peaks the threat cones of eqs. (9)-(10) stand on: the analytic terrain's (Table 4
+        by default); none over elevation data, where threats are declared as zones."""
+        return () if isinstance(self.terrain, RasterTerrain) else self.terrain.peaks
+
+    @property
+    def threat_zones(self) -> tuple[Zone, ...]:
+        return tuple(z for z in self.zones if z.kind == "threat")
+
+    @property
+    def no_fly_zones(self) -> tuple[Zone, ...]:
+        return tuple(z for z in self.zones if z.kind == "no_fly")
+
+    @property
+    def space_box(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """``(low, high)`` corners of the planning space, metres."""
+        x0, y0 = self.space_min
+        return (x0, y0, 0.0), (x0 + self.space[0], y0 + self.space[1], self.space[2])
 
     def __getattr__(self, name: str) -> Any:
         # evaluation moved to the problem built from the scenario; say where, in one line
@@ -425,7 +584,10 @@ _MOVED = {"encoding": "encoding attribute", "evaluate": "evaluate(paths)",
           "objective": "objective(x)"}
 
 
-def _terrain_from_dict(raw: Any) -> Terrain:
+def _terrain_from_dict(raw: Any, origin: GeoOrigin | None,
+                       base_dir: str | Path | None) -> Terrain | RasterTerrain:
+    if isinstance(raw, Mapping) and raw.get("source", "paper") != "paper":
+        return _raster_from_dict(raw, origin, base_dir)
     raw = _mapping("terrain", raw, _TERRAIN_KEYS)
     coeffs = {c: _number(f"terrain.{c}", raw[c]) for c in PAPER_COEFFICIENTS if c in raw}
     peaks: tuple[Peak, ...] = PAPER_PEAKS
@@ -448,6 +610,181 @@ def _terrain_from_dict(raw: Any) -> Terrain:
             )
         peaks = tuple(out)
     return Terrain(peaks=peaks, **coeffs)
+
+
+def _resolve(path: Any, name: str, base_dir: str | Path | None) -> str:
+    if not isinstance(path, str) or not path:
+        raise _fail(name, "must be a file path (string)", path)
+    p = Path(path).expanduser()
+    if not p.is_absolute() and base_dir is not None:
+        p = Path(base_dir) / p
+    return str(p)
+
+
+def _raster_from_dict(raw: Mapping[str, Any], origin: GeoOrigin | None,
+                      base_dir: str | Path | None) -> RasterTerrain:
+    """``[terrain] source = "jacksboro" | "geotiff" | "array"`` with its path, georef, bounds_m."""
+    raw = _mapping("terrain", raw, _RASTER_KEYS)
+    source = raw["source"]
+    kw: dict[str, Any] = {"origin": origin}
+    if "path" in raw:
+        kw["path"] = _resolve(raw["path"], "terrain.path", base_dir)
+    if "georef" in raw:
+        if not isinstance(raw["georef"], Mapping):
+            raise _fail("terrain.georef", "must be a table", raw["georef"])
+        kw["georef"] = dict(raw["georef"])
+    if "bounds_m" in raw:
+        b = _vector("terrain.bounds_m", raw["bounds_m"], 4)
+        if not (b[0] < b[2] and b[1] < b[3]):
+            raise _fail("terrain.bounds_m", "must be (west, south, east, north) with west < east and "
+                        "south < north", list(b))
+        kw["bounds_m"] = b
+    if "band" in raw:
+        kw["band"] = _integer("terrain.band", raw["band"], 1)
+    try:
+        return RasterTerrain.load(source, **kw)
+    except (RasterError, GeoError) as err:
+        raise ScenarioError(f"terrain: {err}") from None
+    except ImportError as err:
+        raise ScenarioError(f"terrain: {err}") from None
+
+
+def _raster_space(terrain: RasterTerrain, kw: dict[str, Any]) -> None:
+    """The planning space of a raster scenario: given (checked in validation) or the area of the
+    data, with the ceiling :data:`DEM_HEADROOM_M` above its highest ground (rounded up to 100 m)."""
+    w, s, e, n = terrain.area_m
+    if "space_min" not in kw and "space" not in kw:
+        kw["space_min"] = (w, s)
+    if "space" not in kw:
+        x0, y0 = kw["space_min"]
+        top = math.ceil(float(terrain.grid.heights.max()) / 100.0) * 100.0 + DEM_HEADROOM_M
+        kw["space"] = (e - x0, n - y0, top)
+
+
+def _geo_point(name: str, raw: Any, origin: GeoOrigin | None,
+               terrain: Terrain | RasterTerrain) -> tuple[float, float, float]:
+    """``{lat_deg, lon_deg, alt_m | agl_m}`` (WGS 84, metres above sea level or above the
+    ground) -> local metres."""
+    raw = _mapping(name, raw, _GEO_POINT_KEYS)
+    if origin is None:
+        raise _fail(name, "needs the scenario's [origin] (lat_deg, lon_deg)", dict(raw))
+    for key in ("lat_deg", "lon_deg"):
+        if key not in raw:
+            raise _fail(f"{name}.{key}", "missing", None)
+    if ("alt_m" in raw) == ("agl_m" in raw):
+        raise _fail(name, "give exactly one of alt_m (above sea level) and agl_m (above the ground)",
+                    dict(raw))
+    lat, lon = _number(f"{name}.lat_deg", raw["lat_deg"]), _number(f"{name}.lon_deg", raw["lon_deg"])
+    try:
+        x, y, _ = origin.to_local(lat, lon, warn_beyond_m=None)
+    except GeoError as err:
+        raise ScenarioError(f"{name}: {err}") from None
+    x, y = float(x), float(y)
+    if "alt_m" in raw:
+        z = _number(f"{name}.alt_m", raw["alt_m"])
+    else:
+        # the ground under the point, as the cost sees it
+        ground = terrain.height(torch.tensor(x, dtype=torch.float64), torch.tensor(y, dtype=torch.float64))
+        z = float(ground) + _number(f"{name}.agl_m", raw["agl_m"])
+    return (x, y, z)
+
+
+def _zones_from_dict(data: Mapping[str, Any], origin: GeoOrigin | None,
+                     base_dir: str | Path | None) -> tuple[Zone, ...]:
+    """``[zones] geojson = ...`` then the ``[[threats]]`` and ``[[no_fly]]`` tables."""
+    zones: list[Zone] = []
+    if "zones" in data:
+        raw = _mapping("zones", data["zones"], {"geojson"})
+        if "geojson" in raw:
+            path = _resolve(raw["geojson"], "zones.geojson", base_dir)
+            if origin is None:
+                raise _fail("zones.geojson", "GeoJSON is in longitude/latitude: needs the scenario's "
+                            "[origin]", raw["geojson"])
+            try:
+                zones += load_zones(path, origin)
+            except (ZoneError, GeoError) as err:
+                raise ScenarioError(f"zones.geojson: {err}") from None
+    for key, kind in (("threats", "threat"), ("no_fly", "no_fly")):
+        if key not in data:
+            continue
+        tables = data[key]
+        if isinstance(tables, (str, bytes, Mapping)) or not isinstance(tables, Sequence):
+            raise _fail(key, "must be a list of tables", tables)
+        for k, t in enumerate(tables):
+            zones.append(_zone_from_dict(f"{key}[{k}]", t, kind, origin))
+    return tuple(zones)
+
+
+def _ring_m(name: str, value: Any) -> tuple[tuple[float, float], ...]:
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) < 3:
+        raise _fail(name, "must be a list of at least 3 [x, y] points (m)", value)
+    return tuple(_vector(f"{name}[{i}]", p, 2) for i, p in enumerate(value))  # type: ignore[misc]
+
+
+def _zone_from_dict(name: str, raw: Any, kind: str, origin: GeoOrigin | None) -> Zone:
+    """A circle (``center`` m or ``center_geo``, ``radius_m``) or a polygon (``polygon`` m,
+    optional ``holes``), with ``floor_m``/``ceiling_m``/``altitude_ref``/``name``."""
+    raw = _mapping(name, raw, _ZONE_KEYS)
+    limits: dict[str, Any] = {}
+    for key in ("floor_m", "ceiling_m"):
+        if key in raw:
+            limits[key] = _number(f"{name}.{key}", raw[key])
+    ref = raw.get("altitude_ref", "amsl")
+    if ref not in ("amsl", "agl"):
+        raise _fail(f"{name}.altitude_ref", "must be 'amsl' or 'agl'", ref)
+    label = raw.get("name", name)
+    if not isinstance(label, str):
+        raise _fail(f"{name}.name", "must be a string", label)
+    circle = [k for k in ("center", "center_geo") if k in raw]
+    if len(circle) + ("polygon" in raw) != 1:
+        raise _fail(name, "give exactly one of center (m), center_geo or polygon (m)", dict(raw))
+    try:
+        if "polygon" in raw:
+            if "radius_m" in raw:
+                raise _fail(f"{name}.radius_m", "a polygon has no radius", raw["radius_m"])
+            rings = [_ring_m(f"{name}.polygon", raw["polygon"])]
+            holes = raw.get("holes", [])
+            if isinstance(holes, (str, bytes)) or not isinstance(holes, Sequence):
+                raise _fail(f"{name}.holes", "must be a list of rings", holes)
+            rings += [_ring_m(f"{name}.holes[{i}]", h) for i, h in enumerate(holes)]
+            return PolygonZone(tuple(rings), altitude_ref=ref, kind=kind, name=label, **limits)
+        if "holes" in raw:
+            raise _fail(f"{name}.holes", "only a polygon has holes", raw["holes"])
+        if "radius_m" not in raw:
+            raise _fail(f"{name}.radius_m", "missing", None)
+        radius = _number(f"{name}.radius_m", raw["radius_m"])
+        if "center" in raw:
+            centre = _vector(f"{name}.center", raw["center"], 2)
+        else:
+            geo = _mapping(f"{name}.center_geo", raw["center_geo"], {"lat_deg", "lon_deg"})
+            if origin is None:
+                raise _fail(f"{name}.center_geo", "needs the scenario's [origin]", dict(geo))
+            for key in ("lat_deg", "lon_deg"):
+                if key not in geo:
+                    raise _fail(f"{name}.center_geo.{key}", "missing", None)
+            x, y, _ = origin.to_local(_number(f"{name}.center_geo.lat_deg", geo["lat_deg"]),
+                                      _number(f"{name}.center_geo.lon_deg", geo["lon_deg"]),
+                                      warn_beyond_m=None)
+            centre = (float(x), float(y))
+        return CircleZone(centre, radius, altitude_ref=ref, kind=kind, name=label, **limits)  # type: ignore[arg-type]
+    except (ZoneError, GeoError) as err:
+        raise ScenarioError(f"{name}: {err}") from None
+
+
+def _zone_to_dict(z: Zone) -> dict[str, Any]:
+    out: dict[str, Any]
+    if isinstance(z, CircleZone):
+        out = {"center": list(z.center_m), "radius_m": z.radius_m}
+    else:
+        out = {"polygon": [list(p) for p in z.rings_m[0]]}
+        if len(z.rings_m) > 1:
+            out["holes"] = [[list(p) for p in r] for r in z.rings_m[1:]]
+    for key in ("floor_m", "ceiling_m"):
+        if getattr(z, key) is not None:
+            out[key] = getattr(z, key)
+    out["altitude_ref"] = z.altitude_ref
+    out["name"] = z.name
+    return out
 
 
 def _toml_module() -> Any:
