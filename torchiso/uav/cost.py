@@ -55,8 +55,23 @@ and combines sums and window extrema over the other UAVs (``O(U^2)`` per batch e
 ``U x N x U`` path tensor). The threat term, the only large intermediate (``m (n+1) K``
 values per path), is computed in chunks of paths.
 
+Terrain from elevation data. The ground may be a :class:`~torchiso.uav.raster.RasterSurface`
+(bilinear on a grid) instead of the analytic surface; the samples then read the ground from it.
+The shared-distance trick above belongs to eqs. (2) and (10) standing on the same peaks, so it
+runs for the analytic terrain only; over elevation data there are no cones of eq. (10).
+
+Declared zones (not in the paper; :mod:`torchiso.uav.zones`). At the same ``m`` samples per
+segment: a **threat site**'s penetration depth (metres, the distance to the zone's boundary
+surface when inside) is added to ``J_threat``, a threat like the cones, so ``k4``'s reference
+is the larger of the widest cone's reach and the widest threat site's; a **no-fly zone**'s depth
+plus ``NO_FLY_MARGIN_M`` (the samples stand ``1/m`` of a segment apart, and a chord between two
+of them can cut into a zone's edge) is ``J_no_fly``, a constraint by penalty like the collision:
+``COLLISION_STEP + J_no_fly / COLLISION_SCALE_M`` when positive. The free waypoints are checked
+too.
+
 Parameters. Every function takes its parameters explicitly: numbers, tensors, the terrain
-surface (:class:`~torchiso.uav.terrain.AnalyticSurface`) and, for the scenario-level terms,
+surface (:class:`~torchiso.uav.terrain.AnalyticSurface` or
+:class:`~torchiso.uav.raster.RasterSurface`) and, for the scenario-level terms,
 :class:`CostParams`. None takes a scenario: :class:`~torchiso.uav.problem.PlanningProblem` builds
 the parameters from one.
 """
@@ -71,7 +86,12 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
+from .raster import RasterSurface, RasterTerrain
 from .terrain import AnalyticSurface, Terrain, wants_grad
+from .zones import ZoneSet
+
+#: What the cost reads the ground from.
+Surface = AnalyticSurface | RasterSurface
 
 __all__ = [
     "CostBreakdown",
@@ -95,6 +115,8 @@ __all__ = [
     "path_terms",
     "evaluate",
     "fleet_totals",
+    "Surface",
+    "NO_FLY_MARGIN_M",
 ]
 
 
@@ -104,13 +126,16 @@ COLLISION_SCALE_M = 1000.0
 #: per metre, below ``SMOOTH_MARGIN_M`` more clearance than the shipped cost asks.
 SMOOTH_SCALE_M = 1.0
 SMOOTH_MARGIN_M = 0.01
+#: Horizontal and vertical buffer around no-fly zones at the cost's samples, metres.
+NO_FLY_MARGIN_M = 100.0
 
 
 class PathTerms(NamedTuple):
     """Single-path terms, all of shape ``(*batch,)``: raw ``fuel`` (m), ``angle`` (rad),
     ``height`` (m), ``threat`` (m); ``single`` = ``w1 k1 fuel + .. + w4 k4 threat`` plus the
     :func:`collision_penalty`; ``length`` = ``fuel`` (path length, m, used by the time windows);
-    ``collision`` the depth below the terrain summed over the samples (m, 0 for a clear path)."""
+    ``collision`` the depth below the terrain summed over the samples (m, 0 for a clear path);
+    ``no_fly`` the depth in no-fly zones (plus the margin) summed likewise (m)."""
 
     fuel: Tensor
     angle: Tensor
@@ -119,6 +144,7 @@ class PathTerms(NamedTuple):
     single: Tensor
     length: Tensor
     collision: Tensor
+    no_fly: Tensor
 
 
 class CostBreakdown(NamedTuple):
@@ -126,7 +152,7 @@ class CostBreakdown(NamedTuple):
     and the normalised weighted ``single``; fleet ``(*batch,)``: ``coop`` (eq. 12, in
     [0, 1]), ``t_lo``/``t_hi`` (intersection of the time windows, s; ``t_lo > t_hi`` when
     empty) and ``total`` (``mean_u single + w5 coop``); per UAV ``collision`` (m below the
-    terrain, summed over the samples)."""
+    terrain, summed over the samples) and ``no_fly`` (m inside no-fly zones, likewise)."""
 
     fuel: Tensor
     angle: Tensor
@@ -138,6 +164,7 @@ class CostBreakdown(NamedTuple):
     t_hi: Tensor
     total: Tensor
     collision: Tensor
+    no_fly: Tensor
 
 
 @dataclass(frozen=True)
@@ -146,7 +173,9 @@ class CostParams:
     (``safth``, m above terrain), ``scale (U, 4)`` = ``(k1, k2, k3, k4)``; the threat cones:
     ``peak_h (K,)`` summits and ``peak_xy (K, 2)`` axes (m), ``cot_theta``, ``d_t_min`` (m);
     ``samples`` (``m`` of eq. 8), ``v_min``/``v_max`` (m/s), ``weights`` ``w1..w5``,
-    ``clearance_m`` (the collision margin), ``n_points`` (points per path, ``n + 2``)."""
+    ``clearance_m`` (the collision margin), ``n_points`` (points per path, ``n + 2``); the
+    declared zones: ``threat_zones`` and ``no_fly`` (:class:`~torchiso.uav.zones.ZoneSet` on the
+    same device, or None) and ``no_fly_margin_m``."""
 
     safe_alt: Tensor
     scale: Tensor
@@ -160,6 +189,9 @@ class CostParams:
     v_max: float
     clearance_m: float
     n_points: int
+    threat_zones: ZoneSet | None = None
+    no_fly: ZoneSet | None = None
+    no_fly_margin_m: float = NO_FLY_MARGIN_M
 
     @property
     def n_uavs(self) -> int:
@@ -184,9 +216,11 @@ def normalisation(
     return out
 
 
-def _surface(terrain: Terrain | AnalyticSurface, like: Tensor) -> AnalyticSurface:
+def _surface(terrain: Terrain | RasterTerrain | Surface, like: Tensor) -> Surface:
     """A terrain given as data is bound to ``like``'s device and dtype (one-off callers)."""
-    return terrain.surface(like.device, like.dtype) if isinstance(terrain, Terrain) else terrain
+    if isinstance(terrain, (Terrain, RasterTerrain)):
+        return terrain.surface(like.device, like.dtype)
+    return terrain
 
 
 # -- raw terms (pure functions of paths (*batch, P, 3)) --------------------------------------
@@ -211,7 +245,8 @@ def angle_cost(paths: Tensor) -> Tensor:
     return climb_angles(paths).sum(-1)
 
 
-def height_cost(paths: Tensor, terrain: Terrain | AnalyticSurface, safe_alt: Tensor | float) -> Tensor:
+def height_cost(paths: Tensor, terrain: Terrain | RasterTerrain | Surface,
+                safe_alt: Tensor | float) -> Tensor:
     """Eq. (7): ``sum_{i=1..n} |h_i - safth|`` over interior points, ``h`` above terrain.
 
     ``safe_alt`` broadcasts against ``(*batch,)``.
@@ -222,7 +257,7 @@ def height_cost(paths: Tensor, terrain: Terrain | AnalyticSurface, safe_alt: Ten
     return (agl - safe_alt).abs().sum(-1)
 
 
-def waypoint_clearance(paths: Tensor, terrain: Terrain | AnalyticSurface,
+def waypoint_clearance(paths: Tensor, terrain: Terrain | RasterTerrain | Surface,
                        ground: Tensor | None = None) -> Tensor:
     """Height above terrain of the free waypoints ``P_1..P_n``, ``(*batch, n)`` metres
     (``ground``: the terrain height under them, if the caller has it)."""
@@ -241,15 +276,35 @@ def sample_points(paths: Tensor, m: int) -> Tensor:
     return a.unsqueeze(-2) + frac[:, None] * d.unsqueeze(-2)
 
 
+Zones = tuple[ZoneSet | None, ZoneSet | None, float]
+
+
+def _zone_terms(x: Tensor, y: Tensor, z: Tensor, zones: Zones | None, terrain: Surface | None,
+                threat: Tensor, zero: Tensor) -> tuple[Tensor, Tensor]:
+    """``(threat + threat-site penetration, no-fly depth + margin)`` summed over the samples
+    ``x, y, z (b, S, m)`` per path (see the module docstring)."""
+    if zones is None:
+        return threat, zero
+    sites, no_fly, margin = zones
+    pts = torch.stack([x, y, z], -1)
+    if sites is not None:
+        threat = threat + sites.penetration(pts, terrain).sum((1, 2))
+    inside = zero
+    if no_fly is not None:
+        inside = torch.relu(no_fly.depth(pts, terrain).amax(-1) + margin).sum((1, 2))
+    return threat, inside
+
+
 def _sample_terms(
     p: Tensor, frac: Tensor, cones: tuple[Tensor, Tensor, float, float] | None,
-    terrain: AnalyticSurface | None, margin: float,
+    terrain: Surface | None, margin: float, zones: Zones | None = None,
 ) -> Tensor:
     """Per path of ``p (b, P, 3)``, summed over the threat samples: the cone threat
-    (``cones = (H (K,), centres (K, 2), cot(theta), d_Tmin)``) and, with ``terrain``, the depth
-    below ``margin`` metres above the ground; ``(2, b)`` (a missing term is 0). With both, the
-    cones must stand on the terrain's peaks, whose offsets (for isotropic peaks: squared
-    distances) then serve eqs. (2) and (10) alike."""
+    (``cones = (H (K,), centres (K, 2), cot(theta), d_Tmin)``) with the threat sites' penetration,
+    with ``terrain`` the depth below ``margin`` metres above the ground, and the no-fly depth;
+    ``(3, b)`` (a missing term is 0). With cones and an analytic terrain, the cones must stand on
+    the terrain's peaks, whose offsets (for isotropic peaks: squared distances) then serve eqs.
+    (2) and (10) alike."""
     a = p[:, :-1, :]
     d = p[:, 1:, :] - a
     # (b, S, m) sample coordinates; then (K, b, S, m) against peaks, the peak axis first so that
@@ -258,9 +313,10 @@ def _sample_terms(
     y = torch.addcmul(a[..., 1:2], d[..., 1:2], frac)
     z = torch.addcmul(a[..., 2:3], d[..., 2:3], frac)
     if wants_grad(x, y, z):
-        return _sample_terms_differentiable(x, y, z, cones, terrain, margin)
+        return _sample_terms_differentiable(x, y, z, cones, terrain, margin, zones)
     col = (-1, 1, 1, 1)
     zero = p.new_zeros(p.shape[0])
+    analytic = isinstance(terrain, AnalyticSurface)
     threat, dx, dy, z2 = zero, None, None, None
     if cones is not None and cones[0].numel() > 0:
         peak_h, peak_xy, cot, d_min = cones
@@ -271,7 +327,7 @@ def _sample_terms(
         if not compiling:
             # -inf above the summit: one pass for the mask, where a multiplication takes two
             below = torch.nn.functional.threshold_(below, 0.0, -math.inf)
-        if terrain is not None and terrain.isotropic:
+        if analytic and terrain.isotropic:
             # isotropic peaks of eq. (2) take the cones' squared distances
             d2 = dx.mul_(dx).addcmul_(dy, dy)
             z2 = terrain.peaks_from_squared_distance(d2)
@@ -284,18 +340,22 @@ def _sample_terms(
             # the compiled loop fuses the mask, and runs much slower with the threshold
             t = t.mul_(below > 0)
         threat = t.sum((0, 2, 3))
+    threat, no_fly = _zone_terms(x, y, z, zones, terrain, threat, zero)
     if terrain is None:
-        return torch.stack([threat, zero])
-    if z2 is None:
-        z2 = terrain.peaks_height(x, y) if dx is None else terrain.peaks_from_offsets(dx, dy)
-    ground = torch.maximum(terrain.base(x, y), z2)
+        return torch.stack([threat, zero, no_fly])
+    if analytic:
+        if z2 is None:
+            z2 = terrain.peaks_height(x, y) if dx is None else terrain.peaks_from_offsets(dx, dy)
+        ground = torch.maximum(terrain.base(x, y), z2)
+    else:
+        ground = terrain.height(x, y)
     underground = ground.add_(margin).sub_(z).relu_().sum((1, 2))
-    return torch.stack([threat, underground])
+    return torch.stack([threat, underground, no_fly])
 
 
 def _sample_terms_differentiable(
     x: Tensor, y: Tensor, z: Tensor, cones: tuple[Tensor, Tensor, float, float] | None,
-    terrain: AnalyticSurface | None, margin: float,
+    terrain: Surface | None, margin: float, zones: Zones | None = None,
 ) -> Tensor:
     """:func:`_sample_terms` out of place, for autograd: the same formulas on the samples
     ``x, y, z (b, S, m)`` (the horizontal distance floored at 1 nm, where its gradient is
@@ -311,18 +371,19 @@ def _sample_terms_differentiable(
         dist = torch.sqrt((dx * dx + dy * dy).clamp(min=1e-18))
         t = torch.clamp(d_min - dist + cot * below, min=0.0) * (below > 0)
         threat = t.sum((0, 2, 3))
+    threat, no_fly = _zone_terms(x, y, z, zones, terrain, threat, zero)
     if terrain is None:
-        return torch.stack([threat, zero])
+        return torch.stack([threat, zero, no_fly])
     underground = torch.relu(terrain.height(x, y) + margin - z).sum((1, 2))
-    return torch.stack([threat, underground])
+    return torch.stack([threat, underground, no_fly])
 
 
 def _sampled(
     paths: Tensor, m: int, chunk: int | None,
-    cones: tuple[Tensor, Tensor, float, float] | None, terrain: AnalyticSurface | None,
-    margin: float,
+    cones: tuple[Tensor, Tensor, float, float] | None, terrain: Surface | None,
+    margin: float, zones: Zones | None = None,
 ) -> Tensor:
-    """:func:`_sample_terms` over ``paths (*batch, P, 3)`` in chunks of paths: ``(2, *batch)``."""
+    """:func:`_sample_terms` over ``paths (*batch, P, 3)`` in chunks of paths: ``(3, *batch)``."""
     lead = paths.shape[:-2]
     flat = paths.reshape((-1,) + paths.shape[-2:])
     b = flat.shape[0]
@@ -333,14 +394,14 @@ def _sampled(
     # compiled, the batch is not split: the loop would be unrolled into the graph (compile time
     # growing with the batch), and one fused kernel over 10^4 paths measured 1.5x faster
     if b <= chunk or torch.compiler.is_compiling():
-        out = _sample_terms(flat, frac, cones, terrain, margin)
+        out = _sample_terms(flat, frac, cones, terrain, margin, zones)
     else:
         out = torch.cat(
-            [_sample_terms(flat[i : i + chunk], frac, cones, terrain, margin)
+            [_sample_terms(flat[i : i + chunk], frac, cones, terrain, margin, zones)
              for i in range(0, b, chunk)],
             dim=-1,
         )
-    return out.reshape((2,) + lead)
+    return out.reshape((3,) + lead)
 
 
 def threat_cost(
@@ -371,7 +432,7 @@ def threat_cost(
 
 def threat_and_collision(
     paths: Tensor,
-    terrain: Terrain | AnalyticSurface,
+    terrain: Terrain | RasterTerrain | Surface,
     tan_theta: float,
     d_t_min: float,
     m: int,
@@ -379,13 +440,16 @@ def threat_and_collision(
     chunk: int | None = None,
 ) -> Tensor:
     """:func:`threat_cost` of the cones on ``terrain``'s peaks and :func:`collision_cost`, from
-    one pass over the same samples: ``(2, *batch)`` metres (threat, depth)."""
+    one pass over the same samples: ``(2, *batch)`` metres (threat, depth). Elevation data has no
+    cones (threat 0)."""
     surface = _surface(terrain, paths)
-    cones = (surface.peak_h, surface.peak_xy, 1.0 / tan_theta, float(d_t_min))
-    return _sampled(paths, m, chunk, cones, surface, margin)
+    cones = None
+    if isinstance(surface, AnalyticSurface):
+        cones = (surface.peak_h, surface.peak_xy, 1.0 / tan_theta, float(d_t_min))
+    return _sampled(paths, m, chunk, cones, surface, margin)[:2]
 
 
-def collision_cost(paths: Tensor, terrain: Terrain | AnalyticSurface, m: int,
+def collision_cost(paths: Tensor, terrain: Terrain | RasterTerrain | Surface, m: int,
                    margin: float = 0.0) -> Tensor:
     """Depth below the terrain ``sum_samples max(0, z_terrain(x, y) + margin - z)`` (metres)
     over the ``m`` samples per segment of eq. (8), ``(*batch,)``. Not a term of the paper's
@@ -428,7 +492,7 @@ def _per_uav(t: Tensor, uav: int | None, uav_dim: int) -> Tensor:
 
 
 def path_terms(
-    paths: Tensor, params: CostParams, surface: AnalyticSurface, *, uav: int | None = None,
+    paths: Tensor, params: CostParams, surface: Surface, *, uav: int | None = None,
     uav_dim: int = -1, ground: Tensor | None = None, smooth: bool = False,
 ) -> PathTerms:
     """Single-path terms of eq. (4) (everything but ``J_coop``).
@@ -464,18 +528,27 @@ def path_terms(
     hgt = (agl - safe.unsqueeze(-1)).abs().sum(-1)
     cones = (cp.peak_h, cp.peak_xy, cp.cot_theta, cp.d_t_min)
     margin = cp.clearance_m + (SMOOTH_MARGIN_M if smooth else 0.0)
-    thr, col = _sampled(paths, cp.samples, None, cones, surface, margin)
+    zones = None
+    if cp.threat_zones is not None or cp.no_fly is not None:
+        zones = (cp.threat_zones, cp.no_fly, cp.no_fly_margin_m)
+    thr, col, no_fly = _sampled(paths, cp.samples, None, cones, surface, margin, zones)
     # the samples are section centres, so the waypoints themselves are checked here
     col = col + (margin - agl).clamp(min=0.0).sum(-1)
+    penalty = smooth_collision_penalty if smooth else collision_penalty
+    if cp.no_fly is not None:
+        wp_depth = cp.no_fly.depth(paths[..., 1:-1, :], surface).amax(-1)
+        no_fly = no_fly + torch.relu(wp_depth + cp.no_fly_margin_m).sum(-1)
     w = cp.weights
     single = (
         (w[0] * k[..., 0]) * fuel
         + (w[1] * k[..., 1]) * ang
         + (w[2] * k[..., 2]) * hgt
         + (w[3] * k[..., 3]) * thr
-        + (smooth_collision_penalty(col) if smooth else collision_penalty(col))
+        + penalty(col)
     )
-    return PathTerms(fuel, ang, hgt, thr, single, fuel, col)
+    if cp.no_fly is not None:
+        single = single + penalty(no_fly)
+    return PathTerms(fuel, ang, hgt, thr, single, fuel, col, no_fly)
 
 
 def collision_penalty(depth: Tensor) -> Tensor:
@@ -492,7 +565,7 @@ def smooth_collision_penalty(depth: Tensor) -> Tensor:
     return depth / SMOOTH_SCALE_M
 
 
-def evaluate(paths: Tensor, params: CostParams, surface: AnalyticSurface, *,
+def evaluate(paths: Tensor, params: CostParams, surface: Surface, *,
              smooth: bool = False) -> CostBreakdown:
     """Fleet cost of eq. (4) for ``paths (*batch, U, n+2, 3)`` (metres); ``smooth``: see
     :func:`path_terms`."""
@@ -501,7 +574,7 @@ def evaluate(paths: Tensor, params: CostParams, surface: AnalyticSurface, *,
     total = terms.single.mean(-1) + params.weights[4] * coop
     return CostBreakdown(
         terms.fuel, terms.angle, terms.height, terms.threat, terms.single, coop, t_lo, t_hi, total,
-        terms.collision,
+        terms.collision, terms.no_fly,
     )
 
 

@@ -30,6 +30,7 @@ from typing import Literal
 import torch
 from torch import Tensor
 
+from .raster import RasterSurface
 from .scenario import Scenario
 from .terrain import AnalyticSurface
 
@@ -48,8 +49,9 @@ class _Encoding:
         # tensors of the geometry and the terrain per (device, dtype), built on first use
         self._cache: dict = {}
 
-    def surface(self, device: torch.device, dtype: torch.dtype) -> AnalyticSurface:
-        """The scenario's terrain on ``device``/``dtype`` (built once)."""
+    def surface(self, device: torch.device, dtype: torch.dtype) -> AnalyticSurface | RasterSurface:
+        """The scenario's terrain on ``device``/``dtype`` (built once): eqs. (1)-(3), or the
+        elevation grid, whose heights the above-terrain altitudes are measured from."""
         key = ("surface", device, dtype)
         if key not in self._cache:
             self._cache[key] = self.scenario.terrain.surface(device, dtype)
@@ -167,6 +169,7 @@ class PlaneEncoding(_Encoding):
     def _bounds_lists(self) -> tuple[list[list[float]], list[list[float]]]:
         sc = self.scenario
         big_x, big_y, big_z = sc.space
+        x0, y0 = sc.space_min
         lower, upper = [], []
         for uav, (dx, dy, px, py, length) in zip(sc.uavs, self._frame(), strict=True):
             lo_s, hi_s = [], []
@@ -174,9 +177,9 @@ class PlaneEncoding(_Encoding):
                 t = k / (self.n + 1)
                 bx, by = uav.start[0] + t * dx, uav.start[1] + t * dy
                 lo, hi = -self.lateral_fraction * length, self.lateral_fraction * length
-                for b, p, extent in ((bx, px, big_x), (by, py, big_y)):
+                for b, p, low, extent in ((bx, px, x0, big_x), (by, py, y0, big_y)):
                     if abs(p) > 1e-12:
-                        a, c = (0.0 - b) / p, (extent - b) / p
+                        a, c = (low - b) / p, (low + extent - b) / p
                         lo, hi = max(lo, min(a, c)), min(hi, max(a, c))
                 lo_s.append(lo)
                 hi_s.append(hi)
@@ -223,7 +226,8 @@ class FreeEncoding(_Encoding):
 
     def _bounds_lists(self) -> tuple[list[list[float]], list[list[float]]]:
         u = self.scenario.n_uavs
-        return [[0.0] * self.dim] * u, [list(self.scenario.space) * self.n] * u
+        low, high = self.scenario.space_box
+        return [list(low) * self.n] * u, [list(high) * self.n] * u
 
     def _waypoints(self, x: Tensor, index: slice | int, extra: int) -> tuple[Tensor, Tensor | None]:
         return x.reshape(x.shape[:-1] + (self.n, 3)), None

@@ -4,10 +4,15 @@ The cost of eqs. (4)-(12) samples the threat at ``m`` points per segment and the
 the waypoints only. :func:`check_plan` re-checks a final plan densely, in float64:
 
 * **terrain clearance** every ``step`` metres along every segment:
-  ``z - z_terrain(x, y) >= min_clearance``, except within ``endpoint_radius`` (horizontal)
-  of ``S`` and ``E``: the paper puts the starts on the ground at ``z = 0`` where the base
-  terrain of eq. (1) is up to 2.4 m high, so take-off and landing are not clearance faults;
-* **planning space**: every point inside ``[0, X] x [0, Y] x [0, Z]``;
+  ``z - z_terrain(x, y) >= min_clearance``, against the scenario's terrain (eqs. 1-3 or the
+  elevation grid), except within ``endpoint_radius`` (horizontal) of ``S`` and ``E``: the
+  paper puts the starts on the ground at ``z = 0`` where the base terrain of eq. (1) is up to
+  2.4 m high, so take-off and landing are not clearance faults there (1 km by default). Over
+  elevation data the starts and targets lie above the ground (the scenario checks it) and the
+  whole path is checked (radius 0 by default);
+* **planning space**: every point inside ``[x0, x0 + X] x [y0, y0 + Y] x [0, Z]``;
+* **no-fly zones**: no dense sample inside a declared no-fly zone (a violation, with the depth);
+  a declared threat site entered is a warning, like a cone;
 * **threat cones** (eqs. 9-10): for each peak the largest ``R_T(h) + d_Tmin - d_T`` over the
   samples below the summit; positive means the path enters the cone widened by ``d_Tmin``.
   Eqs. 8-10 are a *cost* (threat exposure), not a constraint: a cone entry is reported under
@@ -33,6 +38,7 @@ import torch
 from torch import Tensor
 
 from .scenario import Scenario
+from .zones import ZoneSet
 
 __all__ = ["check_plan", "densify"]
 
@@ -63,6 +69,18 @@ def _position(dense: Tensor, arc: Tensor, s: Tensor) -> Tensor:
     return dense[i - 1] + w * (dense[i] - dense[i - 1])
 
 
+def _ordered(zones: ZoneSet) -> tuple:
+    """The zones in the order of :meth:`ZoneSet.depth`'s last axis (circles, then polygons)."""
+    return zones.circles + zones.polygons
+
+
+def _zone_depths(zones: ZoneSet, dense: Tensor, surface: Any) -> list[float]:
+    """Per zone, the deepest dense sample inside it (m, 0 if none is)."""
+    if not len(zones):
+        return []
+    return zones.depth(dense, surface).amax(0).clamp(min=0.0).tolist()
+
+
 def check_plan(
     scenario: Scenario,
     paths: Tensor,
@@ -70,7 +88,7 @@ def check_plan(
     min_clearance: float = 0.0,
     min_separation: float = 100.0,
     arrival_time: float | None = None,
-    endpoint_radius: float = 1000.0,
+    endpoint_radius: float | None = None,
 ) -> dict[str, Any]:
     """Check a plan ``paths (U, P, 3)`` (metres, ``P >= 2`` points from ``S`` to ``E``).
 
@@ -81,7 +99,8 @@ def check_plan(
         min_clearance: required height above terrain, metres.
         min_separation: required distance between any two UAVs at any time, metres.
         arrival_time: common arrival time (s); default the middle of the intersection.
-        endpoint_radius: no clearance check this close (horizontally) to ``S`` and ``E``, m.
+        endpoint_radius: no clearance check this close (horizontally) to ``S`` and ``E``, m
+            (default 1000 on the analytic terrain, 0 over elevation data).
     """
     sc = scenario
     paths = paths.detach().to(device="cpu", dtype=torch.float64)
@@ -89,9 +108,16 @@ def check_plan(
         raise ValueError(f"paths: expected ({sc.n_uavs}, P, 3), got shape {tuple(paths.shape)}")
     violations: list[str] = []
     warnings: list[str] = []
-    heights, centres, _ = sc.terrain.peak_tensors("cpu", torch.float64)
+    if endpoint_radius is None:
+        endpoint_radius = 0.0 if sc.raster else 1000.0
+    surface = sc.terrain.surface("cpu", torch.float64)
+    peaks = sc.cone_peaks
+    heights = torch.tensor([p.height for p in peaks], dtype=torch.float64)
+    centres = torch.tensor([p.center for p in peaks], dtype=torch.float64).reshape(-1, 2)
     cot = 1.0 / sc.tan_theta
-    big = torch.tensor(sc.space, dtype=torch.float64)
+    low, high = (torch.tensor(v, dtype=torch.float64) for v in sc.space_box)
+    no_fly = ZoneSet(sc.no_fly_zones, "cpu", torch.float64)
+    sites = ZoneSet(sc.threat_zones, "cpu", torch.float64)
     uavs: list[dict[str, Any]] = []
     dense_paths = []
     for u in range(sc.n_uavs):
@@ -103,7 +129,7 @@ def check_plan(
             torch.allclose(p[0], start.to(p), atol=1e-3)
             and torch.allclose(p[-1], target.to(p), atol=1e-3)
         )
-        ground = sc.terrain.height(dense[:, 0], dense[:, 1])
+        ground = surface.height(dense[:, 0], dense[:, 1])
         clearance = dense[:, 2] - ground
         near = torch.minimum(
             torch.linalg.vector_norm(dense[:, :2] - start[:2].to(dense), dim=-1),
@@ -112,7 +138,7 @@ def check_plan(
         clearance = torch.where(near < endpoint_radius, math.inf, clearance)
         worst = int(torch.argmin(clearance))
         checked = bool(torch.isfinite(clearance[worst]))
-        inside = bool(((dense >= 0) & (dense <= big)).all())
+        inside = bool(((dense >= low) & (dense <= high)).all())
         if heights.numel():
             below = heights - dense[:, 2:3]  # (M, K)
             dist = torch.linalg.vector_norm(dense[:, None, :2] - centres, dim=-1)
@@ -131,6 +157,8 @@ def check_plan(
             "clearance_ok": bool(clearance[worst] >= min_clearance),  # True if none checked
             "cone_penetration_m": [max(0.0, v) for v in pen],
             "cones_entered": [k for k, v in enumerate(pen) if v > 0],
+            "no_fly_depth_m": _zone_depths(no_fly, dense, surface),
+            "threat_site_depth_m": _zone_depths(sites, dense, surface),
         }
         uavs.append(info)
         if not ends_ok:
@@ -144,6 +172,12 @@ def check_plan(
             )
         for k in info["cones_entered"]:
             warnings.append(f"UAV {u + 1}: enters the threat cone of peak {k + 1} by {pen[k]:.1f} m")
+        for z, depth in zip(_ordered(no_fly), info["no_fly_depth_m"], strict=True):
+            if depth > 0:
+                violations.append(f"UAV {u + 1}: enters no-fly zone {z.name!r} by {depth:.1f} m")
+        for z, depth in zip(_ordered(sites), info["threat_site_depth_m"], strict=True):
+            if depth > 0:
+                warnings.append(f"UAV {u + 1}: enters threat site {z.name!r} by {depth:.1f} m")
 
     t_lo = max(i["window_s"][0] for i in uavs)
     t_hi = min(i["window_s"][1] for i in uavs)

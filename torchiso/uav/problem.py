@@ -1,7 +1,8 @@
 """The planning problem: a :class:`~torchiso.uav.scenario.Scenario` evaluated on one device and dtype.
 
 :class:`PlanningProblem` is built from a scenario (data) and holds everything that evaluates it:
-the terrain surface (eqs. 1-3), the cost parameters of eq. (4) (the normalisation ``k_i``, the
+the terrain surface (eqs. 1-3, or a :class:`~torchiso.uav.raster.RasterSurface` over elevation
+data), the cost parameters of eq. (4) (the normalisation ``k_i``, the
 weights, the threat cones of eqs. 8-10, the speed range of eqs. 11-12), the decision-vector
 encoding (§1.1), and the functions the planner, the recorder and a user call:
 
@@ -19,30 +20,61 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .cost import CostBreakdown, CostParams, PathTerms, evaluate, fleet_totals, normalisation, path_terms
+from .cost import (
+    CostBreakdown,
+    CostParams,
+    PathTerms,
+    Surface,
+    evaluate,
+    fleet_totals,
+    normalisation,
+    path_terms,
+)
 from .encoding import FreeEncoding, PlaneEncoding
 from .scenario import Scenario
 from .terrain import AnalyticSurface
+from .zones import CircleZone, Zone, ZoneSet
 
 Encoding = PlaneEncoding | FreeEncoding
 
 TERMS = ("fuel", "angle", "height", "threat")
 
 
+def _reach_m(zone: Zone) -> float:
+    """The deepest a point can be inside ``zone`` horizontally (a polygon: half its larger
+    bounding-box side, an upper bound), the threat-site reference of ``k4``."""
+    if isinstance(zone, CircleZone):
+        return zone.radius_m
+    xs, ys = zip(*zone.outer_m, strict=True)
+    return 0.5 * max(max(xs) - min(xs), max(ys) - min(ys))
+
+
 def cost_params(scenario: Scenario, device: torch.device, dtype: torch.dtype,
-                surface: AnalyticSurface) -> CostParams:
-    """The scenario's :class:`~torchiso.uav.cost.CostParams` on ``device``/``dtype``."""
+                surface: Surface) -> CostParams:
+    """The scenario's :class:`~torchiso.uav.cost.CostParams` on ``device``/``dtype``: the cones of
+    eqs. (9)-(10) on the analytic terrain's peaks (none over elevation data) and the declared
+    zones as :class:`~torchiso.uav.zones.ZoneSet` s."""
     sc = scenario
-    widest = max((p.height / sc.tan_theta for p in sc.terrain.peaks), default=0.0)
+    widest = max((p.height / sc.tan_theta for p in sc.cone_peaks), default=0.0)
+    reach = widest + sc.d_t_min
+    sites, no_fly = sc.threat_zones, sc.no_fly_zones
+    if sites:
+        # a threat site counts like a cone: the reference is the deeper of the two
+        reach = max(reach if sc.cone_peaks else 0.0, max(_reach_m(z) for z in sites))
     scales = normalisation([u.start for u in sc.uavs], [u.target for u in sc.uavs],
                            n_waypoints=sc.n_waypoints, samples=sc.samples_per_segment,
-                           z_max_m=sc.space[2], cone_reach_m=widest + sc.d_t_min)
+                           z_max_m=sc.space[2], cone_reach_m=reach)
+    if isinstance(surface, AnalyticSurface):
+        peak_h, peak_xy = surface.peak_h, surface.peak_xy
+    else:
+        peak_h = torch.zeros(0, dtype=dtype, device=device)
+        peak_xy = torch.zeros(0, 2, dtype=dtype, device=device)
     return CostParams(
         safe_alt=torch.tensor([u.safe_altitude for u in sc.uavs], dtype=dtype, device=device),
         scale=torch.tensor(scales, dtype=dtype, device=device),
         weights=tuple(float(w) for w in sc.weights),  # type: ignore[arg-type]
-        peak_h=surface.peak_h,
-        peak_xy=surface.peak_xy,
+        peak_h=peak_h,
+        peak_xy=peak_xy,
         cot_theta=1.0 / sc.tan_theta,
         d_t_min=float(sc.d_t_min),
         samples=int(sc.samples_per_segment),
@@ -50,6 +82,8 @@ def cost_params(scenario: Scenario, device: torch.device, dtype: torch.dtype,
         v_max=float(sc.v_max),
         clearance_m=float(sc.clearance_m),
         n_points=sc.n_points,
+        threat_zones=ZoneSet(sites, device, dtype) if sites else None,
+        no_fly=ZoneSet(no_fly, device, dtype) if no_fly else None,
     )
 
 
