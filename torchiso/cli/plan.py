@@ -11,6 +11,8 @@ import time
 from ..algorithms.registry import get_algorithm
 from ..core.io import check_writable, write_json_atomic
 from ..monitors.progress import ProgressBar
+from ..uav.export import check_export_dir, export_plan
+from ..uav.geo import require_pymap3d
 from ..uav.planner import Planner
 from ..uav.report import format_plan, plan_record
 from .common import DTYPES, add_common, add_scenario_args, load_scenario, positive_int, recorder, validated
@@ -24,7 +26,23 @@ def add_parser(sub) -> None:
     p.add_argument("--iters", type=positive_int, default=100)
     p.add_argument("--rrd", default=None, help="record every generation to this .rrd file")
     p.add_argument("--rrd-every", type=positive_int, default=1, help="log every k-th generation")
+    p.add_argument("--export", default=None, metavar="DIR",
+                   help="write each UAV's mission (QGC .plan and .waypoints) and fleet.geojson to DIR "
+                        "(a scenario with an [origin])")
+    p.add_argument("--export-frame", choices=["amsl", "relative"], default="amsl",
+                   help="mission altitudes above sea level (default) or relative to each UAV's home")
+    p.add_argument("--firmware", choices=["px4", "ardupilot"], default="px4",
+                   help="the autopilot named in the .plan files")
     add_common(p)
+
+
+def _check_export(sc, directory: str) -> None:
+    """Before any work: the plan can be exported (a geographic origin, pymap3d, a directory)."""
+    if sc.origin is None:
+        raise ValueError("the scenario has no [origin] (lat_deg, lon_deg): its plan is in a local "
+                         "frame and cannot be exported")
+    require_pymap3d()
+    check_export_dir(directory)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -32,6 +50,8 @@ def run(args: argparse.Namespace) -> int:
     validated("--algorithm", args.algorithm, get_algorithm)
     if args.out:
         validated("--out", args.out, check_writable)
+    if args.export:
+        validated("--export", args.export, lambda d: _check_export(sc, d))
     planner = validated("--algorithm", args.algorithm, lambda a: Planner(
         sc, a, args.pop, args.iters, seed=args.seed, device=args.device,
         dtype=DTYPES[args.dtype], compile=args.compile))
@@ -100,6 +120,18 @@ def run(args: argparse.Namespace) -> int:
     if result.interrupted:
         return 130
     if not record["feasibility"].get("feasible"):
+        if args.export:
+            print(f"not exported to {args.export}: the plan is not feasible", file=sys.stderr)
         print("error: the plan violates its constraints (see Feasibility above)", file=sys.stderr)
         return 1
+    if args.export:
+        try:
+            written = export_plan(sc, result.paths, args.export,
+                                  arrival_time_s=record["feasibility"]["arrival_time_s"],
+                                  frame=args.export_frame, firmware=args.firmware)
+        except (ValueError, OSError, ImportError) as exc:
+            print(f"error: --export {args.export!r}: {exc}", file=sys.stderr)
+            return 1
+        print(f"wrote {len(written)} files to {args.export} (arrival at "
+              f"{record['feasibility']['arrival_time_s']:.1f} s, altitudes {args.export_frame})")
     return 0

@@ -9,9 +9,10 @@ GeoJSON (RFC 7946) for the fleet overview.
 Mission of UAV ``u`` flying ``paths[u] = (S, W_1, ..., W_n, E)`` (local metres, ``z`` above sea
 level, see :mod:`torchiso.uav.geo`):
 
-1. ``NAV_TAKEOFF`` (22) at ``S``'s latitude/longitude, climbing to ``W_1``'s altitude: the
-   vehicle climbs vertically and then flies level to ``W_1``, at or above the planned first
-   segment;
+1. ``NAV_TAKEOFF`` (22) at ``S``'s latitude/longitude, climbing to the higher of ``S``'s and
+   ``W_1``'s altitudes: the vehicle climbs vertically and then flies straight to ``W_1``, at or
+   above the planned first segment (``S`` may be on the ground, as in the paper, or the point
+   above the launch site a scenario over elevation data starts from);
 2. ``DO_CHANGE_SPEED`` (178): params ``[1, v_u, -1, 0, 0, 0, 0]``: **ground speed** (speed type
    1) ``v_u`` m/s, throttle unchanged. Ground speed because the fleet's common arrival time is
    a timing over the ground track; an airspeed would let wind break it (fixed-wing autopilots
@@ -61,10 +62,12 @@ from typing import Any, Literal
 import numpy as np
 import torch
 
+from .feasibility import check_plan
 from .geo import GeoOrigin
 from .zones import CircleZone, PolygonZone, Zone, ZoneSet, signed_area_m2
 
-__all__ = ["ExportError", "export_mission", "mission_items", "FIRMWARE", "VEHICLE"]
+__all__ = ["ExportError", "check_export_dir", "export_mission", "export_plan", "mission_items", "FIRMWARE",
+           "VEHICLE"]
 
 #: MAV_AUTOPILOT ids for QGC's ``firmwareType``.
 FIRMWARE = {"px4": 12, "ardupilot": 3}
@@ -124,7 +127,7 @@ def mission_items(
     """``(command, frame, params[7])`` of one UAV's mission (see the module docstring);
     ``lat/lon/alt`` of the path points ``(P,)`` in the mission's altitude frame."""
     items: list[tuple[int, int, list[float | None]]] = [
-        (CMD_TAKEOFF, frame, [0.0, 0.0, 0.0, None, lat_deg[0], lon_deg[0], alt_m[1]]),
+        (CMD_TAKEOFF, frame, [0.0, 0.0, 0.0, None, lat_deg[0], lon_deg[0], max(alt_m[0], alt_m[1])]),
         (CMD_CHANGE_SPEED, FRAME_MISSION, [SPEED_TYPE_GROUND, speed_mps, -1.0, 0.0, 0.0, 0.0, 0.0]),
     ]
     for k in range(1, len(lat_deg)):
@@ -432,3 +435,50 @@ def export_mission(
             stacklevel=2,
         )
     return _write_all(Path(directory), files)
+
+
+def check_export_dir(directory: str | os.PathLike) -> Path:
+    """Fail before any work if ``directory`` cannot receive the mission files: one line naming it
+    (``ValueError`` or ``PermissionError``)."""
+    d = Path(directory)
+    if d.exists() and not d.is_dir():
+        raise ValueError(f"export directory {str(d)!r}: exists and is not a directory")
+    probe = d
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ValueError(f"export directory {str(d)!r}: {str(probe)!r} is not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise PermissionError(f"export directory {str(d)!r}: {str(probe)!r} is not writable")
+    return d
+
+
+def export_plan(
+    scenario: Any,
+    paths: Any,
+    directory: str | os.PathLike,
+    *,
+    arrival_time_s: float | None = None,
+    frame: Literal["amsl", "relative"] = "amsl",
+    firmware: Literal["px4", "ardupilot"] = "px4",
+    vehicle: Literal["multirotor", "fixed_wing"] = "multirotor",
+) -> list[Path]:
+    """:func:`export_mission` of a plan ``paths (U, n+2, 3)`` for ``scenario`` (a
+    :class:`~torchiso.uav.scenario.Scenario` with an ``origin``): its declared zones, its terrain
+    for the ground at launch and landing, files ``uav1``, ``uav2``, ... and, by default, the
+    common arrival time :func:`~torchiso.uav.feasibility.check_plan` uses (the middle of the
+    intersection of the time windows), so that each UAV's ``DO_CHANGE_SPEED`` brings the fleet
+    to its targets together."""
+    if scenario.origin is None:
+        raise ExportError(
+            "origin: the scenario has no [origin] (lat_deg, lon_deg); its plan is in a local frame "
+            "and cannot be exported"
+        )
+    if arrival_time_s is None:
+        arrival_time_s = check_plan(scenario, torch.as_tensor(paths))["arrival_time_s"]
+    surface = scenario.terrain.surface("cpu", torch.float64)
+    return export_mission(
+        paths, directory, origin=scenario.origin, arrival_time_s=float(arrival_time_s),
+        zones=scenario.zones, frame=frame, firmware=firmware, vehicle=vehicle, terrain=surface,
+        names=[f"uav{u + 1}" for u in range(scenario.n_uavs)],
+    )
