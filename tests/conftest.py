@@ -25,3 +25,24 @@ def device(request) -> torch.device:
     if name.startswith("cuda") and not torch.cuda.is_available():
         pytest.skip("CUDA requested but not available")
     return torch.device(name)
+
+
+@pytest.fixture(scope="session")
+def mission_raw():
+    """MAVSDK's MissionRaw plugin, offline: a raw connection fed one PX4 heartbeat (its
+    QGroundControl plan importer then runs without a vehicle)."""
+    mavsdk = pytest.importorskip("mavsdk")
+    pytest.importorskip("pymavlink")
+    from mavsdk.plugins.mission_raw import MissionRaw
+    from pymavlink.dialects.v20 import common as mav2
+
+    m = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION))
+    m.add_any_connection("raw://")
+    m.subscribe_raw_bytes_to_be_sent(lambda b: None)
+    enc = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
+    hb = enc.heartbeat_encode(mav2.MAV_TYPE_QUADROTOR, mav2.MAV_AUTOPILOT_PX4, 0, 0, 0)
+    m.pass_received_raw_bytes(bytes(hb.pack(enc)))
+    system = m.first_autopilot(2.0)
+    assert system is not None
+    yield MissionRaw(system)
+    m.destroy()

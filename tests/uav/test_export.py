@@ -46,30 +46,11 @@ def _expected(frame):
         lat, lon, _ = ORIGIN.to_geodetic(p[:, 0], p[:, 1])
         home = _ground(*p[0, :2])
         ref = home if frame == 3 else 0.0
-        items = [(22, frame, lat[0], lon[0], p[1, 2] - ref), (178, 2, 0.0, 0.0, 0.0)]
+        items = [(22, frame, lat[0], lon[0], max(p[0, 2], p[1, 2]) - ref), (178, 2, 0.0, 0.0, 0.0)]
         items += [(16, frame, lat[k], lon[k], p[k, 2] - ref) for k in range(1, len(p))]
         items.append((21, frame, lat[-1], lon[-1], _ground(*p[-1, :2]) - ref))
         out.append((items, (lat[0], lon[0], home)))
     return out
-
-
-@pytest.fixture(scope="module")
-def mission_raw():
-    mavsdk = pytest.importorskip("mavsdk")
-    pytest.importorskip("pymavlink")
-    from mavsdk.plugins.mission_raw import MissionRaw
-    from pymavlink.dialects.v20 import common as mav2
-
-    m = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION))
-    m.add_any_connection("raw://")
-    m.subscribe_raw_bytes_to_be_sent(lambda b: None)
-    enc = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
-    hb = enc.heartbeat_encode(mav2.MAV_TYPE_QUADROTOR, mav2.MAV_AUTOPILOT_PX4, 0, 0, 0)
-    m.pass_received_raw_bytes(bytes(hb.pack(enc)))
-    system = m.first_autopilot(2.0)
-    assert system is not None
-    yield MissionRaw(system)
-    m.destroy()
 
 
 @pytest.mark.parametrize(("frame", "mav_frame"), [("amsl", 0), ("relative", 3)])

@@ -303,6 +303,9 @@ class Scenario:
         for k, z in enumerate(self.zones):
             if not isinstance(z, (CircleZone, PolygonZone)):
                 raise _fail(f"zones[{k}]", "must be a CircleZone or a PolygonZone", z)
+        # threat sites first, then no-fly zones, each in the order given: the order a file
+        # written by to_dict reads back in
+        object.__setattr__(self, "zones", tuple(sorted(self.zones, key=lambda z: z.kind == "no_fly")))
         if isinstance(self.uavs, (str, bytes)) or not isinstance(self.uavs, Sequence):
             raise _fail("uavs", "must be a list of UAVs", self.uavs)
         if len(self.uavs) < 1:
