@@ -197,3 +197,33 @@ def test_jacksboro_example_plan_is_feasible():
     assert all(u["min_clearance_m"] > 0 for u in report["uavs"])
     straight = [math.dist(u.start, u.target) for u in sc.uavs]
     assert all(u["length_m"] >= d for u, d in zip(report["uavs"], straight, strict=True))
+
+
+def test_recording_meshes_the_dem_and_maps_the_plan(tmp_path):
+    pytest.importorskip("rerun")
+    pytest.importorskip("matplotlib")
+    from torchiso.monitors.rerun import RerunRecorder, read_rows, read_static
+    from torchiso.uav.planner import Planner
+
+    sc = Scenario.from_file(EXAMPLE)
+    path = tmp_path / "plan.rrd"
+    planner = Planner(sc, "iso", 8, 3, seed=0)
+    with RerunRecorder(path, vertical_exaggeration=1.0) as rec:
+        rec.attach(planner)
+        result = planner.run()
+    # the terrain mesh is the DEM as the cost sees it (display units: km)
+    v = np.array(read_static(path, "world/terrain", "Mesh3D:vertex_positions"), dtype=np.float64) * 1e3
+    assert v[:, 0].min() == pytest.approx(-12000.0, abs=1.0)
+    assert v[:, 1].max() == pytest.approx(12000.0, abs=1.0)
+    np.testing.assert_allclose(v[:, 2], sc.terrain.grid.height(v[:, 0], v[:, 1]), atol=0.1)
+    assert len(read_static(path, "world/zones/no_fly", "LineStrips3D:strips")) == 2  # floor, ceiling
+    assert len(read_static(path, "world/zones/threat", "LineStrips3D:strips")) == 4
+    # the map view: starts and the best paths per logged generation in latitude/longitude
+    starts = np.array(read_static(path, "map/starts", "GeoPoints:positions"))
+    lat, lon, _ = sc.origin.to_geodetic(*np.array([u.start for u in sc.uavs])[:, :2].T)
+    np.testing.assert_allclose(starts, np.column_stack([lat, lon]), atol=1e-9)
+    gens, rows = read_rows(path, "map/paths", "GeoLineStrings:line_strings")
+    assert gens.tolist() == [1, 2, 3]
+    p = result.paths.double().numpy()
+    lat, lon, _ = sc.origin.to_geodetic(p[..., 0], p[..., 1])
+    np.testing.assert_allclose(np.array(rows[-1]), np.stack([lat, lon], -1), atol=1e-7)

@@ -1,11 +1,15 @@
 """The UAV planning scene and plan rows in a Rerun recording.
 
-Under ``/world`` (static): the terrain as a height-coloured mesh, the peaks, the start and target
-points; then per generation every UAV's best path and a faint population sample; ``/cost/uav``
-the per-UAV costs with the fleet total, ``/cost/terms`` the weighted terms of eq. 4 (they add up
-to the total), ``/params/plan`` the engine's changing parameters, ``/events`` new fleet bests and
-generations without a common arrival time; the run's settings as recording properties. Everything
-goes through the recorder's display transform (km, height exaggerated).
+Under ``/world`` (static): the terrain as a height-coloured mesh (the analytic terrain or the
+elevation grid, through the problem's surface), the peaks, the declared threat sites and no-fly
+zones (outlines at their floor and ceiling), the start and target points; then per generation every
+UAV's best path and a faint population sample; ``/cost/uav`` the per-UAV costs with the fleet
+total, ``/cost/terms`` the weighted terms of eq. 4 (they add up to the total), ``/params/plan`` the
+engine's changing parameters, ``/events`` new fleet bests and generations without a common arrival
+time; the run's settings as recording properties. Everything goes through the recorder's display
+transform (km, height exaggerated). When the scenario has a geographic origin, ``/map`` holds the
+same plan in WGS 84 for Rerun's map view: the starts and targets (``GeoPoints``), the zones and,
+per logged generation, the best paths (``GeoLineStrings``).
 
 :func:`plan_rows` is what ``RerunRecorder.attach(planner)`` attaches (through
 :meth:`~torchiso.uav.planner.Planner.rerun_rows`). :class:`PlanningScene` holds the scene of one
@@ -73,6 +77,17 @@ def _call_height(fn: Callable[[Any, Any], Any], x: torch.Tensor, y: torch.Tensor
     return z
 
 
+def zone_outline(zone: Any, points: int = 64) -> np.ndarray:
+    """The closed horizontal outline ``(k, 2)`` metres of a circle or polygon zone (a polygon's
+    outer ring)."""
+    if hasattr(zone, "radius_m"):
+        a = np.linspace(0.0, 2.0 * math.pi, points + 1)
+        return np.column_stack([zone.center_m[0] + zone.radius_m * np.cos(a),
+                                zone.center_m[1] + zone.radius_m * np.sin(a)])
+    ring = np.asarray(zone.rings_m[0], dtype=np.float64)
+    return np.vstack([ring, ring[:1]])
+
+
 def _grid_normals(v: np.ndarray) -> np.ndarray:
     """Unit vertex normals of a ``(ny, nx, 3)`` height-field grid (central differences)."""
     dy = np.gradient(v, axis=0)
@@ -108,6 +123,7 @@ class PlanningScene:
     def __init__(self, recorder: _RerunRecorder) -> None:
         self.recorder = recorder
         self.active = False
+        self.origin: Any = None  # a GeoOrigin once the map view is logged
         self.uav_names: list[str] | None = None
         self.path_shapes: dict[str, tuple[int, ...]] = {}
 
@@ -177,6 +193,50 @@ class PlanningScene:
             labels=[f"{n} target" for n in names]), static=True)
         rec.style("cost/uav", [*names, "fleet total"], [*colors, (*TOTAL_COLOR, 255)],
                     widths=[1.5] * u + [3.0])
+
+    def log_zones(self, zones: Sequence[Any], bottom_m: float, top_m: float) -> None:
+        """Log declared zones (:mod:`torchiso.uav.zones`) under ``/world/zones``: each outline at
+        its floor and its ceiling (``bottom_m`` / ``top_m`` where it has none; AGL limits are
+        drawn from ``bottom_m``, the lowest ground), no-fly zones red, threat sites orange."""
+        rec = self.recorder
+        rr = rec.rr
+        for kind, rgb in (("no_fly", (220, 40, 40)), ("threat", (240, 150, 30))):
+            strips = []
+            for z in (z for z in zones if z.kind == kind):
+                ring = zone_outline(z)
+                ref = bottom_m if z.altitude_ref == "agl" else 0.0
+                lo = bottom_m if z.floor_m is None else ref + z.floor_m
+                hi = top_m if z.ceiling_m is None else ref + z.ceiling_m
+                for h in (lo, hi):
+                    strips.append(rec.to_display(np.column_stack([ring, np.full(len(ring), h)])))
+            if strips:
+                rec.stream.log(f"world/zones/{kind}", rr.LineStrips3D(
+                    strips, radii=rr.Radius.ui_points(1.5), colors=[rgb]), static=True)
+
+    def log_geo_scene(self, origin: Any, *, starts: Any, targets: Any, zones: Sequence[Any] = ()) -> None:
+        """Log the static part of the map view under ``/map``: starts, targets and zone outlines
+        in latitude/longitude of ``origin`` (a :class:`~torchiso.uav.geo.GeoOrigin`)."""
+        rec = self.recorder
+        rr = rec.rr
+        self.origin = origin
+        names = self.uav_names or []
+        colors = [color(i) for i in range(len(names))]
+        for entity, pts in (("map/starts", starts), ("map/targets", targets)):
+            p = to_numpy(pts)
+            lat, lon, _ = origin.to_geodetic(p[:, 0], p[:, 1], warn_beyond_m=None)
+            rec.stream.log(entity, rr.GeoPoints(lat_lon=np.column_stack([lat, lon]),
+                                                radii=rr.Radius.ui_points(6.0), colors=colors), static=True)
+        for kind, rgb in (("no_fly", (220, 40, 40)), ("threat", (240, 150, 30))):
+            strips = []
+            for z in (z for z in zones if z.kind == kind):
+                ring = zone_outline(z)
+                lat, lon, _ = origin.to_geodetic(ring[:, 0], ring[:, 1], warn_beyond_m=None)
+                strips.append(np.column_stack([lat, lon]))
+            if strips:
+                rec.stream.log(f"map/zones/{kind}", rr.GeoLineStrings(
+                    lat_lon=strips, radii=rr.Radius.ui_points(2.0), colors=[rgb]), static=True)
+        rec.stream.log("map/paths", rr.GeoLineStrings.from_fields(
+            radii=rr.Radius.ui_points(2.5), colors=np.array(colors, np.uint8)), static=True)
 
     def log_plan_generation(
         self,
@@ -284,8 +344,11 @@ class PlanningScene:
             return None
         import rerun.blueprint as rrb
 
+        space = rrb.Spatial3DView(origin="/world", name="Flight space (km, height exaggerated)")
+        if self.origin is not None:
+            space = rrb.Tabs(space, rrb.MapView(origin="/map", name="Map (WGS 84)"))
         return rrb.Horizontal(
-            rrb.Spatial3DView(origin="/world", name="Flight space (km, height exaggerated)"),
+            space,
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="/cost/uav", name="Path cost per UAV"),
                 rrb.TimeSeriesView(origin="/cost/terms", name="Cost terms"),
@@ -388,6 +451,12 @@ class HeldRows:
             queue_plan(cols, gens[logged], elapsed[logged], paths[:, :, 0],
                         paths[:, :, 1:] if self.sample else None, single, totals[logged],
                         term_rows, np.array(params, np.float64).reshape(k, -1))
+            origin = self.problem.scenario.origin
+            if origin is not None:
+                best = paths[:, :, 0]
+                lat, lon, _ = origin.to_geodetic(best[..., 0], best[..., 1], warn_beyond_m=None)
+                cols.add("map/paths", "geo_strips", gens[logged], elapsed[logged],
+                         np.stack([lat, lon], -1))
 
 
 class PlanRows:
@@ -414,12 +483,25 @@ class PlanRows:
         rec.check_open()
         problem = planner.problem
         sc = problem.scenario
-        heights, centres, _ = sc.terrain.peak_tensors("cpu", torch.float64)
-        scene(rec).log_scene(
-            sc.terrain.height,
-            starts=np.array([u.start for u in sc.uavs]), targets=np.array([u.target for u in sc.uavs]),
-            extent_m=(0.0, sc.space[0], 0.0, sc.space[1]),
-            peaks=np.column_stack([centres.numpy(), heights.numpy()]))
+        surface = problem.surface
+
+        def height(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+            # the ground the cost sees, on the problem's device and dtype
+            return surface.height(x.to(problem.device, problem.dtype), y.to(problem.device, problem.dtype))
+
+        peaks = sc.cone_peaks
+        (x0, y0, _), (x1, y1, z1) = sc.space_box
+        starts = np.array([u.start for u in sc.uavs])
+        targets = np.array([u.target for u in sc.uavs])
+        sc_scene = scene(rec)
+        sc_scene.log_scene(
+            height, starts=starts, targets=targets, extent_m=(x0, x1, y0, y1),
+            peaks=np.array([[*p.center, p.height] for p in peaks]) if peaks else None)
+        if sc.zones:
+            bottom = float(surface.min_height_m) if hasattr(surface, "min_height_m") else 0.0
+            sc_scene.log_zones(sc.zones, bottom, z1)
+        if sc.origin is not None:
+            sc_scene.log_geo_scene(sc.origin, starts=starts, targets=targets, zones=sc.zones)
         opt = planner.optimizer
         rec.set_property("plan", {
             "scenario": sc.name or "custom", "algorithm": opt.name,
@@ -471,4 +553,4 @@ PlanRecorder = RerunRecorder
 
 __all__ = ["HeldRows", "PlanRecorder", "PlanRows", "PlanningScene", "RerunRecorder", "check_writable",
            "grid_triangles", "partial_path", "plan_rows", "queue_plan", "read_properties",
-           "read_rows", "read_static", "scene", "terrain_colors"]
+           "read_rows", "read_static", "scene", "terrain_colors", "zone_outline"]

@@ -123,8 +123,8 @@ class Columns:
     the recorder).
 
     Rows are added in blocks ``(generations (n,), elapsed (n,), values)``: scalars ``(n, k)``,
-    strips ``(n, m, points, 3)`` in display units (``m`` strips per row), text a list of ``n``
-    lines."""
+    strips ``(n, m, points, 3)`` in display units (``m`` strips per row), geo strips ``(n, m,
+    points, 2)`` in latitude/longitude degrees (WGS 84), text a list of ``n`` lines."""
 
     def __init__(self, stream: Any, rr: Any, scale: np.ndarray) -> None:
         self.stream, self.rr = stream, rr
@@ -159,6 +159,11 @@ class Columns:
                 lengths = np.concatenate([np.full(len(v), v.shape[1]) for _, _, v in parts])
                 strips = np.concatenate([v.reshape(-1, *v.shape[2:]) for _, _, v in parts])
                 columns = rr.LineStrips3D.columns(strips=strips_array(strips)).partition(lengths)
+            elif kind == "geo_strips":
+                # (n, m, points, 2) latitude/longitude degrees, for a map view
+                lengths = np.concatenate([np.full(len(v), v.shape[1]) for _, _, v in parts])
+                strips = np.concatenate([v.reshape(-1, *v.shape[2:]) for _, _, v in parts])
+                columns = rr.GeoLineStrings.columns(line_strings=strips).partition(lengths)
             else:
                 text = [line for _, _, v in parts for line in v]
                 columns = rr.TextLog.columns(text=text, level=["INFO"] * len(text))
