@@ -1,12 +1,15 @@
 """Cooperative multi-UAV path planning model of the paper (§1, §2.3, §3.2).
 
-Modules (one concept each, lower rows first): :mod:`.terrain` (eqs. 1-3: the terrain as data and
-as a surface on a device), :mod:`.scenario` (planning space, fleet, parameters; Tables 4, 5, 7, 9:
-data only), :mod:`.encoding` (decision vectors -> paths), :mod:`.cost` (eqs. 4-12 on explicit
-parameters), :mod:`.feasibility` (dense check of a final plan), :mod:`.problem` (a scenario on a
-device: surface, cost parameters, encoding, the co-evolution fitness), :mod:`.recording` (the scene
-and plan rows of a Rerun recording), :mod:`.planner` (co-evolution, §2.3), :mod:`.report` (Tables
-6/8/10 and ``result.json``). Metres, seconds and radians throughout.
+Modules (one concept each, lower rows first): :mod:`.geo` (the WGS 84 origin of the local frame),
+:mod:`.terrain` (eqs. 1-3: the terrain as data and as a surface on a device), :mod:`.raster`
+(elevation grids and their surface), :mod:`.zones` (declared threat sites and no-fly zones),
+:mod:`.scenario` (planning space, fleet, parameters; Tables 4, 5, 7, 9: data only),
+:mod:`.encoding` (decision vectors -> paths), :mod:`.cost` (eqs. 4-12 on explicit parameters),
+:mod:`.feasibility` (dense check of a final plan), :mod:`.problem` (a scenario on a device:
+surface, cost parameters, encoding, the co-evolution fitness), :mod:`.recording` (the scene and
+plan rows of a Rerun recording), :mod:`.planner` (co-evolution, §2.3), :mod:`.report` (Tables
+6/8/10 and ``result.json``), :mod:`.export` (missions for QGroundControl, PX4, ArduPilot). Metres,
+seconds and radians throughout.
 """
 
 from .cost import CostBreakdown, CostParams, PathTerms, evaluate, fleet_totals, path_terms
