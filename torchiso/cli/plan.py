@@ -17,6 +17,8 @@ from typing import Any
 from ..algorithms.registry import get_algorithm
 from ..core.io import check_writable, write_json_atomic
 from ..monitors.progress import ProgressBar
+from ..uav.export import check_export_dir, export_plan
+from ..uav.geo import require_pymap3d
 from ..uav.planner import Planner
 from ..uav.report import format_plan, plan_record
 from ..workflows.checkpoint import save_checkpoint
@@ -53,6 +55,13 @@ def add_parser(sub) -> None:
     p.add_argument("--polish", type=non_negative_int, default=0, metavar="K",
                    help="K gradient steps on the final plan (smooth cost; never worse)")
     add_checkpoint_args(p, "generations")
+    p.add_argument("--export", default=None, metavar="DIR",
+                   help="write each UAV's mission (QGC .plan and .waypoints) and fleet.geojson to DIR "
+                        "(a scenario with an [origin])")
+    p.add_argument("--export-frame", choices=["amsl", "relative"], default="amsl",
+                   help="mission altitudes above sea level (default) or relative to each UAV's home")
+    p.add_argument("--firmware", choices=["px4", "ardupilot"], default="px4",
+                   help="the autopilot named in the .plan files")
     add_common(p)
 
 
@@ -77,12 +86,23 @@ class Checkpointer:
         self.saved_at = p.generation
 
 
+def _check_export(sc, directory: str) -> None:
+    """Before any work: the plan can be exported (a geographic origin, pymap3d, a directory)."""
+    if sc.origin is None:
+        raise ValueError("the scenario has no [origin] (lat_deg, lon_deg): its plan is in a local "
+                         "frame and cannot be exported")
+    require_pymap3d()
+    check_export_dir(directory)
+
+
 def run(args: argparse.Namespace) -> int:
     ck = resume_from(args, SETTINGS)
     sc = load_scenario(args, ck)
     validated("--algorithm", args.algorithm, get_algorithm)
     if args.out:
         validated("--out", args.out, check_writable)
+    if args.export:
+        validated("--export", args.export, lambda d: _check_export(sc, d))
     target = checkpoint_target(args, "generations")
     check_resumed_recording(args)
     planner = validated("--algorithm", args.algorithm, lambda a: Planner(
@@ -148,8 +168,20 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return stop.exit_code or 130
     if not record["feasibility"].get("feasible"):
+        if args.export:
+            print(f"not exported to {args.export}: the plan is not feasible", file=sys.stderr)
         print("error: the plan violates its constraints (see Feasibility above)", file=sys.stderr)
         return 1
+    if args.export:
+        try:
+            written = export_plan(sc, result.paths, args.export,
+                                  arrival_time_s=record["feasibility"]["arrival_time_s"],
+                                  frame=args.export_frame, firmware=args.firmware)
+        except (ValueError, OSError, ImportError) as exc:
+            print(f"error: --export {args.export!r}: {exc}", file=sys.stderr)
+            return 1
+        print(f"wrote {len(written)} files to {args.export} (arrival at "
+              f"{record['feasibility']['arrival_time_s']:.1f} s, altitudes {args.export_frame})")
     return 0
 
 
