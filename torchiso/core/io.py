@@ -10,9 +10,13 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 
-def check_writable(path: str | os.PathLike, what: str = "output file") -> Path:
+def check_writable(path: str | os.PathLike, what: str = "output file", *,
+                   probe: str | os.PathLike | None = None) -> Path:
     """Fail before any work if ``path`` cannot be written; one line naming the path
-    (``ValueError``, or an ``OSError`` subclass for a missing directory or permissions)."""
+    (``ValueError``, or an ``OSError`` subclass for a missing directory or permissions).
+
+    ``probe``: a file to create now (empty) as a real test of the directory, which catches what
+    permission bits do not tell (a read-only mount, a quota): the recorder's ``.partial`` stream."""
     p = Path(path)
     if p.is_dir():
         raise ValueError(f"{what} {str(p)!r}: it is a directory")
@@ -23,6 +27,12 @@ def check_writable(path: str | os.PathLike, what: str = "output file") -> Path:
         raise ValueError(f"{what} {str(p)!r}: {str(parent)!r} is not a directory")
     if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
         raise PermissionError(f"{what} {str(p)!r} is not writable")
+    if probe is not None:
+        try:
+            with open(probe, "wb"):
+                pass
+        except OSError as e:
+            raise OSError(e.errno, f"{what} {str(p)!r}: {e.strerror}") from None
     return p
 
 

@@ -33,7 +33,7 @@ from ..monitors.rerun.recorder import RerunRecorder as _RerunRecorder
 from ..monitors.rerun.stream import (
     TOTAL_COLOR,
     Columns,
-    check_writable,
+    check_recording_path,
     color,
     partial_path,
     to_numpy,
@@ -552,6 +552,6 @@ class RerunRecorder(_RerunRecorder):
 
 PlanRecorder = RerunRecorder
 
-__all__ = ["HeldRows", "PlanRecorder", "PlanRows", "PlanningScene", "RerunRecorder", "check_writable",
+__all__ = ["HeldRows", "PlanRecorder", "PlanRows", "PlanningScene", "RerunRecorder", "check_recording_path",
            "grid_triangles", "partial_path", "plan_rows", "queue_plan", "read_properties",
            "read_rows", "read_static", "scene", "terrain_colors", "zone_outline"]

@@ -5,7 +5,7 @@ recorder does when it is created."""
 
 from .read import read_properties, read_rows, read_static
 from .recorder import RerunRecorder
-from .stream import check_writable, partial_path, to_numpy
+from .stream import check_recording_path, partial_path, to_numpy
 
-__all__ = ["RerunRecorder", "check_writable", "partial_path", "read_properties", "read_rows",
+__all__ = ["RerunRecorder", "check_recording_path", "partial_path", "read_properties", "read_rows",
            "read_static", "to_numpy"]

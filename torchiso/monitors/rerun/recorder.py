@@ -42,7 +42,7 @@ from ..._version import __version__
 from .optimizer import OptimizerRows, ParamsFn
 from .stream import (
     Columns,
-    check_writable,
+    check_recording_path,
     close_stream,
     color,
     partial_path,
@@ -98,7 +98,7 @@ class RerunRecorder:
                 and vertical_exaggeration > 0):
             raise ValueError(
                 f"vertical_exaggeration must be a positive number, got {vertical_exaggeration!r}")
-        self.path = check_writable(path)
+        self.path = check_recording_path(path)
         self.partial = partial_path(self.path)
         self.every = every
         self.population_sample = population_sample

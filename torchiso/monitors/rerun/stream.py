@@ -58,19 +58,12 @@ def color(i: int, alpha: int = 255) -> tuple[int, int, int, int]:
     return (*PALETTE[i % len(PALETTE)], alpha)
 
 
-def check_writable(path: str | os.PathLike[str]) -> Path:
-    """``path`` as a ``Path`` if a recording can be written there, else a one-line error naming it.
-
-    The shared checks of :func:`torchiso.core.io.check_writable`, then a real write of the
-    ``.partial`` file the stream goes to (which catches what permission bits do not tell)."""
-    p = check_output_path(path, "cannot record to")
-    partial = partial_path(p)
-    try:
-        with open(partial, "wb"):
-            pass
-    except OSError as e:
-        raise OSError(e.errno, f"cannot record to {str(p)!r}: {e.strerror}") from None
-    return p
+def check_recording_path(path: str | os.PathLike[str]) -> Path:
+    """``path`` as a ``Path`` if a recording can be written there, else a one-line error naming it:
+    :func:`torchiso.core.io.check_writable` with a real write of the ``.partial`` file the stream
+    goes to."""
+    p = Path(path)
+    return check_output_path(p, "cannot record to", probe=partial_path(p))
 
 
 def partial_path(path: Path) -> Path:
