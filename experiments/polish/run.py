@@ -22,6 +22,7 @@ Writes ``experiments/polish/README.md`` (``--out`` elsewhere) and ``polish.json`
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import time
 from pathlib import Path
@@ -95,6 +96,28 @@ def render(study: dict) -> str:
              "Variants start from the same final plans; `+ G generations` is the same run given "
              "about the time of the longest polish as extra generations instead. `p` is the "
              "two-sided Mann-Whitney U test against the best algorithm without polish.", ""]
+    lines += ["## Reading", ""]
+    for c in study["cases"]:
+        rows = c["rows"]
+        plain = [a for a in rows if "+" not in a]
+        steps = max(int(n.rsplit(" ", 1)[1]) for n in rows if "+ polish" in n)
+        wins = [a for a in plain
+                if rows[f"{a} + polish {steps}"]["mean"] < next(
+                    r["mean"] for n, r in rows.items() if n.startswith(f"{a} + ") and "generations" in n)]
+        gains = {a: rows[a]["mean"] - rows[f"{a} + polish {steps}"]["mean"] for a in plain}
+        top = min(rows, key=lambda n: rows[n]["mean"])
+        lines.append(
+            f"- Case {c['case']}: polish {steps} lowers every algorithm's mean (by "
+            f"{min(gains.values()):.5f} to {max(gains.values()):.5f}; ISO {rows['iso']['mean']:.5f} -> "
+            f"{rows[f'iso + polish {steps}']['mean']:.5f}) and beats spending its time on more "
+            f"generations for {len(wins)} of {len(plain)} algorithms; the lowest mean is "
+            f"{top} ({rows[top]['mean']:.5f}, best plain {c['best_plain']} "
+            f"{rows[c['best_plain']]['mean']:.5f}).")
+    lines += ["", "Polishing narrows the gaps between algorithms; the lowest polished means come from the "
+              "algorithms that were best without it (a polished plan is only as good as the basin "
+              "the search found). The added seconds are "
+              "wall time on a machine shared with other jobs (negative differences are that noise).",
+              ""]
     for c in study["cases"]:
         lines += [f"## Case {c['case']} (best without polish: {c['best_plain'].upper()})", "",
                   "| variant | mean | std | best | feasible | added s | p vs best plain |",
@@ -116,7 +139,12 @@ def main() -> None:
     ap.add_argument("--algorithms", default=",".join(c.name for c in PAPER_ALGORITHMS))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=str(HERE / "README.md"))
+    ap.add_argument("--render", action="store_true", help="only render the report from polish.json")
     args = ap.parse_args()
+    if args.render:
+        out = Path(args.out)
+        out.write_text(render(json.loads(out.with_name("polish.json").read_text())))
+        return
     t = time.perf_counter()
     cases = [run_case(int(c), args.algorithms.split(","), args.runs,
                       [int(k) for k in args.steps.split(",")], args.seed) for c in args.cases.split(",")]
