@@ -19,7 +19,7 @@ import dataclasses
 import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar, NamedTuple, TypeVar
 
 import torch
 from torch import Tensor
@@ -39,8 +39,17 @@ class PopulationState:
     f: Tensor
 
     def replace(self: S, **changes: Any) -> S:
-        """A copy with some fields changed (the state is immutable)."""
-        return dataclasses.replace(self, **changes)
+        """A copy with some fields changed (the state is immutable). Built without re-running
+        ``__init__``: this runs several times per generation, and ``dataclasses.replace`` costs
+        microseconds per field."""
+        names = _field_names(type(self))
+        if not names.issuperset(changes):
+            unknown = sorted(set(changes) - names)[0]
+            raise TypeError(f"{type(self).__name__} has no field {unknown!r}")
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new.__dict__.update(changes)
+        return new
 
     def tensors(self) -> dict[str, Tensor | None]:
         """Field name -> tensor (``None`` for an unset optional field), for ``state_dict``."""
@@ -59,6 +68,14 @@ class PopulationState:
         if required:
             raise ValueError(f"state is missing field {required[0]!r} of {cls.__name__}")
         return cls(**tensors)
+
+
+def _field_names(cls: type) -> frozenset[str]:
+    names = cls.__dict__.get("_names")
+    if names is None:
+        names = frozenset(f.name for f in dataclasses.fields(cls))
+        type.__setattr__(cls, "_names", names)
+    return names
 
 
 @dataclass(frozen=True)
@@ -120,9 +137,9 @@ class Params(Mapping):
     __hash__: ClassVar[None] = None  # type: ignore[assignment]
 
 
-@dataclass(frozen=True)
-class Context:
-    """What an update may read besides its state and parameters.
+class Context(NamedTuple):
+    """What an update may read besides its state and parameters (immutable; a named tuple, made
+    twice per generation, so that it costs next to nothing).
 
     ``generation`` counts completed generations (1 after the initial population), so the move made
     after generation ``t`` sees ``generation = t``; ``iters`` is the horizon of the schedules;
