@@ -78,3 +78,31 @@ def test_result_file_has_ordinary_permissions(tmp_path):
     assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~umask
     assert json.loads(out.read_text()) == {"a": 1}
     assert [p.name for p in tmp_path.iterdir()] == ["r.json"]  # no temporary left behind
+
+
+def test_bbob_command(tmp_path, capsys):
+    pytest.importorskip("cocoex")
+    rec = tmp_path / "r.json"
+    rc = main(["bbob", "--algorithms", "pso,cmaes", "--dims", "2", "--instances", "1-2",
+               "--functions", "1,2", "--budget-multiplier", "50", "--out", str(tmp_path / "coco"),
+               "--records", str(rec), "--quiet"])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "pso" in text and "cmaes" in text
+    runs = json.loads(rec.read_text())["runs"]
+    assert len(runs) == 2 * 2 * 2 and all(r["evaluations"] <= 100 for r in runs)
+    assert (tmp_path / "coco" / "pso" / "i01" / "bbobexp_f1.info").exists()
+
+
+@pytest.mark.parametrize(("argv", "needle"), [
+    (["--dims", "7"], "dims: 7"),
+    (["--instances", "a-b"], "--instances"),
+    (["--functions", "30"], "functions: 30"),
+    (["--budget-multiplier", "-1"], "--budget-multiplier"),
+    (["--algorithms", "nope"], "nope"),
+])
+def test_bbob_bad_arguments(tmp_path, argv, needle, capsys):
+    assert main(["bbob", "--out", str(tmp_path / "o"), *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "o").exists()

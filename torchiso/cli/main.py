@@ -1,4 +1,4 @@
-"""The ``torchiso`` command line: ``bench`` (Table 3), ``plan`` (Tables 6/8/10), ``compare`` (§3.3),
+"""The ``torchiso`` command line: ``bench`` (Table 3), ``plan`` (Tables 6/8/10), ``compare`` (§3.3), ``bbob``,
 one module per command.
 
 Bad arguments end with one line naming the argument and its value, and exit code 2, before any
@@ -12,10 +12,10 @@ import sys
 from collections.abc import Sequence
 
 from .._version import __version__
-from . import bench, compare, plan
+from . import bbob, bench, compare, plan
 from .common import Parser, UsageError
 
-COMMANDS = {"bench": bench, "plan": plan, "compare": compare}
+COMMANDS = {"bench": bench, "plan": plan, "compare": compare, "bbob": bbob}
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,64 @@
+"""``torchiso bbob``: registered algorithms on COCO's BBOB suite (:mod:`torchiso.studies.bbob`)."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..core.io import check_writable, write_json_atomic
+from ..studies.bbob import check_settings, format_summary, import_cocoex, parse_int_list, run_bbob
+from .common import UsageError, csv_list, device_arg, positive_int, validated
+
+
+def _ints(flag: str):
+    def parse(value: str) -> list[int]:
+        try:
+            return parse_int_list(flag, value)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    return parse
+
+
+def _positive_float(value: str) -> float:
+    try:
+        x = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {value!r}") from None
+    if not x > 0 or x == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {value!r}")
+    return x
+
+
+def add_parser(sub) -> None:
+    b = sub.add_parser("bbob", help="algorithms on COCO's BBOB suite (needs torchiso[bbob])")
+    b.add_argument("--algorithms", type=csv_list, default=["iso", "cmaes"])
+    b.add_argument("--dims", type=_ints("--dims"), default=[2, 5, 10])
+    b.add_argument("--instances", type=_ints("--instances"), default=[1, 2, 3, 4, 5])
+    b.add_argument("--functions", type=_ints("--functions"), default=list(range(1, 25)))
+    b.add_argument("--budget-multiplier", type=_positive_float, default=1e4,
+                   help="evaluations per run = this x D (default 1e4)")
+    b.add_argument("--pop", type=positive_int, default=50,
+                   help="population of the swarm algorithms (CMA-ES: 4 + 3 ln D with IPOP)")
+    b.add_argument("--out", required=True, help="folder for COCO's data (one subfolder per algorithm)")
+    b.add_argument("--records", default=None, help="also write the per-run records as JSON here")
+    b.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    b.add_argument("--device", type=device_arg, default="cpu", help="cpu, cuda, cuda:1")
+    b.add_argument("--quiet", action="store_true", help="no line per function")
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        check_settings(args.algorithms, args.dims, args.instances, args.functions,
+                       args.budget_multiplier, args.pop, args.out)
+    except ValueError as exc:  # the message names the argument and its value
+        raise UsageError(f"torchiso bbob: {exc}") from None
+    if args.records:
+        validated("--records", args.records, check_writable)
+    validated("bbob", "cocoex", lambda _: import_cocoex())
+    study = run_bbob(args.algorithms, args.dims, args.instances, args.functions,
+                     budget_multiplier=args.budget_multiplier, out=args.out, pop_size=args.pop,
+                     seed=args.seed, device=args.device, log=None if args.quiet else print)
+    print(format_summary(study))
+    if args.records:
+        write_json_atomic(args.records, study)
+        print(f"wrote {args.records}")
+    return 0
