@@ -62,6 +62,21 @@ def encircle(
     return half_dist.mul_(r[0].mul_(-4.0 * a).add_(2.0 * a)).add_(leader)  # P - 2 A |C P - X| / 2
 
 
+def encircle_relative(
+    leader: torch.Tensor, x: torch.Tensor, a: float, generator: torch.Generator
+) -> torch.Tensor:
+    """The encircling move with ``C`` on the difference: ``X' = P - A |C (P - X)|``.
+
+    Eq. 17's ``|C P - X|`` scales the leader's *position* by ``C ~ U[0, 2]``, which pulls moves
+    towards the origin (the origin bias of GWO-type updates); here ``C`` scales the distance, so
+    the move commutes with translations of the search space. Same draws as :func:`encircle`.
+    """
+    shape = torch.broadcast_shapes(leader.shape, x.shape)
+    r = random.rand((2, *shape), generator, device=x.device, dtype=x.dtype)
+    half_dist = r[1].mul_(leader - x).abs_()  # |C (P - X)| / 2
+    return half_dist.mul_(r[0].mul_(-4.0 * a).add_(2.0 * a)).add_(leader)
+
+
 def spiral_around(
     center: torch.Tensor, x: torch.Tensor, l: torch.Tensor, b: float  # noqa: E741
 ) -> torch.Tensor:

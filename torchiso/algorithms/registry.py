@@ -6,6 +6,7 @@ from __future__ import annotations
 from ..core.optimizer import Optimizer
 from .evolution.de import DE
 from .sheep.iso import ISO
+from .sheep.iso_ti import ISOTI
 from .sheep.so import SO
 from .strategies.cmaes import CMAES, SepCMAES
 from .swarm.pso import PSO
@@ -19,7 +20,11 @@ PAPER_ALGORITHMS: tuple[type[Optimizer], ...] = (ISO, SO, GWO, PSO, DE, IGWO, CG
 #: The field's reference evolution strategy, for the studies' anchors.
 ANCHOR_ALGORITHMS: tuple[type[Optimizer], ...] = (CMAES, SepCMAES)
 
-ALGORITHMS: dict[str, type[Optimizer]] = {cls.name: cls for cls in (*PAPER_ALGORITHMS, *ANCHOR_ALGORITHMS)}
+#: Variants of the paper's algorithms, each named for what it changes (docs/MODEL.md).
+VARIANT_ALGORITHMS: tuple[type[Optimizer], ...] = (ISOTI,)
+
+ALGORITHMS: dict[str, type[Optimizer]] = {
+    cls.name: cls for cls in (*PAPER_ALGORITHMS, *VARIANT_ALGORITHMS, *ANCHOR_ALGORITHMS)}
 
 
 def register(cls: type[Optimizer]) -> type[Optimizer]:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import torch
@@ -35,14 +35,16 @@ def run_study(
     seed: int = 0,
     device: torch.device | str | None = None,
     dtype: torch.dtype | None = None,
+    params: Mapping[str, Mapping[str, Any]] | None = None,
     progress: bool = False,
     recorder: Any = None,
     record_runs: bool = False,
 ) -> list[dict[str, Any]]:
     """Run the protocol; one record per (function, algorithm), ranks by mean within a function.
 
-    ``recorder`` (a :class:`~torchiso.monitors.rerun.RerunRecorder`) receives the convergence curves of
-    each function (log10 of the best-so-far; every run too with ``record_runs``).
+    ``params`` maps an algorithm to hyper-parameters other than its defaults. ``recorder`` (a
+    :class:`~torchiso.monitors.rerun.RerunRecorder`) receives the convergence curves of each function
+    (log10 of the best-so-far; every run too with ``record_runs``).
     """
     for name, value in (("runs", runs), ("pop_size", pop_size), ("iters", iters), ("dim", dim)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -71,7 +73,7 @@ def run_study(
                 start = time.perf_counter()
                 res = minimize(objective, fn.low, fn.high, alg, pop_size, iters, dim=dim,
                                batch_shape=(runs,), seed=seed, device=device, dtype=dtype,
-                               monitors=() if bar is None else (bar,))
+                               monitors=() if bar is None else (bar,), **(params or {}).get(alg, {}))
                 seconds = time.perf_counter() - start
                 final = res.best_f.double().cpu()
                 curve = res.history.double().mean(dim=-1).cpu()

@@ -26,6 +26,7 @@ over the batch only) as the reference the default is measured against
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -67,12 +68,29 @@ class ISOParams(Params):
 
 def propose(state: PopulationState, params: ISOParams, ctx: Context) -> tuple[torch.Tensor, PopulationState]:
     """The three moves of one generation (lead, interaction, Lévy flight), each clamped to the box."""
+    return moves(state, params, ctx, lead=encircle, levy_length=paper_levy_length), state
+
+
+def paper_levy_length(x: torch.Tensor, leader: torch.Tensor) -> torch.Tensor:
+    """Eq. 22's ``X ⊕ Levy``: the step is the position itself times the Lévy draw."""
+    return x
+
+
+Lead = Callable[[torch.Tensor, torch.Tensor, float, torch.Generator], torch.Tensor]
+LevyLength = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+
+
+def moves(state: PopulationState, params: ISOParams, ctx: Context, *, lead: Lead,
+          levy_length: LevyLength) -> torch.Tensor:
+    """Lead, interaction and Lévy flight with the given lead move ``lead(leader, x, a, g)`` and
+    Lévy step length ``levy_length(x, leader)`` (what multiplies the draw), each clamped to the box;
+    the ISO variants differ only in these two."""
     box, g = ctx.box, ctx.generator
-    x = box.clip_(encircle(ctx.best_x.unsqueeze(-2), state.x, decreasing_to_zero(params.a, ctx), g))
+    leader = ctx.best_x.unsqueeze(-2)
+    x = box.clip_(lead(leader, state.x, decreasing_to_zero(params.a, ctx), g))
     x = box.clip_(interact(x, state.f, params, g))
     step = levy(tuple(x.shape), g, beta=params.levy_beta, device=x.device, dtype=x.dtype)
-    x = box.clip_(x.addcmul_(x, step, value=params.levy_scale))
-    return x, state
+    return box.clip_(x.addcmul_(levy_length(x, leader), step, value=params.levy_scale))
 
 
 def dynamic(state: PopulationState, params: ISOParams, ctx: Context) -> dict[str, float]:
@@ -132,4 +150,4 @@ class ISO(Optimizer):
     dynamic = staticmethod(dynamic)
 
 
-__all__ = ["ISO", "ISOParams", "interact", "propose"]
+__all__ = ["ISO", "ISOParams", "interact", "moves", "paper_levy_length", "propose"]
