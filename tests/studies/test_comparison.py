@@ -62,3 +62,23 @@ def test_compare_records_curves(tmp_path):
     for alg in ("iso", "gwo"):
         gens, values = read_rows(rrd, f"curves/paper case 1/{alg}", "Scalars:scalars")
         assert len(gens) == 4
+
+
+def test_all_expands_to_every_registered_algorithm():
+    from torchiso.algorithms.registry import ALGORITHMS
+    from torchiso.studies.comparison import expand_algorithms
+
+    assert expand_algorithms(["all"]) == list(ALGORITHMS)
+    both = expand_algorithms(["gwo", "all"])
+    assert both[0] == "gwo" and len(both) == len(ALGORITHMS)
+    with pytest.raises(ValueError, match="nope"):
+        expand_algorithms(["nope"])
+
+
+def test_compare_cli_all(tmp_path):
+    from torchiso.algorithms.registry import ALGORITHMS
+
+    out = tmp_path / "c.json"
+    assert main(["compare", "--case", "1", "--algorithms", "all", "--runs", "2", "--iters", "2",
+                 "--pop", "6", "--quiet", "--out", str(out)]) == 0
+    assert set(json.loads(out.read_text())["algorithms"]) == set(ALGORITHMS)

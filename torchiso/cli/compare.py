@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import argparse
 
-from ..algorithms.registry import get_algorithm
 from ..core.io import check_writable, write_json_atomic
-from ..studies.comparison import DEFAULT_ALGORITHMS, format_comparison, plot_comparison, run_comparison
+from ..studies.comparison import (
+    DEFAULT_ALGORITHMS,
+    expand_algorithms,
+    format_comparison,
+    plot_comparison,
+    run_comparison,
+)
 from .common import (
     DTYPES,
     add_common,
@@ -22,7 +27,8 @@ from .common import (
 def add_parser(sub) -> None:
     c = sub.add_parser("compare", help="comparison study of paper §3.3 (Figs. 14-15)")
     add_scenario_args(c, default_case=3)
-    c.add_argument("--algorithms", type=csv_list, default=list(DEFAULT_ALGORITHMS))
+    c.add_argument("--algorithms", type=csv_list, default=list(DEFAULT_ALGORITHMS),
+                   help="comma-separated names, or all (every registered algorithm); default the paper's")
     c.add_argument("--runs", type=positive_int, default=30)
     c.add_argument("--iters", type=positive_int, default=150)
     c.add_argument("--pop", type=positive_int, default=50)
@@ -35,7 +41,8 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     sc = load_scenario(args)
     for a in args.algorithms:
-        validated("--algorithms", a, get_algorithm)
+        validated("--algorithms", a, lambda name: expand_algorithms([name]))
+    args.algorithms = expand_algorithms(args.algorithms)
     for flag in ("out", "plot"):
         if getattr(args, flag):
             validated(f"--{flag}", getattr(args, flag), check_writable)

@@ -19,7 +19,7 @@ from typing import Any
 
 import torch
 
-from ..algorithms.registry import get_algorithm
+from ..algorithms.registry import ALGORITHMS, get_algorithm
 from ..monitors.progress import ProgressBar
 from ..uav.feasibility import check_plan
 from ..uav.planner import Planner
@@ -29,6 +29,17 @@ from .stats import mann_whitney_u
 
 DEFAULT_ALGORITHMS = ("iso", "so", "pso", "de", "gwo", "igwo", "cgwo")
 STUDY_PARAMS: dict[str, dict[str, Any]] = {"pso": {"w_max": 0.96, "w_min": 0.2}}
+
+
+def expand_algorithms(names: Sequence[str]) -> list[str]:
+    """The registered names of ``names``, with ``"all"`` standing for every registered algorithm (the
+    paper's, the variants, the anchors); one-line error for an unknown name."""
+    out: list[str] = []
+    for a in names:
+        for name in (ALGORITHMS if a == "all" else [get_algorithm(a).name]):
+            if name not in out:
+                out.append(name)
+    return out
 
 
 def run_comparison(
@@ -47,7 +58,8 @@ def run_comparison(
     recorder: Any = None,
     record_runs: bool = False,
 ) -> dict[str, Any]:
-    """Run the study; returns a JSON-ready dict (see the module docstring).
+    """Run the study; returns a JSON-ready dict (see the module docstring). ``algorithms`` may hold
+    ``"all"`` (:func:`expand_algorithms`).
 
     ``recorder`` (a :class:`~torchiso.monitors.rerun.RerunRecorder`) receives each algorithm's cost
     curve (the mean over runs; every run too with ``record_runs``) under ``/curves/compare``.
@@ -55,7 +67,7 @@ def run_comparison(
     for name, value in (("runs", runs), ("iters", iters), ("pop_size", pop_size)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    names = [get_algorithm(a).name for a in algorithms]
+    names = expand_algorithms(algorithms)
     per_alg = {**STUDY_PARAMS, **(params or {})}
     bar = ProgressBar("compare", total=len(names) * iters) if progress else None
     problem = PlanningProblem(scenario, device=device, dtype=dtype)
