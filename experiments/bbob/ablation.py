@@ -2,6 +2,8 @@
 a few functions, COCO's data read back with cocopp) and on the shifted Table 3 functions.
 
     python experiments/bbob/ablation.py            # writes data/ablation.json and prints the table
+    python experiments/bbob/ablation.py run "3 with a = 4"   # (re)runs some steps into it
+    python experiments/bbob/ablation.py table
 
 Every step is ``iso-ti`` with some of its changes undone; step 0 (all undone) is the paper's ISO
 draw for draw (tests/algorithms/test_iso_ti.py checks that).
@@ -34,6 +36,8 @@ STEPS = {
     "3 without relative lead": {"lead": "paper"},
     "3 with levy_scale 0.01": {"levy_scale": 0.01},
     "3 with levy_scale 0.5": {"levy_scale": 0.5},
+    "3 with a = 3": {"a": 3.0},
+    "3 with a = 4": {"a": 4.0},
 }
 FUNCTIONS = (1, 2, 3, 8, 10, 15, 21)
 TABLE3 = ("f1", "f2", "f3", "f4")
@@ -57,16 +61,20 @@ def bbob_step(params: dict, work: Path, budget_multiplier: float) -> dict:
     return res
 
 
-def main() -> None:
-    budget = float(sys.argv[1]) if len(sys.argv) > 1 else 1e4
+def main(names: list[str]) -> None:
+    budget = 1e4
     work = Path(tempfile.mkdtemp(prefix="isoti-"))
     out = {"settings": {"bbob": {"dim": 10, "instances": "1-5", "functions": FUNCTIONS,
                                  "budget_multiplier": budget, "pop_size": 50},
                         "table3": {"functions": TABLE3, "runs": 10, "dim": 30, "pop_size": 30,
                                    "iters": 500, "shifted_optimum": True}},
            "steps": {}}
+    path = HERE / "data" / "ablation.json"
+    if names and path.exists():
+        out["steps"] = json.loads(path.read_text())["steps"]
     try:
-        for name, params in STEPS.items():
+        for name in names or list(STEPS):
+            params = STEPS[name]
             t0 = time.perf_counter()
             bbob = bbob_step(params, work, budget)
             recs = run_study(["iso-ti"], TABLE3, runs=10, shifted_optimum=True, params={"iso-ti": params})
@@ -76,7 +84,8 @@ def main() -> None:
             print(name, json.dumps(out["steps"][name]), flush=True)
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    (HERE / "data" / "ablation.json").write_text(json.dumps(out, indent=1))
+    out["steps"] = {k: out["steps"][k] for k in STEPS if k in out["steps"]}
+    path.write_text(json.dumps(out, indent=1))
     print_table(out)
 
 
@@ -93,7 +102,7 @@ def print_table(out: dict) -> None:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) > 1 and sys.argv[1] == "table":
+    if sys.argv[1:2] == ["table"]:
         print_table(json.loads((HERE / "data" / "ablation.json").read_text()))
     else:
-        main()
+        main(sys.argv[2:] if sys.argv[1:2] == ["run"] else [])
