@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import argparse
 
-from ..algorithms.registry import get_algorithm
 from ..core.io import check_writable, write_json_atomic
 from ..studies.comparison import (
     DEFAULT_ALGORITHMS,
     check_state,
+    expand_algorithms,
     format_comparison,
     plot_comparison,
     run_comparison,
@@ -44,7 +44,8 @@ SETTINGS = ("case", "scenario", "waypoints", "algorithms", "runs", "iters", "pop
 def add_parser(sub) -> None:
     c = sub.add_parser("compare", help="comparison study of paper §3.3 (Figs. 14-15)")
     add_scenario_args(c, default_case=3)
-    c.add_argument("--algorithms", type=csv_list, default=list(DEFAULT_ALGORITHMS))
+    c.add_argument("--algorithms", type=csv_list, default=list(DEFAULT_ALGORITHMS),
+                   help="comma-separated names, or all (every registered algorithm); default the paper's")
     c.add_argument("--runs", type=positive_int, default=30)
     c.add_argument("--iters", type=positive_int, default=150)
     c.add_argument("--pop", type=positive_int, default=50)
@@ -59,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
     ck = resume_from(args, SETTINGS)
     sc = load_scenario(args, ck)
     for a in args.algorithms:
-        validated("--algorithms", a, get_algorithm)
+        validated("--algorithms", a, lambda name: expand_algorithms([name]))
+    args.algorithms = expand_algorithms(args.algorithms)
     for flag in ("out", "plot"):
         if getattr(args, flag):
             validated(f"--{flag}", getattr(args, flag), check_writable)

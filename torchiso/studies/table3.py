@@ -19,7 +19,7 @@ finished ones; the ranks of a function whose algorithms did not all finish are `
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import torch
@@ -42,6 +42,7 @@ def run_study(
     seed: int = 0,
     device: torch.device | str | None = None,
     dtype: torch.dtype | None = None,
+    params: Mapping[str, Mapping[str, Any]] | None = None,
     progress: bool = False,
     recorder: Any = None,
     record_runs: bool = False,
@@ -52,10 +53,11 @@ def run_study(
 ) -> list[dict[str, Any]]:
     """Run the protocol; one record per (function, algorithm), ranks by mean within a function.
 
-    ``recorder`` (a :class:`~torchiso.monitors.rerun.RerunRecorder`) receives the convergence curves of
-    each function (log10 of the best-so-far; every run too with ``record_runs``; the mean only for
-    the records a resumed study had finished). ``callback(optimizer)`` runs after every
-    generation. ``state``, ``save``, ``save_every``: see the module docstring.
+    ``params`` maps an algorithm to hyper-parameters other than its defaults. ``recorder`` (a
+    :class:`~torchiso.monitors.rerun.RerunRecorder`) receives the convergence curves of each function
+    (log10 of the best-so-far; every run too with ``record_runs``; the mean only for the records a
+    resumed study had finished). ``callback(optimizer)`` runs after every generation. ``state``,
+    ``save``, ``save_every``: see the module docstring.
     """
     for name, value in (("runs", runs), ("pop_size", pop_size), ("iters", iters), ("dim", dim)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -97,7 +99,8 @@ def run_study(
                 try:
                     res = minimize(objective, fn.low, fn.high, alg, pop_size, iters, dim=dim,
                                    batch_shape=(runs,), seed=seed, device=device, dtype=dtype,
-                                   monitors=() if bar is None else (bar,), callback=callback)
+                                   monitors=() if bar is None else (bar,), callback=callback,
+                                   **(params or {}).get(alg, {}))
                 except KeyboardInterrupt:
                     records.extend(group)
                     saved()
