@@ -11,6 +11,10 @@ import torch
 
 from ..monitors.rerun import RerunRecorder
 from ..uav import Scenario
+from ..workflows.distributed import DEFAULT_TIMEOUT
+
+# the arguments that name files a command writes: under torchrun only rank 0 writes them
+OUTPUT_ARGS = ("out", "rrd", "plot")
 
 DTYPES = {"float32": torch.float32, "float64": torch.float64}
 
@@ -41,6 +45,16 @@ def positive_int(value: str) -> int:
     return n
 
 
+def positive_float(value: str) -> float:
+    try:
+        x = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {value!r}") from None
+    if not x > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {value}")
+    return x
+
+
 def device_arg(value: str) -> torch.device:
     try:
         dev = torch.device(value)
@@ -60,6 +74,9 @@ def add_common(p: argparse.ArgumentParser) -> None:
     if p.prog.split()[-1] in ("plan", "compare"):
         p.add_argument("--compile", action="store_true",
                        help="run the fitness through torch.compile (eager fallback with a warning)")
+        p.add_argument("--dist-timeout", type=positive_float, default=DEFAULT_TIMEOUT,
+                       help="under torchrun: seconds after which a rank that does not answer stops "
+                            f"every rank (default {DEFAULT_TIMEOUT:g})")
 
 
 def add_scenario_args(p: argparse.ArgumentParser, default_case: int | None = None) -> None:
@@ -80,6 +97,14 @@ def load_scenario(args: argparse.Namespace):
         sc = validated("--waypoints", args.waypoints,
                         lambda n: dataclasses.replace(sc, n_waypoints=n))
     return sc
+
+
+def quiet_rank(args: argparse.Namespace) -> None:
+    """Under torchrun, on every rank but 0: no progress bar and no output files."""
+    args.quiet = True
+    for name in OUTPUT_ARGS:
+        if hasattr(args, name):
+            setattr(args, name, None)
 
 
 def recorder(args: argparse.Namespace, name: str):

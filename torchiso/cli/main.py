@@ -8,12 +8,15 @@ work starts.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 from collections.abc import Sequence
 
 from .._version import __version__
+from ..workflows import distributed
 from . import bench, compare, plan
-from .common import Parser, UsageError
+from .common import Parser, UsageError, quiet_rank
 
 COMMANDS = {"bench": bench, "plan": plan, "compare": compare}
 
@@ -30,13 +33,29 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
-        return COMMANDS[args.command].run(args)
+        if not hasattr(args, "dist_timeout"):
+            return COMMANDS[args.command].run(args)
+        return _run_sharded(args)
+    except distributed.DistributedError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     except UsageError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+
+
+def _run_sharded(args: argparse.Namespace) -> int:
+    """Run a command that shards its evaluation when torchrun started several ranks
+    (:mod:`torchiso.workflows.distributed`); rank 0 alone prints results and writes files."""
+    with distributed.session(args.device, args.dist_timeout) as args.device:
+        if distributed.is_main():
+            return COMMANDS[args.command].run(args)
+        quiet_rank(args)
+        with open(os.devnull, "w") as null, contextlib.redirect_stdout(null):
+            return COMMANDS[args.command].run(args)
 
 
 if __name__ == "__main__":

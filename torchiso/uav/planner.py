@@ -38,6 +38,7 @@ from ..core.hooks import Observable
 from ..core.optimizer import Optimizer
 from ..core.rows import gather_rows
 from ..monitors.progress import ProgressBar
+from ..workflows.distributed import evaluate
 from .cost import CostBreakdown
 from .problem import PlanningProblem
 from .scenario import Scenario
@@ -208,8 +209,10 @@ class Planner(Observable):
         """Co-evolution fitness of candidates ``x (*runs, U, M, D)`` and a fresh score of the
         stored bests (``None`` before the first generation).
 
-        Candidates are evaluated in chunks of ``chunk_size`` along ``M``; every individual's
-        value is independent of the others, so chunking changes no result.
+        Candidates are evaluated in chunks of ``chunk_size`` along ``M``, and across the ranks of
+        a process group joined by :func:`torchiso.workflows.distributed.init` (each rank its slice
+        of ``M``); every individual's value is independent of the others, so neither changes a
+        result. The stored bests' fresh score (``U`` paths) is computed on every rank.
         """
         if self.optimizer.generation == 0:
             own = self._chunked(self.problem.single_costs, x)
@@ -221,6 +224,9 @@ class Planner(Observable):
         return f, fresh
 
     def _chunked(self, fn: Callable[[Tensor], Tensor], x: Tensor) -> Tensor:
+        return evaluate(lambda share: self._in_chunks(fn, share), x)
+
+    def _in_chunks(self, fn: Callable[[Tensor], Tensor], x: Tensor) -> Tensor:
         m = x.shape[-2]
         if self.chunk_size >= m:
             return fn(x)

@@ -15,6 +15,7 @@ from ..core.box import Bound
 from ..core.hooks import Monitor
 from ..core.optimizer import GenerationHook, Optimizer
 from ..monitors.progress import ProgressBar
+from .distributed import evaluate
 
 Objective = Callable[[torch.Tensor], torch.Tensor]
 
@@ -63,6 +64,9 @@ def minimize(
     (:class:`~torchiso.core.hooks.Monitor`: a Rerun recorder, a progress bar); ``progress`` shows a
     tqdm bar on stderr. ``x0 (K, D)`` or ``(*batch, K, D)`` seeds the initial population (a run is
     then never worse than its seeds). Extra keyword arguments are the algorithm's parameters.
+
+    After :func:`torchiso.workflows.distributed.init` in a group of several ranks (torchrun), each
+    rank evaluates its share of the candidates and the run is the single-process one on every rank.
     """
     cls = get_algorithm(algorithm)
     if generator is not None:
@@ -81,7 +85,7 @@ def minimize(
     try:
         while opt.generation < iters:
             x = opt.ask()
-            opt.tell(_call(objective, x))
+            opt.tell(evaluate(lambda c: _call(objective, c), x))
     finally:
         if bar is not None:
             bar.close()

@@ -1,0 +1,201 @@
+"""One run across processes: the population's evaluation sharded over the ranks of a
+``torch.distributed`` process group.
+
+Every rank holds the whole population and runs the same optimizer from the same seed; only the
+evaluation is split. Rank ``r`` of ``P`` evaluates ``torch.tensor_split(x, P, dim=-2)[r]`` (the
+same split on every rank), the values are gathered (padded to equal size), and every rank gets the
+whole fitness ``(*batch, M)``. Since each candidate's value depends on that candidate alone, the
+gathered fitness is the one a single process computes, so every rank makes the same update and the
+run is bit for bit the single-process run on the CPU. The gather is the only exchange; it carries
+one more number per rank, whether its objective raised, so that the other ranks stop at once with a
+message that names it instead of waiting for a timeout.
+
+Launch with torchrun (``torchrun --nproc_per_node P -m torchiso plan ...``; more machines: the same
+command on each with ``--nnodes``, ``--node-rank`` / ``--rdzv-endpoint``). :func:`init` joins the
+group torchrun describes in the environment: gloo on the CPU, NCCL on CUDA with one GPU per rank
+(``LOCAL_RANK``). From then on :func:`~torchiso.workflows.minimize.minimize` and the planner shard
+their evaluation; :func:`is_main` tells who prints and writes files (rank 0). Calling :func:`init`
+is the opt-in: a process group that other code joined does not shard torchiso's runs until
+:func:`init` is called (its ranks might be running different seeds, whose gathered values would mix
+populations).
+
+A rank that dies, or that no longer answers, makes every other rank's next exchange fail with a
+:class:`DistributedError` within the timeout given to :func:`init` (the collective timeout).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime
+import os
+from collections.abc import Callable, Iterator
+
+import torch
+import torch.distributed as dist
+from torch import Tensor
+
+DEFAULT_TIMEOUT = 60.0
+
+Evaluator = Callable[[Tensor], Tensor]
+
+_timeout = DEFAULT_TIMEOUT
+_enabled = False  # set by init(): the opt-in
+_joined = False  # whether init() joined the group (shutdown() then leaves it)
+
+
+class DistributedError(RuntimeError):
+    """A rank failed or stopped answering; the message is one line naming this rank and why."""
+
+
+def launched() -> bool:
+    """Whether this process was started by torchrun (or alike) as one of several ranks."""
+    return int(os.environ.get("WORLD_SIZE", "1")) > 1
+
+
+def active() -> bool:
+    """Whether torchiso's runs are sharded: :func:`init` was called and the group it found or
+    joined has more than one rank."""
+    return _enabled and dist.is_available() and dist.is_initialized() and dist.get_world_size() > 1
+
+
+def rank() -> int:
+    """This process's rank (0 when not distributed)."""
+    return dist.get_rank() if active() else 0
+
+
+def world_size() -> int:
+    """The number of ranks (1 when not distributed)."""
+    return dist.get_world_size() if active() else 1
+
+
+def is_main() -> bool:
+    """Whether this process prints and writes files: rank 0, or the only process."""
+    return rank() == 0
+
+
+def init(device: torch.device | str = "cpu", timeout: float = DEFAULT_TIMEOUT) -> torch.device:
+    """Join the process group described by torchrun's environment variables (``RANK``,
+    ``WORLD_SIZE``, ``LOCAL_RANK``, ``MASTER_ADDR``, ``MASTER_PORT``); returns the device this rank
+    computes on (``cuda:LOCAL_RANK`` for a CUDA device given without an index).
+
+    A group already initialized is used as it is (its own timeout holds); without one and without
+    torchrun's variables, nothing is joined and runs stay in this process. ``timeout`` (seconds)
+    bounds the rendezvous and every exchange.
+    """
+    global _timeout, _enabled, _joined
+    device = torch.device(device)
+    if isinstance(timeout, bool) or not isinstance(timeout, int | float) or not timeout > 0:
+        raise ValueError(f"the distributed timeout must be a positive number of seconds, got {timeout!r}")
+    if not (dist.is_available() and (dist.is_initialized() or launched())):
+        return device
+    if device.type == "cuda" and device.index is None:
+        device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
+    if device.type == "cuda":
+        torch.cuda.set_device(device)
+    if not dist.is_initialized():
+        backend = "nccl" if device.type == "cuda" else "gloo"
+        try:
+            dist.init_process_group(backend, timeout=datetime.timedelta(seconds=timeout),
+                                    device_id=device if device.type == "cuda" else None)
+        except (RuntimeError, ValueError) as exc:
+            raise DistributedError(f"rank {os.environ.get('RANK', '?')}: could not join the process "
+                                   f"group within {timeout:g} s: {_first_line(exc)}") from None
+        _timeout, _joined = float(timeout), True
+    _enabled = True
+    return device
+
+
+def shutdown() -> None:
+    """Stop sharding; leave the process group if :func:`init` joined it."""
+    global _enabled, _joined
+    _enabled = False
+    if _joined and dist.is_initialized():
+        _joined = False
+        with contextlib.suppress(Exception):  # a dead peer must not turn the exit into an error
+            dist.destroy_process_group()
+
+
+@contextlib.contextmanager
+def session(device: torch.device | str = "cpu", timeout: float = DEFAULT_TIMEOUT) -> Iterator[torch.device]:
+    """:func:`init` on entry, :func:`shutdown` on exit; yields this rank's device."""
+    try:
+        yield init(device, timeout)
+    finally:
+        shutdown()
+
+
+def shard_sizes(m: int, parts: int) -> list[int]:
+    """Lengths of ``torch.tensor_split`` of ``m`` items into ``parts``: the first ``m % parts``
+    one longer."""
+    return [m // parts + (1 if r < m % parts else 0) for r in range(parts)]
+
+
+def evaluate(fn: Evaluator, x: Tensor) -> Tensor:
+    """``fn(x)`` for candidates ``x (*batch, M, D)``, each rank computing its slice along ``M``.
+
+    ``fn`` maps ``(*batch, m, D)`` to ``(*batch, m)`` and must give each candidate a value that
+    depends on that candidate alone. The gathered fitness is in ``x``'s dtype and on its device
+    (what :meth:`~torchiso.core.optimizer.Optimizer.tell` converts it to anyway). Without an active
+    process group this is ``fn(x)``.
+    """
+    if not active():
+        return fn(x)
+    parts, me = world_size(), rank()
+    batch, m = tuple(x.shape[:-2]), x.shape[-2]
+    sizes = shard_sizes(m, parts)
+    width = sizes[0]
+    error: BaseException | None = None
+    local = x.new_zeros((*batch, width))
+    try:
+        mine = torch.tensor_split(x, parts, dim=-2)[me]
+        if sizes[me]:
+            f = fn(mine)
+            if not isinstance(f, Tensor) or tuple(f.shape) != (*batch, sizes[me]):
+                got = tuple(f.shape) if isinstance(f, Tensor) else type(f).__name__
+                raise ValueError(f"objective must return shape {(*batch, sizes[me])} (*batch, N) "
+                                 f"for input {tuple(mine.shape)}, got {got}")
+            local[..., : sizes[me]] = f
+    except Exception as exc:  # still take part in the exchange, so the others learn of it
+        error = exc
+    flag = x.new_full((1,), 0.0 if error is None else 1.0)
+    rows = _all_gather(torch.cat([local.reshape(-1), flag]))
+    if error is not None:
+        raise error
+    failed = [r for r in range(parts) if rows[r, -1].item() != 0]
+    if failed:
+        names = ", ".join(map(str, failed))
+        raise DistributedError(f"rank {me} of {parts}: rank {names} failed evaluating its share of the "
+                               f"candidates (its own message says why)")
+    pieces = [rows[r, :-1].reshape(*batch, width)[..., : sizes[r]] for r in range(parts)]
+    return torch.cat(pieces, dim=-1)
+
+
+def sharded(fn: Evaluator) -> Evaluator:
+    """``fn`` evaluated across the ranks (see :func:`evaluate`)."""
+    return lambda x: evaluate(fn, x)
+
+
+def _all_gather(t: Tensor) -> Tensor:
+    """``(P, *t.shape)``: every rank's ``t``; a lost rank raises :class:`DistributedError`."""
+    parts = world_size()
+    try:
+        if dist.get_backend() == "nccl":
+            out = t.new_empty((parts, *t.shape))
+            dist.all_gather_into_tensor(out, t)
+            return out
+        rows = [torch.empty_like(t) for _ in range(parts)]
+        dist.all_gather(rows, t)
+        return torch.stack(rows)
+    except (RuntimeError, ValueError) as exc:  # gloo/NCCL errors (DistBackendError is one)
+        raise DistributedError(
+            f"rank {rank()} of {parts}: the fitness exchange failed (a rank died or did not answer "
+            f"within {_timeout:g} s): {_first_line(exc)}") from None
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+__all__ = ["DEFAULT_TIMEOUT", "DistributedError", "active", "evaluate", "init", "is_main", "launched",
+           "rank", "session", "shard_sizes", "shutdown", "sharded", "world_size"]
