@@ -10,10 +10,16 @@ import torch
 import torchiso
 from torchiso import CGWO, DE, IGWO
 from torchiso.algorithms.operators import distinct_partners, population_leaders
+from torchiso.algorithms.wolves import igwo
 from torchiso.algorithms.wolves.cgwo import lead_coefficient
 from torchiso.algorithms.wolves.chaos import MAPS, get_map, orbit
 from torchiso.algorithms.wolves.gwo import hunt
-from torchiso.algorithms.wolves.igwo import dimension_learning, neighbourhood, random_neighbours
+from torchiso.algorithms.wolves.igwo import (
+    dimension_learning,
+    neighbour_picks,
+    neighbourhood,
+    random_neighbours,
+)
 from torchiso.problems.benchmarks import sphere
 
 NEW = ["de", "igwo", "cgwo"]
@@ -238,6 +244,14 @@ def test_random_neighbours_picks_only_neighbours_uniformly():
     # the edge u -> 1 stays on the last neighbour
     edge = random_neighbours(mask, torch.full((3, 1), 1.0 - 1e-17, dtype=torch.float64))
     assert edge.flatten().tolist() == [3, 1, 3]
+
+
+def test_igwo_neighbour_picks_in_blocks_of_rows_equal_the_whole_mask(monkeypatch):
+    g = torch.Generator().manual_seed(3)
+    x, x_gwo, u = (torch.rand((2, 37, 4), generator=g) for _ in range(3))
+    whole = random_neighbours(neighbourhood(x, x_gwo), u)
+    monkeypatch.setattr(igwo, "BLOCK_BYTES", 5 * igwo.PAIR_BYTES * 37 * 2)  # blocks of 5 rows
+    assert torch.equal(neighbour_picks(x, x_gwo, u), whole)
 
 
 def test_igwo_dlh_with_isolated_wolves():

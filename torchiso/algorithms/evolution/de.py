@@ -72,16 +72,18 @@ def propose(state: DEState, params: DEParams, ctx: Context) -> tuple[torch.Tenso
     x = state.x
     batch, n, d = tuple(x.shape[:-2]), x.shape[-2], x.shape[-1]
     r = distinct_partners(batch, n, 3, ctx.generator, x.device)  # (*batch, N, 3)
-    x1, x2, x3 = (gather_rows(x, r[..., k]) for k in range(3))
     scale = ctx.rand(*batch, n, d if p.scale_per == "coordinate" else 1)
     scale = p.f_min + (p.f_max - p.f_min) * scale
-    mutant = x1 + scale * (x2 - x3)
+    # x1 + F (x2 - x3) in place on the gathered rows, each freed once spent (sums and products
+    # commute exactly): one population-sized temporary at a time beside the difference
+    mutant = gather_rows(x, r[..., 1]).sub_(gather_rows(x, r[..., 2])).mul_(scale)
+    mutant.add_(gather_rows(x, r[..., 0]))
     cross = ctx.rand(*batch, n, d) < p.cr
     d_rand = torch.randint(0, d, (*batch, n, 1), generator=ctx.generator, device=x.device)
     cross = cross | (torch.arange(d, device=x.device) == d_rand)
     mutated = ctx.rand(*batch, n) < p.mutation_rate
     cross = cross & mutated.unsqueeze(-1)
-    trial = ctx.box.clip_(torch.where(cross, mutant, x))
+    trial = ctx.box.clip_(torch.where(cross, mutant, x, out=mutant))
     return trial, state.replace(mutated=mutated)
 
 

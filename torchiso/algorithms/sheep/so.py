@@ -60,19 +60,25 @@ def propose(state: SOState, params: SOParams, ctx: Context) -> tuple[torch.Tenso
         return ctx.box.clip_(x + r * (ctx.best_x.unsqueeze(-2) - x)), state
     n = x.shape[-2]  # the interaction, eqs. 14-15
     j = random_partners(tuple(x.shape[:-2]), n, ctx.generator, x.device)
-    xj = gather_rows(x, j)
     i_fitter = (state.f <= torch.gather(state.f, -1, j)).unsqueeze(-1)
+    xj = gather_rows(x, j)
     fit, unfit = torch.where(i_fitter, x, xj), torch.where(i_fitter, xj, x)
+    del xj
     r = ctx.rand(2, *x.shape)
     gap = fit - unfit
-    fit_new, unfit_new = fit + r[0] * gap, unfit + r[1] * gap
+    # proposal order follows the loop: pair i's two moves, then pair i+1's. The moves are written
+    # straight into their interleaved rows, r * gap + fit being fit + r * gap exactly (addition
+    # commutes): no stacked copy, and each temporary freed as soon as it is spent
+    proposals = x.new_empty((*x.shape[:-1], 2, x.shape[-1]))
+    torch.mul(r[0], gap, out=proposals[..., 0, :]).add_(fit)
+    del fit
+    torch.mul(r[1], gap, out=proposals[..., 1, :]).add_(unfit)
+    del r, gap, unfit
     i = torch.arange(n, device=x.device).expand_as(j)
     fit_idx = torch.where(i_fitter.squeeze(-1), i, j)
     unfit_idx = torch.where(i_fitter.squeeze(-1), j, i)
-    # proposal order follows the loop: pair i's two moves, then pair i+1's
     targets = torch.stack([fit_idx, unfit_idx], dim=-1).flatten(-2)
-    proposals = torch.stack([fit_new, unfit_new], dim=-2).flatten(-3, -2)
-    return ctx.box.clip_(resolve_last_writer(x, targets, proposals)), state
+    return ctx.box.clip_(resolve_last_writer(x, targets, proposals.flatten(-3, -2))), state
 
 
 def accept(state: SOState, params: SOParams, ctx: Context, x: torch.Tensor, f: torch.Tensor) -> SOState:

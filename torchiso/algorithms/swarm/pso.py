@@ -55,10 +55,14 @@ def propose(state: SwarmState, params: PSOParams, ctx: Context) -> tuple[torch.T
     x = state.x
     r = ctx.rand(2, *x.shape)
     gbest = ctx.best_x.unsqueeze(-2)
-    v = (inertia(params, ctx) * state.v + p.c1 * r[0] * (state.pbest - x)
-         + p.c2 * r[1] * (gbest - x))
+    # w v + c1 r1 (pbest - x) + c2 r2 (gbest - x), term by term in that order, in place on the fresh
+    # tensors (the products commute exactly): two population-sized temporaries fewer at the peak
+    v = state.v * inertia(params, ctx)
+    v += r[0].mul_(p.c1).mul_(state.pbest - x)
+    v += r[1].mul_(p.c2).mul_(gbest - x)
+    del r
     vmax = (p.vmax_frac * ctx.box.width).unsqueeze(-2)
-    v = torch.clamp(v, -vmax, vmax)
+    v.clamp_(-vmax, vmax)
     return ctx.box.clip_(x + v), state.replace(v=v)
 
 

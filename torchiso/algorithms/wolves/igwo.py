@@ -26,10 +26,15 @@ and a comparison at equal ``iters`` gives IGWO twice the budget of GWO, as the p
 
 Both candidates are clamped to the box (the shared repair rule); the reference code instead puts a
 violating coordinate midway between the old position and the bound.
+
+The neighbourhoods are ``N x N`` per batch entry: their time is quadratic in ``N`` whatever is
+done, but their memory is bounded, since they are built and used one block of rows at a time
+(:data:`BLOCK_BYTES`), each row's picks depending on that row alone.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -37,6 +42,12 @@ import torch
 from ...core.contract import Context
 from ..operators import decreasing_to_zero
 from .gwo import GWO, GWOParams, PackState, hunt, update_leaders
+
+#: Memory of one block of neighbourhood rows, so that a generation's peak does not grow as N^2.
+BLOCK_BYTES = 64 * 2**20
+#: Bytes per pair (i, j) of a block at its peak: the distance (float64 at most) then the mask, its
+#: int64 copy and its running count.
+PAIR_BYTES = 8 + 1 + 8 + 8
 
 
 @dataclass(frozen=True)
@@ -61,18 +72,29 @@ def random_neighbours(mask: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
     return torch.searchsorted(running, u + 1)
 
 
-def neighbourhood(x: torch.Tensor, x_gwo: torch.Tensor) -> torch.Tensor:
-    """``N_i`` as a mask ``(*batch, N, N)``: ``[i, j]`` iff ``||X_i - X_j|| <= ||X_i - X_GWO,i||``."""
-    radius = torch.linalg.vector_norm(x - x_gwo, dim=-1)  # (*batch, N), eq. 10
-    dist = torch.cdist(x, x, compute_mode="donot_use_mm_for_euclid_dist")
+def neighbourhood(x: torch.Tensor, x_gwo: torch.Tensor, rows: slice = slice(None)) -> torch.Tensor:
+    """``N_i`` as a mask ``(*batch, N, N)``: ``[i, j]`` iff ``||X_i - X_j|| <= ||X_i - X_GWO,i||``;
+    only the rows ``i`` in ``rows`` (all by default)."""
+    radius = torch.linalg.vector_norm(x[..., rows, :] - x_gwo[..., rows, :], dim=-1)  # eq. 10
+    # computed directly, not through a matrix product, so a row's distances are the same in any block
+    dist = torch.cdist(x[..., rows, :], x, compute_mode="donot_use_mm_for_euclid_dist")
     return dist <= radius.unsqueeze(-1)  # eq. 11
+
+
+def neighbour_picks(x: torch.Tensor, x_gwo: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """:func:`random_neighbours` of :func:`neighbourhood`, ``(*batch, N, K)``, one block of rows of
+    at most :data:`BLOCK_BYTES` at a time."""
+    n = x.shape[-2]
+    rows = max(1, BLOCK_BYTES // (PAIR_BYTES * n * max(1, math.prod(x.shape[:-2]))))
+    return torch.cat([random_neighbours(neighbourhood(x, x_gwo, slice(i, i + rows)), u[..., i : i + rows, :])
+                      for i in range(0, n, rows)], dim=-2)
 
 
 def dimension_learning(x: torch.Tensor, x_gwo: torch.Tensor, ctx: Context) -> torch.Tensor:
     """``X_DLH (*batch, N, D)`` from the population and its GWO candidates, eq. 12."""
     n, d = x.shape[-2], x.shape[-1]
     batch = tuple(x.shape[:-2])
-    neighbour = random_neighbours(neighbourhood(x, x_gwo), ctx.rand(*batch, n, d))
+    neighbour = neighbour_picks(x, x_gwo, ctx.rand(*batch, n, d))
     x_n = torch.gather(x, -2, neighbour)  # x_n[..., i, d] = x[..., neighbour[i, d], d]
     perm = torch.argsort(ctx.rand(*batch, n), dim=-1)
     x_r = torch.gather(x, -2, perm.unsqueeze(-1).expand(*perm.shape, d))
@@ -108,4 +130,5 @@ class IGWO(GWO):
     accept = staticmethod(accept)
 
 
-__all__ = ["IGWO", "IGWOParams", "dimension_learning", "neighbourhood", "random_neighbours"]
+__all__ = ["IGWO", "IGWOParams", "dimension_learning", "neighbour_picks", "neighbourhood",
+           "random_neighbours"]
