@@ -99,3 +99,25 @@ def test_without_a_group_evaluate_is_the_function():
     assert torch.equal(distributed.evaluate(lambda c: c.sum(-1), x), x.sum(-1))
     with pytest.raises(ValueError, match="timeout"):
         distributed.init("cpu", 0)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_kernels_give_each_candidate_the_same_value_in_any_shard(dtype):
+    """What sharding relies on, kernel by kernel: the planner's fitness and single-path costs and
+    the Table 1 functions, on shards of odd sizes, equal the whole evaluation bit for bit."""
+    from torchiso.problems.benchmarks import griewank, rastrigin, schwefel_2_22, sphere
+    from torchiso.uav import Scenario
+    from torchiso.uav.problem import PlanningProblem
+
+    problem = PlanningProblem(Scenario.paper_case(3), dtype=dtype)
+    lo, hi = problem.bounds()
+    g = torch.Generator().manual_seed(0)
+    x = lo.unsqueeze(-2) + (hi - lo).unsqueeze(-2) * torch.rand((2, 6, 1001, lo.shape[-1]), generator=g,
+                                                                 dtype=dtype)
+    reps = x[..., 0, :]
+    kernels = [lambda c: problem.fleet_fitness(c, reps), problem.single_costs,
+               sphere, schwefel_2_22, rastrigin, griewank]
+    for fn in kernels:
+        whole = fn(x)
+        for parts in (2, 3, 7):
+            assert torch.equal(torch.cat([fn(c) for c in x.tensor_split(parts, dim=-2)], dim=-1), whole)
