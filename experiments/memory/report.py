@@ -14,7 +14,8 @@ def main() -> None:
     for line in (HERE / "results.jsonl").read_text().splitlines():
         r = json.loads(line)
         rows[(r["what"], r["algorithm"], r["n_per_uav"], r["code"])] = r
-    print("| what | algorithm | N per UAV | code | resident B/individual | peak B/individual | peak MiB | load |")
+    print("| what | algorithm | N per UAV | code | resident B/individual | peak B/individual | peak MiB "
+          "| load |")
     print("|---|---|---:|---|---:|---:|---:|---:|")
     for (what, alg, n, code), r in sorted(rows.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2],
                                                                          kv[0][3] != "after")):

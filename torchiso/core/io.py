@@ -5,13 +5,18 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 
-def check_writable(path: str | os.PathLike, what: str = "output file") -> Path:
+def check_writable(path: str | os.PathLike, what: str = "output file", *,
+                   probe: str | os.PathLike | None = None) -> Path:
     """Fail before any work if ``path`` cannot be written; one line naming the path
-    (``ValueError``, or an ``OSError`` subclass for a missing directory or permissions)."""
+    (``ValueError``, or an ``OSError`` subclass for a missing directory or permissions).
+
+    ``probe``: a file to create now (empty) as a real test of the directory, which catches what
+    permission bits do not tell (a read-only mount, a quota): the recorder's ``.partial`` stream."""
     p = Path(path)
     if p.is_dir():
         raise ValueError(f"{what} {str(p)!r}: it is a directory")
@@ -22,11 +27,19 @@ def check_writable(path: str | os.PathLike, what: str = "output file") -> Path:
         raise ValueError(f"{what} {str(p)!r}: {str(parent)!r} is not a directory")
     if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
         raise PermissionError(f"{what} {str(p)!r} is not writable")
+    if probe is not None:
+        try:
+            with open(probe, "wb"):
+                pass
+        except OSError as e:
+            raise OSError(e.errno, f"{what} {str(p)!r}: {e.strerror}") from None
     return p
 
 
-def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
-    """Write ``data`` as JSON to a temporary file beside ``path``, then rename it into place."""
+def write_atomic(path: str | os.PathLike, write: Callable[[BinaryIO], None]) -> None:
+    """Write a file through ``write(fh)`` into a temporary file beside ``path``, flushed to disk,
+    then renamed into place: ``path`` holds the old file or the whole new one, never a part,
+    whatever stops the process (an exception, a signal, ``kill -9``, a power cut)."""
     p = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
     try:
@@ -34,9 +47,8 @@ def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh, indent=1, allow_nan=True)
-            fh.write("\n")
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, p)
@@ -44,3 +56,26 @@ def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    _fsync_directory(p.parent if str(p.parent) else Path("."))
+
+
+def _fsync_directory(directory: Path) -> None:
+    """Make a rename durable (POSIX); a no-op where directories cannot be opened."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
+    """Write ``data`` as JSON atomically (:func:`write_atomic`)."""
+    def write(fh: BinaryIO) -> None:
+        fh.write(json.dumps(data, indent=1, allow_nan=True).encode("utf-8") + b"\n")
+
+    write_atomic(path, write)

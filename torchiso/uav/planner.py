@@ -17,6 +17,13 @@ planner's concern; the optimizer only offers the re-scoring.
 
 ``compile=True`` runs the fitness through ``torch.compile`` (see :mod:`torchiso.core.compile`).
 
+Resuming. :meth:`Planner.state_dict` is the optimizer's ``state_dict`` (population, best so far,
+which are the representatives, history, generator) beside the planner's own state: its fleet and
+per-UAV histories, the fleet cost of the representatives after the last generation, the wall time
+spent, and what it was built for (scenario, algorithm, population, runs, dtype, device), which
+:meth:`Planner.load_state_dict` checks. A planner built the same way and loaded with it continues
+bit for bit as the saved one would have (on the same device).
+
 Any registered optimizer is the engine (``algorithm=``, ISO by default). Independent runs are one
 more leading batch dimension (``runs=``).
 """
@@ -39,6 +46,7 @@ from ..core.optimizer import Optimizer
 from ..core.rows import gather_rows
 from ..monitors.progress import ProgressBar
 from ..workflows.distributed import evaluate
+from ..workflows.polish import PolishResult, polish
 from .cost import CostBreakdown
 from .problem import PlanningProblem
 from .scenario import Scenario
@@ -55,7 +63,8 @@ class PlanResult:
     ``history (generations, *runs)`` fleet total of the representatives after each generation,
     ``uav_history (generations, *runs, U)`` each UAV's own (single-path) cost,
     ``evaluations`` path evaluations per sub-population and run, ``seconds`` wall time,
-    ``interrupted`` whether the run was stopped early (Ctrl-C), ``problem`` what evaluated it.
+    ``interrupted`` whether the run was stopped early (Ctrl-C), ``problem`` what evaluated it,
+    ``polished`` what the gradient polish of the final plan did (``None`` without ``polish=``).
     """
 
     scenario: Scenario
@@ -71,6 +80,7 @@ class PlanResult:
     interrupted: bool = False
     optimizer: Optimizer | None = field(default=None, repr=False)
     problem: PlanningProblem | None = field(default=None, repr=False)
+    polished: PolishResult | None = field(default=None, repr=False)
 
 
 class Planner(Observable):
@@ -85,8 +95,12 @@ class Planner(Observable):
         chunk_size, max_memory: candidates per evaluation chunk, or the memory budget (bytes)
             that sets it (default a quarter of the device's free memory).
         compile: run the fitness through ``torch.compile``.
-        x0: decision vectors ``(U, D)`` (one fleet plan) or ``(K, U, D)`` seeded into every run's
-            initial population (a warm start: the previous plan, the straight lines).
+        x0: a warm start seeded into every run's initial population: decision vectors ``(U, D)``
+            (one fleet plan) or ``(K, U, D)``; or ``"straight"``, the straight lines at the safe
+            altitudes (:meth:`~torchiso.uav.encoding.PlaneEncoding.straight_lines`).
+        init_paths: a warm start given as paths ``(U, P, 3)`` or ``(K, U, P, 3)`` metres (the last
+            plan, also of a changed scenario), encoded by the encoding's ``encode``.
+        polish: gradient steps on the final plan (:meth:`polish`; 0: none).
         **params: the algorithm's hyper-parameters.
 
     ``step()`` runs one generation; hooks and monitors (:meth:`register_generation_hook`,
@@ -108,9 +122,13 @@ class Planner(Observable):
         chunk_size: int | None = None,
         max_memory: int | None = None,
         compile: bool = False,
-        x0: Tensor | None = None,
+        x0: Tensor | str | None = None,
+        init_paths: Tensor | None = None,
+        polish: int = 0,
         **params: Any,
     ) -> None:
+        if isinstance(polish, bool) or not isinstance(polish, int) or polish < 0:
+            raise ValueError(f"polish must be a number of steps >= 0, got {polish!r}")
         if runs is not None and (isinstance(runs, bool) or not isinstance(runs, int) or runs < 1):
             raise ValueError(f"runs must be a positive integer, got {runs!r}")
         if isinstance(problem, PlanningProblem):
@@ -128,7 +146,7 @@ class Planner(Observable):
         runs_shape = () if runs is None else (runs,)
         self.optimizer = get_algorithm(algorithm)(
             lower, upper, pop_size, iters=iters, batch_shape=(*runs_shape, problem.n_uavs),
-            seed=seed, generator=generator if seed is None else None, x0=self._seeds(x0),
+            seed=seed, generator=generator if seed is None else None, x0=self._seeds(x0, init_paths),
             **params)
         self.algorithm = self.optimizer.name
         self.chunk_size = resolve_chunk_size(
@@ -136,18 +154,32 @@ class Planner(Observable):
             points=self.scenario.n_points, device=self.optimizer.device, dtype=problem.dtype)
         self.seed = seed
         self.iters = iters
+        self.polish_steps = polish
+        self._polished: PolishResult | None = None
         self._fleet_fitness = maybe_compile(problem.fleet_fitness, compile)
         self._history: list[Tensor] = []
         self._uav_history: list[Tensor] = []
         self._last: CostBreakdown | None = None
+        self.seconds = 0.0  # wall time spent in step(), over every session of this run
         self._init_hooks()
         self.optimizer.register_generation_hook(self._after_generation)
 
-    def _seeds(self, x0: Tensor | None) -> Tensor | None:
+    def _seeds(self, x0: Tensor | str | None, init_paths: Tensor | None) -> Tensor | None:
         """Fleet plans ``(U, D)`` or ``(K, U, D)`` as the optimizer's seeds ``(U, K, D)``."""
+        p = self.problem
+        if init_paths is not None:
+            if x0 is not None:
+                raise ValueError("give either x0 or init_paths, not both")
+            paths = torch.as_tensor(init_paths, device=p.device, dtype=p.dtype)
+            if not hasattr(p.encoding, "encode"):
+                raise ValueError(f"init_paths: the {type(p.encoding).__name__} cannot encode paths")
+            x0 = p.encoding.encode(paths)
+        if isinstance(x0, str):
+            if x0 != "straight" or not hasattr(p.encoding, "straight_lines"):
+                raise ValueError(f"x0 must be decision vectors or 'straight', got {x0!r}")
+            x0 = p.encoding.straight_lines(p.device, p.dtype)
         if x0 is None:
             return None
-        p = self.problem
         x0 = torch.as_tensor(x0, device=p.device, dtype=p.dtype)
         if x0.dim() == 2:
             x0 = x0.unsqueeze(0)
@@ -235,13 +267,17 @@ class Planner(Observable):
 
     def step(self) -> Tensor:
         """One generation; returns the fleet total of the representatives ``(*runs,)``."""
+        start = time.perf_counter()
         target = self.optimizer.generation + 1
-        while self.optimizer.generation < target:
-            x = self.optimizer.ask()
-            f, fresh = self.fitness(x)
-            if fresh is not None:
-                self.optimizer.rescore_best(fresh)
-            self.optimizer.tell(f)
+        try:
+            while self.optimizer.generation < target:
+                x = self.optimizer.ask()
+                f, fresh = self.fitness(x)
+                if fresh is not None:
+                    self.optimizer.rescore_best(fresh)
+                self.optimizer.tell(f)
+        finally:
+            self.seconds += time.perf_counter() - start
         return self.cost.total
 
     def _after_generation(self, optimizer: Optimizer) -> None:
@@ -249,6 +285,73 @@ class Planner(Observable):
         self._history.append(self._last.total)
         self._uav_history.append(self._last.single)
         self._run_generation_hooks()
+
+    def polish(self, steps: int = 200, **options: Any) -> PolishResult:
+        """Polish the fleet plan of every run (:func:`polish_plan`); the representatives become the
+        polished plan, each UAV scored by its fleet total."""
+        out = polish_plan(self.problem, self.best_x, steps, **options)
+        best = out.x.squeeze(-2).reshape(self.best_x.shape)
+        total = out.f.squeeze(-1)  # (*runs,)
+        # every UAV's co-evolution fitness is the fleet total of the representatives
+        self.optimizer.best = type(self.optimizer.best)(best, total.unsqueeze(-1).expand_as(
+            self.optimizer.best.f).clone())
+        self._last = self.problem.evaluate(self.best_paths())
+        self._polished = out
+        self.seconds += out.seconds
+        return out
+
+    # --- persistence ----------------------------------------------------------------------
+    def _identity(self) -> dict[str, Any]:
+        """What a state must have been saved from to be loaded here."""
+        opt = self.optimizer
+        return {"scenario": self.scenario.to_dict(), "algorithm": self.algorithm,
+                "pop_size": opt.pop_size, "iters": self.iters, "batch_shape": list(opt.batch_shape),
+                "dim": opt.dim, "dtype": str(opt.dtype).replace("torch.", ""),
+                "device": opt.device.type}
+
+    @property
+    def consistent(self) -> bool:
+        """Whether the planner's state is whole: every completed generation of the optimizer has
+        its planner rows (false only when a generation failed between the two)."""
+        return len(self._history) == self.optimizer.generation
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue the run exactly (see the module docstring): plain
+        Python values and tensors, so ``torch.load(weights_only=True)`` reads it."""
+        if not self.consistent:
+            raise RuntimeError(f"the planner's state is not whole: generation {self.generation} "
+                               f"has {len(self._history)} history rows")
+        return {
+            **self._identity(),
+            "optimizer": self.optimizer.state_dict(),
+            "history": [h.clone() for h in self._history],
+            "uav_history": [h.clone() for h in self._uav_history],
+            "last": None if self._last is None else {k: v.clone() for k, v in self._last._asdict().items()},
+            "seconds": self.seconds,
+        }
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        """Restore a :meth:`state_dict`; a state saved from another scenario, algorithm,
+        population, horizon, batch, dtype or device is a one-line ``ValueError``."""
+        mine = self._identity()
+        for key, value in mine.items():
+            theirs = state_dict.get(key)
+            if theirs != value:
+                what = "another scenario" if key == "scenario" else f"{key} {theirs!r}"
+                shown = "" if key == "scenario" else f" (this planner: {value!r})"
+                raise ValueError(f"the planner state is for {what}{shown}")
+        generations = state_dict["optimizer"]["generation"]
+        if not len(state_dict["history"]) == len(state_dict["uav_history"]) == generations:
+            raise ValueError(f"the planner state has {len(state_dict['history'])} history rows "
+                             f"for {generations} generations")
+        self.optimizer.load_state_dict(state_dict["optimizer"])
+        device = self.optimizer.device
+        self._history = [h.to(device).clone() for h in state_dict["history"]]
+        self._uav_history = [h.to(device).clone() for h in state_dict["uav_history"]]
+        last = state_dict["last"]
+        self._last = None if last is None else CostBreakdown(
+            **{k: v.to(device).clone() for k, v in last.items()})
+        self.seconds = float(state_dict["seconds"])
 
     def rerun_rows(self, recorder: Any, **options: Any) -> Any:
         """The Rerun monitor of this planner (the scene, the plans, the costs): what
@@ -258,9 +361,8 @@ class Planner(Observable):
         return plan_rows(recorder, self, **options)
 
     def run(self) -> PlanResult:
-        """Run to ``iters`` generations. Ctrl-C stops early and returns what was found, marked
-        ``interrupted``."""
-        start = time.perf_counter()
+        """Run to ``iters`` generations (from where a loaded state left off). Ctrl-C stops early
+        and returns what was found, marked ``interrupted``."""
         interrupted = False
         try:
             while self.optimizer.generation < self.iters:
@@ -269,14 +371,37 @@ class Planner(Observable):
             interrupted = True
             if self.optimizer.generation == 0:
                 raise
-        return self.result(time.perf_counter() - start, interrupted)
+        if self.polish_steps and not interrupted:
+            self.polish(self.polish_steps)
+        return self.result(interrupted=interrupted)
 
-    def result(self, seconds: float = float("nan"), interrupted: bool = False) -> PlanResult:
+    def result(self, seconds: float | None = None, interrupted: bool = False) -> PlanResult:
+        """The plan so far; ``seconds`` defaults to the wall time spent in :meth:`step`."""
+        seconds = self.seconds if seconds is None else seconds
         return PlanResult(
             scenario=self.scenario, algorithm=self.algorithm, seed=self.seed,
             best_x=self.best_x, paths=self.best_paths(), cost=self.cost, history=self.history,
             uav_history=self.uav_history, evaluations=self.optimizer.evaluations,
-            seconds=seconds, interrupted=interrupted, optimizer=self.optimizer, problem=self.problem)
+            seconds=seconds, interrupted=interrupted, optimizer=self.optimizer, problem=self.problem,
+            polished=self._polished)
+
+
+def polish_plan(problem: PlanningProblem, x: Tensor, steps: int = 200, **options: Any) -> PolishResult:
+    """``steps`` of projected Adam (:func:`~torchiso.workflows.polish.polish`) on fleet plans
+    ``x (*runs, U, D)``: on the smooth cost (``docs/MODEL.md``, "The smooth cost"), all UAVs'
+    decision vectors at once so that the coupling term has its gradient; the shipped cost decides
+    what is kept, so a plan is never worse. Rows of the result are ``(*runs, 1, U * D)``."""
+    u, d = problem.n_uavs, problem.dim
+    lower, upper = problem.bounds()
+    fleet = x.detach().reshape(*x.shape[:-2], 1, u * d)
+
+    def unflat(v: Tensor) -> Tensor:
+        return v.reshape(*v.shape[:-1], u, d)
+
+    with torch.enable_grad():
+        return polish(lambda v: problem.objective(unflat(v), smooth=True), fleet, lower.reshape(-1),
+                      upper.reshape(-1), steps=steps, keep=lambda v: problem.objective(unflat(v)),
+                      **options)
 
 
 # Bytes of cost-evaluation intermediates per path point (float32; float64 counts double): the
@@ -334,7 +459,7 @@ def plan(
     """Plan cooperative paths for the scenario's fleet.
 
     ``options`` are :class:`Planner`'s keywords (``runs``, ``seed``, ``device``, ``dtype``,
-    ``chunk_size``, ``max_memory``, ``compile``, ``x0``) and the algorithm's parameters.
+    ``chunk_size``, ``max_memory``, ``compile``, ``x0``, ``polish``) and the algorithm's parameters.
     ``callback(planner)`` runs after every generation; ``progress`` shows a tqdm bar (stderr).
     """
     planner = Planner(scenario, algorithm, pop_size, iters, **options)

@@ -58,19 +58,12 @@ def color(i: int, alpha: int = 255) -> tuple[int, int, int, int]:
     return (*PALETTE[i % len(PALETTE)], alpha)
 
 
-def check_writable(path: str | os.PathLike[str]) -> Path:
-    """``path`` as a ``Path`` if a recording can be written there, else a one-line error naming it.
-
-    The shared checks of :func:`torchiso.core.io.check_writable`, then a real write of the
-    ``.partial`` file the stream goes to (which catches what permission bits do not tell)."""
-    p = check_output_path(path, "cannot record to")
-    partial = partial_path(p)
-    try:
-        with open(partial, "wb"):
-            pass
-    except OSError as e:
-        raise OSError(e.errno, f"cannot record to {str(p)!r}: {e.strerror}") from None
-    return p
+def check_recording_path(path: str | os.PathLike[str]) -> Path:
+    """``path`` as a ``Path`` if a recording can be written there, else a one-line error naming it:
+    :func:`torchiso.core.io.check_writable` with a real write of the ``.partial`` file the stream
+    goes to."""
+    p = Path(path)
+    return check_output_path(p, "cannot record to", probe=partial_path(p))
 
 
 def partial_path(path: Path) -> Path:
@@ -123,8 +116,8 @@ class Columns:
     the recorder).
 
     Rows are added in blocks ``(generations (n,), elapsed (n,), values)``: scalars ``(n, k)``,
-    strips ``(n, m, points, 3)`` in display units (``m`` strips per row), text a list of ``n``
-    lines."""
+    strips ``(n, m, points, 3)`` in display units (``m`` strips per row), geo strips ``(n, m,
+    points, 2)`` in latitude/longitude degrees (WGS 84), text a list of ``n`` lines."""
 
     def __init__(self, stream: Any, rr: Any, scale: np.ndarray) -> None:
         self.stream, self.rr = stream, rr
@@ -159,6 +152,11 @@ class Columns:
                 lengths = np.concatenate([np.full(len(v), v.shape[1]) for _, _, v in parts])
                 strips = np.concatenate([v.reshape(-1, *v.shape[2:]) for _, _, v in parts])
                 columns = rr.LineStrips3D.columns(strips=strips_array(strips)).partition(lengths)
+            elif kind == "geo_strips":
+                # (n, m, points, 2) latitude/longitude degrees, for a map view
+                lengths = np.concatenate([np.full(len(v), v.shape[1]) for _, _, v in parts])
+                strips = np.concatenate([v.reshape(-1, *v.shape[2:]) for _, _, v in parts])
+                columns = rr.GeoLineStrings.columns(line_strings=strips).partition(lengths)
             else:
                 text = [line for _, _, v in parts for line in v]
                 columns = rr.TextLog.columns(text=text, level=["INFO"] * len(text))
