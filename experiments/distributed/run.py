@@ -53,6 +53,32 @@ def worker(args: argparse.Namespace) -> None:
     distributed.shutdown()
 
 
+def breakdown(args: argparse.Namespace) -> dict:
+    """In this process: seconds per generation of the optimizer's ask and tell (run on every
+    rank) against the planner's fitness (the part that is sharded)."""
+    import torch
+
+    from torchiso.uav import Scenario
+    from torchiso.uav.planner import Planner
+
+    torch.set_num_threads(1)
+    planner = Planner(Scenario.paper_case(3), args.algorithm, args.pop, args.gens + 1, seed=0)
+    planner.step()
+    opt, parts = planner.optimizer, {"ask": 0.0, "fitness": 0.0, "tell": 0.0}
+    for _ in range(args.gens):
+        t0 = time.perf_counter()
+        x = opt.ask()
+        t1 = time.perf_counter()
+        f, fresh = planner.fitness(x)
+        t2 = time.perf_counter()
+        opt.rescore_best(fresh)
+        opt.tell(f)
+        t3 = time.perf_counter()
+        for k, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2), strict=True):
+            parts[k] += dt / args.gens
+    return parts
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -81,11 +107,19 @@ def main() -> None:
     p.add_argument("--gens", type=int, default=3, help="timed generations per run")
     p.add_argument("--reps", type=int, default=3)
     p.add_argument("--algorithm", default="iso")
+    p.add_argument("--breakdown", action="store_true",
+                   help="only time ask, fitness and tell in this process")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--out", default=None, help=argparse.SUPPRESS)
     args = p.parse_args()
     if args.worker:
         worker(args)
+        return
+    if args.breakdown:
+        parts = breakdown(args) | {"load": os.getloadavg()[0]}
+        print(json.dumps(parts))
+        with open(HERE / "breakdown.jsonl", "a") as fh:
+            fh.write(json.dumps(parts | {"pop_per_uav": args.pop, "algorithm": args.algorithm}) + "\n")
         return
     runs = []
     for rep in range(args.reps):
