@@ -17,7 +17,11 @@ from ..monitors.rerun import RerunRecorder
 from ..monitors.rerun.stream import partial_path
 from ..uav import Scenario
 from ..workflows.checkpoint import Checkpoint, load_checkpoint
+from ..workflows.distributed import DEFAULT_TIMEOUT, is_main
 from .signals import Stop
+
+# the arguments that name files a command writes: under torchrun only rank 0 writes them
+OUTPUT_ARGS = ("out", "rrd", "plot", "export")
 
 DTYPES = {"float32": torch.float32, "float64": torch.float64}
 
@@ -58,6 +62,16 @@ def non_negative_int(value: str) -> int:
     return n
 
 
+def positive_float(value: str) -> float:
+    try:
+        x = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {value!r}") from None
+    if not x > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {value}")
+    return x
+
+
 def device_arg(value: str) -> torch.device:
     try:
         dev = torch.device(value)
@@ -77,6 +91,9 @@ def add_common(p: argparse.ArgumentParser) -> None:
     if p.prog.split()[-1] in ("plan", "compare"):
         p.add_argument("--compile", action="store_true",
                        help="run the fitness through torch.compile (eager fallback with a warning)")
+        p.add_argument("--dist-timeout", type=positive_float, default=DEFAULT_TIMEOUT,
+                       help="under torchrun: seconds after which a rank that does not answer stops "
+                            f"every rank (default {DEFAULT_TIMEOUT:g})")
 
 
 def add_scenario_args(p: argparse.ArgumentParser, default_case: int | None = None) -> None:
@@ -104,6 +121,14 @@ def load_scenario(args: argparse.Namespace, checkpoint: Checkpoint | None = None
         sc = validated("--waypoints", args.waypoints,
                         lambda n: dataclasses.replace(sc, n_waypoints=n))
     return sc
+
+
+def quiet_rank(args: argparse.Namespace) -> None:
+    """Under torchrun, on every rank but 0: no progress bar and no output files."""
+    args.quiet = True
+    for name in OUTPUT_ARGS:
+        if hasattr(args, name):
+            setattr(args, name, None)
 
 
 @contextlib.contextmanager
@@ -170,9 +195,10 @@ def resume_from(args: argparse.Namespace, names: Sequence[str]) -> Checkpoint | 
 
 def checkpoint_target(args: argparse.Namespace, unit: str) -> Path | None:
     """Where checkpoints go (checked before any work): ``--checkpoint``, or the resumed file. An
-    existing file that is not the one resumed is never overwritten: it holds another run."""
+    existing file that is not the one resumed is never overwritten: it holds another run. Under
+    torchrun only rank 0 writes it (every rank reads a resumed one)."""
     path = args.checkpoint or args.resume
-    if path is None:
+    if path is None or not is_main():
         return None
     target = validated("--checkpoint", path, lambda p: check_writable(p, "checkpoint"))
     resumed = args.resume is not None and Path(args.resume).resolve() == target.resolve()

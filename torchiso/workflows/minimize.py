@@ -15,6 +15,7 @@ from ..core.box import Bound
 from ..core.hooks import Monitor
 from ..core.optimizer import GenerationHook, Optimizer
 from ..monitors.progress import ProgressBar
+from .distributed import evaluate
 from .polish import PolishResult, polish
 
 Objective = Callable[[torch.Tensor], torch.Tensor]
@@ -74,6 +75,9 @@ def minimize(
     where ``objective`` scores it lower. ``until(optimizer) -> bool``, checked after every
     generation, ends an open-ended run early (``iters`` is then the horizon of the schedules and the
     most generations). Extra keyword arguments are the algorithm's parameters.
+
+    After :func:`torchiso.workflows.distributed.init` in a group of several ranks (torchrun), each
+    rank evaluates its share of the candidates and the run is the single-process one on every rank.
     """
     cls = get_algorithm(algorithm)
     if isinstance(polish, bool) or not isinstance(polish, int) or polish < 0:
@@ -94,7 +98,7 @@ def minimize(
     try:
         while opt.generation < iters:
             x = opt.ask()
-            opt.tell(_call(objective, x))
+            opt.tell(evaluate(lambda c: _call(objective, c), x))
             if until is not None and until(opt):
                 break
     finally:
