@@ -82,3 +82,14 @@ def test_compare_cli_all(tmp_path):
     assert main(["compare", "--case", "1", "--algorithms", "all", "--runs", "2", "--iters", "2",
                  "--pop", "6", "--quiet", "--out", str(out)]) == 0
     assert set(json.loads(out.read_text())["algorithms"]) == set(ALGORITHMS)
+
+
+def test_polish_rows_are_reported_and_never_worse():
+    from torchiso.uav import Scenario
+
+    study = run_comparison(Scenario.paper_case(1), ["iso"], runs=3, iters=8, pop_size=10, seed=0,
+                           polish=20)
+    plain, polished = study["algorithms"]["iso"], study["algorithms"]["iso+polish"]
+    assert all(b <= a for a, b in zip(plain["finals"], polished["finals"], strict=True))
+    assert polished["polish"]["steps"] == 20 and polished["seconds"] >= plain["seconds"]
+    assert "ISO+POLISH" in format_comparison(study)

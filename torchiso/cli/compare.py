@@ -28,6 +28,7 @@ from .common import (
     checkpoint_target,
     csv_list,
     load_scenario,
+    non_negative_int,
     positive_int,
     recorder,
     resume_from,
@@ -38,7 +39,7 @@ from .signals import stopping
 from .study import StudySaver, stopped
 
 SETTINGS = ("case", "scenario", "waypoints", "algorithms", "runs", "iters", "pop", "seed", "device",
-            "dtype", "compile")
+            "dtype", "compile", "polish")
 
 
 def add_parser(sub) -> None:
@@ -52,6 +53,8 @@ def add_parser(sub) -> None:
     c.add_argument("--plot", default=None, help="write Figs. 14-15 to this PNG (needs matplotlib)")
     c.add_argument("--rrd", default=None, help="record the cost curves to this .rrd file")
     c.add_argument("--rrd-runs", action="store_true", help="record every run's curve too")
+    c.add_argument("--polish", type=non_negative_int, default=0, metavar="K",
+                   help="also report every algorithm's plans polished by K gradient steps (<alg>+polish)")
     add_checkpoint_args(c, "generations")
     add_common(c)
 
@@ -80,7 +83,8 @@ def run(args: argparse.Namespace) -> int:
             sc, args.algorithms, runs=args.runs, iters=args.iters, pop_size=args.pop, seed=args.seed,
             device=args.device, dtype=DTYPES[args.dtype], progress=not args.quiet,
             compile=args.compile, recorder=rec, record_runs=args.rrd_runs, callback=stop.check,
-            state=None if ck is None else ck.state, save=save, save_every=args.checkpoint_every)
+            state=None if ck is None else ck.state, save=save, save_every=args.checkpoint_every,
+            polish=args.polish)
     if args.scenario is None:
         study["case"] = args.case
     print(format_comparison(study))

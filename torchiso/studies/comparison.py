@@ -29,7 +29,7 @@ import torch
 from ..algorithms.registry import ALGORITHMS, get_algorithm
 from ..monitors.progress import ProgressBar
 from ..uav.feasibility import check_plan
-from ..uav.planner import Planner
+from ..uav.planner import Planner, polish_plan
 from ..uav.problem import PlanningProblem
 from ..uav.scenario import Scenario
 from .stats import mann_whitney_u
@@ -68,9 +68,12 @@ def run_comparison(
     state: Mapping[str, Any] | None = None,
     save: Callable[[dict[str, Any]], None] | None = None,
     save_every: int | None = None,
+    polish: int = 0,
 ) -> dict[str, Any]:
     """Run the study; returns a JSON-ready dict (see the module docstring). ``algorithms`` may hold
-    ``"all"`` (:func:`expand_algorithms`).
+    ``"all"`` (:func:`expand_algorithms`). ``polish=K``: each algorithm's final plans are also
+    polished by ``K`` gradient steps (:func:`~torchiso.uav.planner.polish_plan`), reported as a row
+    of their own, ``"<alg>+polish"`` (its seconds include the search's).
 
     ``recorder`` (a :class:`~torchiso.monitors.rerun.RerunRecorder`) receives each algorithm's cost
     curve (the mean over runs; every run too with ``record_runs``) under ``/curves/compare``; the
@@ -122,6 +125,8 @@ def run_comparison(
                     save(snapshot(out))
                 raise
             out[alg] = _record(scenario, planner, result, runs)
+            if polish and not result.interrupted:
+                out[f"{alg}{POLISHED}"] = _polished_record(problem, out[alg], result, polish)
             if recorder is not None:
                 recorder.log_curves(scenario.name or "compare",
                                     {alg: result.history.double().cpu().T}, runs=record_runs)
@@ -149,6 +154,26 @@ def run_comparison(
         "interrupted": interrupted,
         "algorithms": out,
     }
+
+
+POLISHED = "+polish"
+
+
+def _polished_record(problem: PlanningProblem, plain: dict[str, Any], result: Any,
+                     steps: int) -> dict[str, Any]:
+    """The record of an algorithm's final plans polished by ``steps`` gradient steps."""
+    res = polish_plan(problem, result.best_x, steps)
+    x = res.x.squeeze(-2).reshape(result.best_x.shape)
+    paths = problem.decode(x)
+    finals = problem.evaluate(paths).total.double().cpu()
+    runs = finals.shape[0]
+    feas = [check_plan(problem.scenario, paths[k])["feasible"] for k in range(runs)]
+    return {**plain, "finals": finals.tolist(), "mean": finals.mean().item(),
+            "std": finals.std().item() if runs > 1 else 0.0, "best": finals.min().item(),
+            "worst": finals.max().item(), "median": finals.median().item(),
+            "feasible_share": sum(feas) / runs, "seconds": plain["seconds"] + res.seconds,
+            "polish": {"steps": steps, "seconds": res.seconds,
+                       "improved_share": res.improved.double().mean().item()}}
 
 
 def _record(scenario: Scenario, planner: Planner, result: Any, runs: int) -> dict[str, Any]:
@@ -182,7 +207,7 @@ def check_state(scenario: Scenario, state: Mapping[str, Any], algorithms: Sequen
     done, running = state.get("done"), state.get("running")
     if not isinstance(done, Mapping) or not (running is None or isinstance(running, Mapping)):
         raise ValueError("the study state lacks its finished records or running algorithm")
-    extra = sorted(set(done) - set(names))
+    extra = sorted(set(done) - set(names) - {f"{n}{POLISHED}" for n in names})
     if extra:
         raise ValueError(f"the study state holds algorithm {extra[0]!r}, not among {names}")
     if running is not None:
@@ -202,15 +227,16 @@ def check_state(scenario: Scenario, state: Mapping[str, Any], algorithms: Sequen
 def format_comparison(study: dict[str, Any]) -> str:
     """The comparison table: one row per algorithm, best mean first."""
     algs = sorted(study["algorithms"].items(), key=lambda kv: kv[1]["rank"])
+    w = max([5, *(len(a) for a, _ in algs)])
     s = study["settings"]
     lines = [f"{study['scenario']}: {s['runs']} runs x {s['iters']} generations, population "
              f"{s['pop_size']} per UAV, seed {s['seed']}",
-             f"{'rank':>4}  {'alg':<5} {'mean':>9} {'std':>9} {'best':>9} {'worst':>9} "
+             f"{'rank':>4}  {'alg':<{w}} {'mean':>9} {'std':>9} {'best':>9} {'worst':>9} "
              f"{'feasible':>8} {'p vs ISO':>9} {'seconds':>8}"]
     for a, r in algs:
         p = r.get("vs_iso", {}).get("p_value")
         lines.append(
-            f"{r['rank']:>4}  {a.upper():<5} {r['mean']:>9.4f} {r['std']:>9.4f} {r['best']:>9.4f} "
+            f"{r['rank']:>4}  {a.upper():<{w}} {r['mean']:>9.4f} {r['std']:>9.4f} {r['best']:>9.4f} "
             f"{r['worst']:>9.4f} {100 * r['feasible_share']:>7.0f}% "
             f"{'—' if p is None else f'{p:.2g}':>9} {r['seconds']:>8.1f}")
     return "\n".join(lines)
