@@ -161,3 +161,19 @@ def test_errors_and_atomicity(tmp_path):
     assert sorted(p.name for p in d.iterdir()) == sorted(
         ["uav0.plan", "uav0.waypoints", "uav1.plan", "uav1.waypoints", "fleet.geojson"]
     )
+
+
+def test_first_waypoint_below_the_launch_site_takes_off_to_the_start(tmp_path):
+    mavwp = pytest.importorskip("pymavlink.mavwp")
+    valley = np.array(PATHS, dtype=np.float64).copy()
+    home = _ground(valley[0, 0, 0], valley[0, 0, 1])
+    valley[0, 0, 2] = home + 50.0  # the start, 50 m above its launch site
+    valley[0, 1, 2] = home - 5.0  # the first waypoint lower than the launch site (a valley)
+    export_mission(valley, tmp_path / "m", origin=ORIGIN, arrival_time_s=2000.0, terrain=TERRAIN)
+    w = mavwp.MAVWPLoader()
+    w.load(str(tmp_path / "m" / "uav0.waypoints"))
+    takeoff = w.wp(1)
+    assert takeoff.command == 22 and takeoff.z == pytest.approx(home + 50.0, abs=0.01)
+    valley[0, 0, 2] = valley[0, 1, 2] = home - 1.0
+    with pytest.raises(ExportError, match="take-off altitude .* is not above its start ground"):
+        export_mission(valley, tmp_path / "n", origin=ORIGIN, arrival_time_s=2000.0, terrain=TERRAIN)

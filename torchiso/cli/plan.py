@@ -47,7 +47,9 @@ SETTINGS = ("case", "scenario", "waypoints", "algorithm", "pop", "iters", "seed"
 def add_parser(sub) -> None:
     p = sub.add_parser("plan", help="cooperative multi-UAV path planning (paper §3.2)")
     add_scenario_args(p)
-    p.add_argument("--algorithm", default="iso")
+    p.add_argument("--algorithm", default="gwo",
+                   help="the engine (default gwo: the measured choice for real plans, see the README; "
+                        "iso is the paper's)")
     p.add_argument("--pop", type=positive_int, default=50, help="individuals per UAV sub-population")
     p.add_argument("--iters", type=positive_int, default=100)
     p.add_argument("--rrd", default=None, help="record every generation to this .rrd file")

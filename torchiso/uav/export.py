@@ -361,10 +361,12 @@ def export_mission(
                     f"zones: UAV {names[u]} crosses the footprint of no-fly {breach!r}, which a 2-D fence"
                     " forbids at every altitude; drop the zone from the fence or pass fence=False"
                 )
-        if p[u, 1, 2] <= home_ground[u]:
+        # take-off climbs to the higher of the start and the first waypoint (a first waypoint in a
+        # valley below the launch site is reached after it, descending)
+        if max(p[u, 0, 2], p[u, 1, 2]) <= home_ground[u]:
             raise ExportError(
-                f"paths: UAV {names[u]} first waypoint z={p[u, 1, 2]:.2f} m is not above its start ground "
-                f"{home_ground[u]:.2f} m (take-off climbs to it)"
+                f"paths: UAV {names[u]} take-off altitude z={max(p[u, 0, 2], p[u, 1, 2]):.2f} m is not "
+                f"above its start ground {home_ground[u]:.2f} m"
             )
         ref = home_ground[u] if frame == "relative" else 0.0
         mav_frame = FRAME_RELATIVE if frame == "relative" else FRAME_GLOBAL
