@@ -6,7 +6,7 @@ import argparse
 
 from ..core.io import check_writable, write_json_atomic
 from ..studies.bbob import check_settings, format_summary, import_cocoex, parse_int_list, run_bbob
-from .common import UsageError, csv_list, device_arg, positive_int, validated
+from .common import UsageError, csv_list, device_arg, positive_float, positive_int, validated
 
 
 def _ints(flag: str):
@@ -18,23 +18,13 @@ def _ints(flag: str):
     return parse
 
 
-def _positive_float(value: str) -> float:
-    try:
-        x = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {value!r}") from None
-    if not x > 0 or x == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {value!r}")
-    return x
-
-
 def add_parser(sub) -> None:
     b = sub.add_parser("bbob", help="algorithms on COCO's BBOB suite (needs torchiso[bbob])")
     b.add_argument("--algorithms", type=csv_list, default=["iso", "cmaes"])
     b.add_argument("--dims", type=_ints("--dims"), default=[2, 5, 10])
     b.add_argument("--instances", type=_ints("--instances"), default=[1, 2, 3, 4, 5])
     b.add_argument("--functions", type=_ints("--functions"), default=list(range(1, 25)))
-    b.add_argument("--budget-multiplier", type=_positive_float, default=1e4,
+    b.add_argument("--budget-multiplier", type=positive_float, default=1e4,
                    help="evaluations per run = this x D (default 1e4)")
     b.add_argument("--pop", type=positive_int, default=50,
                    help="population of the swarm algorithms (CMA-ES: 4 + 3 ln D with IPOP)")

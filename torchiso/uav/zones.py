@@ -76,17 +76,24 @@ def _check_limits(name: str, floor_m: float | None, ceiling_m: float | None, ref
         raise ZoneError(f"{name}: kind must be 'no_fly' or 'threat', got {kind!r}")
 
 
-@dataclass(frozen=True)
-class CircleZone:
-    """A vertical cylinder: centre ``(x, y)`` and radius in local metres."""
+@dataclass(frozen=True, kw_only=True)
+class _Extent:
+    """What every zone has beside its footprint: the vertical limits (``None``: unbounded), what
+    they are measured from, its kind and a name."""
 
-    center_m: tuple[float, float]
-    radius_m: float
     floor_m: float | None = None
     ceiling_m: float | None = None
     altitude_ref: AltitudeRef = "amsl"
     kind: ZoneKind = "no_fly"
     name: str = ""
+
+
+@dataclass(frozen=True)
+class CircleZone(_Extent):
+    """A vertical cylinder: centre ``(x, y)`` and radius in local metres."""
+
+    center_m: tuple[float, float]
+    radius_m: float
 
     def __post_init__(self) -> None:
         label = self.name or "circle zone"
@@ -98,16 +105,11 @@ class CircleZone:
 
 
 @dataclass(frozen=True)
-class PolygonZone:
+class PolygonZone(_Extent):
     """A vertical prism over a polygon: ``rings_m[0]`` the outer ring, the others holes; each a
     tuple of ``(x, y)`` local metres, **not** closed (the last vertex differs from the first)."""
 
     rings_m: tuple[tuple[tuple[float, float], ...], ...]
-    floor_m: float | None = None
-    ceiling_m: float | None = None
-    altitude_ref: AltitudeRef = "amsl"
-    kind: ZoneKind = "no_fly"
-    name: str = ""
 
     def __post_init__(self) -> None:
         label = self.name or "polygon zone"
