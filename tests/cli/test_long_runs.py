@@ -187,7 +187,7 @@ def test_bad_checkpoints_are_one_line_errors_before_any_work(checkpoint, tmp_pat
 @pytest.mark.parametrize(("flags", "needle"), [
     (["--pop", "13"], "--pop 13 contradicts"),
     (["--case", "2"], "--case 2 contradicts"),
-    (["--algorithm", "gwo"], "--algorithm 'gwo' contradicts"),
+    (["--algorithm", "pso"], "--algorithm 'pso' contradicts"),
     (["--dtype", "float64"], "--dtype"),
     (["--seed", "0"], None),  # the checkpoint's own value: no conflict
 ])
