@@ -8,26 +8,44 @@ recordings of every generation. The rooms of the package are described in ``docs
 
 from . import _compat
 from ._version import __version__
-from .algorithms import ALGORITHMS, CGWO, DE, GWO, IGWO, ISO, PSO, SO, get_algorithm, register
+from .algorithms import (
+    ALGORITHMS,
+    CGWO,
+    CMAES,
+    DE,
+    GWO,
+    IGWO,
+    ISO,
+    PSO,
+    SO,
+    SepCMAES,
+    get_algorithm,
+    register,
+)
 from .core import Box, Optimizer
 from .workflows import Result, minimize
+from .workflows.polish import PolishResult, polish
 
 _compat.install()
 
 __all__ = [
     "ALGORITHMS",
     "CGWO",
+    "CMAES",
     "DE",
     "GWO",
     "IGWO",
     "ISO",
     "PSO",
     "SO",
+    "SepCMAES",
     "Box",
     "Optimizer",
+    "PolishResult",
     "Result",
     "get_algorithm",
     "minimize",
+    "polish",
     "register",
     "__version__",
 ]
