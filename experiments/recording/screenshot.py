@@ -16,8 +16,12 @@ planning layout for the picture (side panels collapsed, a fixed camera, see
 Pillow (``--width``)::
 
     python experiments/recording/screenshot.py [--rrd case3.rrd] [--out docs/images/case3_rerun.png]
+    python experiments/recording/screenshot.py --scenario examples/jacksboro.toml --exaggeration 5 \
+        --out docs/images/jacksboro_rerun.png
 
-``--rrd`` is recorded first if the file does not exist.
+``--rrd`` is recorded first if the file does not exist. With ``--scenario`` the default plan of that
+scenario is recorded (``--exaggeration``: the display's height factor; a DEM's relief needs less
+than the paper's 50) and the camera is set from its planning space.
 """
 
 from __future__ import annotations
@@ -62,12 +66,24 @@ def picture_layout(blueprint: dict, eye: dict) -> dict:
 EYE = {"position": [-20.0, -48.0, 60.0], "look_target": [52.0, 52.0, 0.0], "eye_up": [0.0, 0.0, 1.0]}
 
 
+def eye_over(low_m: tuple, high_m: tuple) -> dict:
+    """The camera of :data:`EYE` for another planning space ``[low, high]`` (metres): the same
+    place relative to the space, in display kilometres."""
+    (x0, y0, _), (x1, y1, _) = low_m, high_m
+    w, h = (x1 - x0) / 1000.0, (y1 - y0) / 1000.0
+    return {"position": [x0 / 1000.0 - 0.2 * w, y0 / 1000.0 - 0.48 * h, 0.6 * max(w, h)],
+            "look_target": [x0 / 1000.0 + 0.52 * w, y0 / 1000.0 + 0.52 * h, 0.0],
+            "eye_up": [0.0, 0.0, 1.0]}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rrd", default=None, help="recording (default: record case 3 to a temp file)")
     parser.add_argument("--out", default=str(ROOT / "docs" / "images" / "case3_rerun.png"))
     parser.add_argument("--width", type=int, default=1400, help="width of the saved PNG (px)")
     parser.add_argument("--port", type=int, default=9877)
+    parser.add_argument("--scenario", default=None, help="record this scenario file's default plan")
+    parser.add_argument("--exaggeration", type=float, default=50.0, help="display height factor")
     args = parser.parse_args()
 
     from PIL import Image
@@ -77,8 +93,22 @@ def main() -> int:
     from torchiso.monitors.rerun import read_properties
 
     tmp = Path(tempfile.mkdtemp(prefix="torchiso-shot-"))
-    rrd = Path(args.rrd) if args.rrd else tmp / "case3.rrd"
-    if not rrd.exists():
+    rrd = Path(args.rrd) if args.rrd else tmp / "plan.rrd"
+    eye = EYE
+    if args.scenario is not None:
+        from torchiso.monitors.rerun import RerunRecorder
+        from torchiso.uav import Scenario
+        from torchiso.uav.planner import Planner
+
+        sc = Scenario.from_file(args.scenario)
+        eye = eye_over(*sc.space_box)
+        if not rrd.exists():
+            planner = Planner(sc, "gwo", 50, 100, seed=0)
+            with RerunRecorder(rrd, recording_name=sc.name,
+                               vertical_exaggeration=args.exaggeration) as rec:
+                rec.attach(planner)
+                planner.run()
+    elif not rrd.exists():
         code = cli(["plan", "--case", "3", "--rrd", str(rrd), "--quiet"])
         if code not in (0, 1):
             return code
@@ -92,7 +122,7 @@ def main() -> int:
         store = viewer.open(str(rrd.resolve())).store_ids[0]
         viewer.set_time("generation", sequence=iters, play_state="paused", recording=store)
         time.sleep(1.0)
-        viewer.set_blueprint(picture_layout(viewer.get_blueprint(store_id=store).blueprint, EYE),
+        viewer.set_blueprint(picture_layout(viewer.get_blueprint(store_id=store).blueprint, eye),
                              store_id=store)
         time.sleep(3.0)  # let the software rasterizer paint a few frames
         viewer.save_screenshot(str(raw))
