@@ -106,3 +106,13 @@ def test_bbob_bad_arguments(tmp_path, argv, needle, capsys):
     err = capsys.readouterr().err.strip()
     assert needle in err and len(err.splitlines()) == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_a_closed_pipe_ends_the_command_quietly():
+    import subprocess
+    import sys
+
+    cmd = f"{sys.executable} -m torchiso plan --case 1 --iters 3 --pop 6 --quiet | head -c 10"
+    out = subprocess.run(["bash", "-c", f"set -o pipefail; {cmd}"], capture_output=True, text=True,
+                         timeout=120)
+    assert out.stdout.startswith("paper case") and "Traceback" not in out.stderr
