@@ -1,4 +1,8 @@
 import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
 
 import pytest
 import torch
@@ -46,3 +50,32 @@ def mission_raw():
     assert system is not None
     yield MissionRaw(system)
     m.destroy()
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def run_script():
+    """Run Python code in a fresh interpreter on this checkout: ``run_script(code, *argv)``."""
+    def run(code: str, *args: str) -> subprocess.CompletedProcess[str]:
+        env = {**os.environ, "PYTHONPATH": str(ROOT)}
+        return subprocess.run([sys.executable, "-c", textwrap.dedent(code), *args], env=env,
+                              capture_output=True, text=True, timeout=120)
+
+    return run
+
+
+@pytest.fixture
+def has_footer():
+    """Whether an ``.rrd`` file is whole: rerun's own reader loads it as a store (footer read)."""
+    rr = pytest.importorskip("rerun")
+
+    def check(path: Path) -> bool:
+        try:
+            rr.chunk.RrdReader(str(path)).store()
+        except Exception:
+            return False
+        return True
+
+    return check

@@ -35,21 +35,7 @@ ROOT = Path(__file__).resolve().parents[2]
 SCALARS = "Scalars:scalars"
 
 
-def run_script(code: str, *args: str) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, "-c", textwrap.dedent(code), *args], env=env,
-                          capture_output=True, text=True, timeout=120)
-
-
-def has_footer(path: Path) -> bool:
-    try:
-        rr.chunk.RrdReader(str(path)).store()
-    except Exception:
-        return False
-    return True
-
-
-def test_import_torchiso_does_not_import_rerun():
+def test_import_torchiso_does_not_import_rerun(run_script):
     out = run_script("""
         import sys
         import torchiso, torchiso.monitors.rerun
@@ -59,7 +45,7 @@ def test_import_torchiso_does_not_import_rerun():
     assert out.stdout.split() == ["False", "False"]
 
 
-def test_minimize_run_is_recorded(tmp_path):
+def test_minimize_run_is_recorded(tmp_path, has_footer):
     path = tmp_path / "sphere.rrd"
     with RerunRecorder(path, recording_name="sphere", properties={"study": "test"}) as rec:
         res = torchiso.minimize(sphere, -100.0, 100.0, "iso", 20, 20, dim=5, batch_shape=(3,),
@@ -200,7 +186,7 @@ INTERRUPTED = """
 
 
 @pytest.mark.parametrize("mode", ["context", "no_context"])
-def test_keyboard_interrupt_leaves_valid_file(tmp_path, mode):
+def test_keyboard_interrupt_leaves_valid_file(tmp_path, mode, run_script, has_footer):
     path = tmp_path / "int.rrd"
     out = run_script(INTERRUPTED, str(path), mode, "7")
     assert out.returncode != 0 and "KeyboardInterrupt" in out.stderr
@@ -211,7 +197,7 @@ def test_keyboard_interrupt_leaves_valid_file(tmp_path, mode):
     assert all(math.isfinite(r[0]) for r in rows)
 
 
-def test_sigint_mid_run_leaves_valid_file(tmp_path):
+def test_sigint_mid_run_leaves_valid_file(tmp_path, has_footer):
     path = tmp_path / "sig.rrd"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(INTERRUPTED), str(path), "wait", "5"],
@@ -229,7 +215,7 @@ def test_sigint_mid_run_leaves_valid_file(tmp_path):
 
 
 @pytest.mark.filterwarnings("ignore:RRD file has no footer")
-def test_hard_kill_keeps_partial_with_sync(tmp_path):
+def test_hard_kill_keeps_partial_with_sync(tmp_path, run_script):
     path = tmp_path / "kill.rrd"
     out = run_script(INTERRUPTED, str(path), "kill", "6")
     assert out.returncode == 9

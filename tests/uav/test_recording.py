@@ -11,7 +11,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import textwrap
 import time
 from pathlib import Path
 
@@ -36,21 +35,7 @@ ROOT = Path(__file__).resolve().parents[2]
 SCALARS = "Scalars:scalars"
 
 
-def run_script(code: str, *args: str) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, "-c", textwrap.dedent(code), *args], env=env,
-                          capture_output=True, text=True, timeout=120)
-
-
-def has_footer(path: Path) -> bool:
-    try:
-        rr.chunk.RrdReader(str(path)).store()
-    except Exception:
-        return False
-    return True
-
-
-def test_import_uav_recording_does_not_import_rerun():
+def test_import_uav_recording_does_not_import_rerun(run_script):
     out = run_script("""
         import sys
         import torchiso, torchiso.uav, torchiso.uav.recording, torchiso.uav.planner
@@ -60,7 +45,7 @@ def test_import_uav_recording_does_not_import_rerun():
     assert out.stdout.split() == ["False", "False"]
 
 
-def test_plan_without_recorder_does_not_import_rerun(tmp_path):
+def test_plan_without_recorder_does_not_import_rerun(tmp_path, run_script):
     out = run_script("""
         import sys
         from torchiso.cli import main
@@ -80,7 +65,7 @@ def synthetic_terrain(x, y):
     return 20.0 + 300.0 * torch.exp(-((x - 50_000) / 12_000) ** 2 - ((y - 45_000) / 12_000) ** 2)
 
 
-def test_planning_sequence(tmp_path):
+def test_planning_sequence(tmp_path, has_footer):
     path = tmp_path / "plan.rrd"
     g = torch.Generator().manual_seed(0)
     u, n2, s, gens = 3, 12, 20, 5
@@ -172,7 +157,7 @@ def recorded_plan(path: Path, every: int = 1, iters: int = 6):
     return planner
 
 
-def test_planner_run_is_recorded(tmp_path):
+def test_planner_run_is_recorded(tmp_path, has_footer):
     path = tmp_path / "planner.rrd"
     planner = recorded_plan(path)
     u = planner.scenario.n_uavs
@@ -267,7 +252,7 @@ PLAN_KILLED = """
 
 
 @pytest.mark.filterwarnings("ignore:RRD file has no footer")
-def test_planner_hard_kill_keeps_partial_with_sync(tmp_path):
+def test_planner_hard_kill_keeps_partial_with_sync(tmp_path, run_script):
     path = tmp_path / "kill.rrd"
     out = run_script(PLAN_KILLED, str(path))
     assert out.returncode == 9, out.stderr
@@ -365,7 +350,7 @@ COMPAT = """
 """
 
 
-def test_old_recording_path_warns_and_still_records(tmp_path):
+def test_old_recording_path_warns_and_still_records(tmp_path, run_script):
     # a fresh interpreter: the warning is given when the old module is first imported
     out = run_script(COMPAT)
     assert out.returncode == 0, out.stderr
