@@ -96,7 +96,9 @@ def test_objective_is_differentiable_in_the_rows():
     assert x.grad is not None and torch.isfinite(x.grad).all() and x.grad.abs().sum() > 0
 
 
-def test_supervised_fit_reduces_the_loss_and_loads_the_best():
+def regression_problem():
+    """A fresh small network on the synthetic regression: ``(net, space, loss, loss of its
+    current weights, box around them)``."""
     net = mlp()
     space = ParameterSpace(net)
     X, Y = regression()
@@ -104,8 +106,11 @@ def test_supervised_fit_reduces_the_loss_and_loads_the_best():
     def loss(f):
         return ((f(X) - Y) ** 2).mean()
 
-    start = loss(net).item()
-    lo, hi = space.box(spread=2.0)
+    return net, space, loss, loss(net).item(), space.box(spread=2.0)
+
+
+def test_supervised_fit_reduces_the_loss_and_loads_the_best():
+    net, space, loss, start, (lo, hi) = regression_problem()
     obj = population_objective(net, loss, space)
     r = torchiso.minimize(obj, lo, hi, "gwo", 20, 60, seed=0, callback=load_best_hook(net, space))
     assert r.best_f.item() < 0.5 * start
@@ -189,15 +194,7 @@ def test_bad_arguments():
 
 @pytest.mark.parametrize("alg", sorted(torchiso.ALGORITHMS))
 def test_every_algorithm_fits_a_small_network(alg):
-    net = mlp()
-    space = ParameterSpace(net)
-    X, Y = regression()
-
-    def loss(f):
-        return ((f(X) - Y) ** 2).mean()
-
-    start = loss(net).item()
-    lo, hi = space.box(spread=2.0)
+    net, space, loss, start, (lo, hi) = regression_problem()
     r = torchiso.minimize(population_objective(net, loss, space), lo, hi, alg, 16, 30, seed=0,
                           x0=space.center()[None])
     # seeded with the current weights, a run ends below them (never worse, and here better)
