@@ -41,6 +41,7 @@ import torch
 
 from ..algorithms.registry import get_algorithm
 from ..core.optimizer import Optimizer
+from ..core.optional import require
 
 #: The dimensions of COCO's ``bbob`` suite.
 BBOB_DIMS = (2, 3, 5, 10, 20, 40)
@@ -59,11 +60,7 @@ STRATEGIES = ("cmaes", "sep-cmaes")
 
 def import_cocoex():
     """``cocoex``, or a one-line install hint."""
-    try:
-        import cocoex
-    except ImportError:
-        raise ImportError("the BBOB study needs COCO: pip install 'torchiso[bbob]'") from None
-    return cocoex
+    return require("cocoex", "the BBOB study", "bbob")
 
 
 def parse_int_list(name: str, value: str | Sequence[int]) -> list[int]:

@@ -27,6 +27,7 @@ from typing import Any
 import torch
 
 from ..algorithms.registry import ALGORITHMS, get_algorithm
+from ..core.optional import require
 from ..monitors.progress import ProgressBar
 from ..uav.feasibility import check_plan
 from ..uav.planner import Planner, polish_plan
@@ -244,14 +245,8 @@ def format_comparison(study: dict[str, Any]) -> str:
 
 def plot_comparison(study: dict[str, Any], path: str) -> None:
     """Figs. 14-15 side by side in one PNG (needs matplotlib: ``pip install torchiso[plots]``)."""
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        raise RuntimeError(
-            "--plot needs matplotlib: pip install 'torchiso[plots]'") from None
+    require("matplotlib", "--plot", "plots").use("Agg")
+    plt = require("matplotlib.pyplot", "--plot", "plots")
     algs = list(study["algorithms"])
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
     for a in algs:

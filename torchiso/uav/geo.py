@@ -36,6 +36,8 @@ from typing import Any
 
 import numpy as np
 
+from ..core.optional import require
+
 __all__ = ["GeoOrigin", "GeoError", "WARN_DISTANCE_M", "require_pymap3d"]
 
 #: Distance from the origin beyond which conversions warn about the flat-map approximation.
@@ -48,13 +50,7 @@ class GeoError(ValueError):
 
 def require_pymap3d() -> Any:
     """Import ``pymap3d`` or raise a one-line error saying how to install it."""
-    try:
-        import pymap3d
-    except ImportError as err:  # pragma: no cover - depends on the environment
-        raise ImportError(
-            "geographic conversions need pymap3d: pip install 'torchiso[geo]' (or pip install pymap3d)"
-        ) from err
-    return pymap3d
+    return require("pymap3d", "geographic conversions", "geo")
 
 
 def _finite(name: str, value: Any) -> float:

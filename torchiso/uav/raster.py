@@ -66,6 +66,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from ..core.optional import require
 from .geo import GeoOrigin
 
 __all__ = [
@@ -538,10 +539,7 @@ def _edges(south: float, north: float, west: float, east: float, k: int = 65) ->
 
 def jacksboro_dem_path() -> str:
     """Path of matplotlib's ``jacksboro_fault_dem.npz`` (needs matplotlib)."""
-    try:
-        from matplotlib import cbook
-    except ImportError as err:  # pragma: no cover - depends on the environment
-        raise ImportError("the Jacksboro sample DEM ships with matplotlib: pip install matplotlib") from err
+    cbook = require("matplotlib.cbook", "the Jacksboro sample DEM (matplotlib's sample data)", "plots")
     return str(cbook.get_sample_data("jacksboro_fault_dem.npz", asfileobj=False))
 
 
@@ -594,13 +592,7 @@ def load_jacksboro_dem(
 
 
 def _require_rasterio() -> Any:
-    try:
-        import rasterio
-    except ImportError as err:  # pragma: no cover - depends on the environment
-        raise ImportError(
-            "reading GeoTIFFs needs rasterio: pip install 'torchiso[geo]' (or pip install rasterio)"
-        ) from err
-    return rasterio
+    return require("rasterio", "reading GeoTIFFs", "geo")
 
 
 def load_geotiff(
