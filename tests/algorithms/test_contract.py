@@ -71,6 +71,43 @@ def test_same_seed_same_run_other_seed_differs(alg, device):
 
 
 @pytest.mark.parametrize("alg", ALL)
+def test_one_block_is_the_whole_population_update(alg, device):
+    # blocks of at least N rows (the default for every small population) are one block
+    default, exact = run(make(alg, device), 5), run(make(alg, device, block_rows=8), 5)
+    larger = run(make(alg, device, block_rows=1000), 5)
+    assert exact.block_rows == 8 and default.block_rows >= 8
+    for other in (exact, larger):
+        assert torch.equal(default.history, other.history)
+        assert torch.equal(default.state.x, other.state.x)
+
+
+@pytest.mark.parametrize("alg", ALL)
+def test_blocked_update_is_reproducible_sound_and_resumes(alg, device):
+    # N = 8 in blocks of 3, 3 and 2 rows
+    a, b = run(make(alg, device, block_rows=3), 6), run(make(alg, device, block_rows=3), 6)
+    assert torch.equal(a.history, b.history) and torch.equal(a.state.x, b.state.x)
+    assert not torch.equal(a.history, run(make(alg, device), 6).history)  # another stream
+    lo, hi = a.box.lower.unsqueeze(-2), a.box.upper.unsqueeze(-2)
+    assert ((a.state.x >= lo) & (a.state.x <= hi)).all() and torch.isfinite(a.state.x).all()
+    first = a.history[0].mean()
+    longer = run(make(alg, device, block_rows=3), 20)
+    assert longer.history[-1].mean() < 0.5 * first  # still an optimizer
+    # the block size travels with the state: a default-built optimizer resumes the blocked run
+    part = run(make(alg, device, block_rows=3), 3)
+    fresh = make(alg, device, seed=5)
+    fresh.load_state_dict(part.state_dict())
+    assert fresh.block_rows == 3
+    run(fresh, 3)
+    assert torch.equal(fresh.history, a.history)
+
+
+def test_block_rows_is_checked(device):
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(ValueError, match="block_rows must be a positive integer"):
+            make("gwo", device, block_rows=bad)
+
+
+@pytest.mark.parametrize("alg", ALL)
 def test_nan_fitness_is_never_best(alg, device):
     opt = make(alg, device)
 

@@ -8,9 +8,9 @@
 - :func:`random_partners` — a uniformly random *other* individual for each individual.
 - :func:`distinct_partners` — ``k`` distinct random individuals, all different from ``i`` (DE's
   ``r1, r2, r3``).
-- :func:`resolve_last_writer` — how several proposals for the same individual in one vectorized
-  generation are merged (the one from the highest-indexed proposer wins, as the last write of the
-  paper's sequential loop would).
+- :func:`resolve_last_writer` / :func:`last_writers` — how several proposals for the same
+  individual in one vectorized generation are merged (the one from the highest-indexed proposer
+  wins, as the last write of the paper's sequential loop would).
 - :func:`reference_leaders`, :func:`ranked_leaders`, :func:`population_leaders` — leader selection
   (row gathers and the best row come from :mod:`torchiso.core.rows`).
 
@@ -159,20 +159,28 @@ def distinct_partners(
     return (torch.arange(n, device=device).unsqueeze(-1) + offset) % n
 
 
+def last_writers(targets: torch.Tensor, n: int) -> torch.Tensor:
+    """For each of the ``n`` rows, the highest index ``m`` with ``targets[..., m] == row``, or -1
+    where no proposal names the row: ``targets (*batch, M)`` -> ``(*batch, n)`` int64.
+
+    ``scatter`` with duplicate indices is nondeterministic on CUDA, so the winner is found with a
+    deterministic ``amax`` reduction.
+    """
+    m = targets.shape[-1]
+    order = torch.arange(m, device=targets.device).expand_as(targets)
+    winner = torch.full((*targets.shape[:-1], n), -1, dtype=torch.long, device=targets.device)
+    return winner.scatter_reduce(-1, targets, order, reduce="amax", include_self=True)
+
+
 def resolve_last_writer(
     current: torch.Tensor, targets: torch.Tensor, proposals: torch.Tensor
 ) -> torch.Tensor:
     """Apply ``proposals (*batch, M, D)`` to rows ``targets (*batch, M)`` of ``current (*batch, N, D)``.
 
-    Where several proposals name the same row, the one with the highest proposal index wins; rows
-    that nobody names keep their value. ``scatter`` with duplicate indices is nondeterministic on
-    CUDA, so the winner is found with a deterministic ``amax`` reduction and then gathered.
+    Where several proposals name the same row, the one with the highest proposal index wins
+    (:func:`last_writers`); rows that nobody names keep their value.
     """
-    m = targets.shape[-1]
-    n = current.shape[-2]
-    order = torch.arange(m, device=targets.device).expand_as(targets)
-    winner = torch.full((*targets.shape[:-1], n), -1, dtype=torch.long, device=targets.device)
-    winner = winner.scatter_reduce(-1, targets, order, reduce="amax", include_self=True)
+    winner = last_writers(targets, current.shape[-2])
     moved = (winner >= 0).unsqueeze(-1)
     picked = gather_rows(proposals, winner.clamp(min=0))
     # into the fresh rows where the shapes allow: one population-sized allocation less (a

@@ -144,7 +144,8 @@ class Context(NamedTuple):
     ``generation`` counts completed generations (1 after the initial population), so the move made
     after generation ``t`` sees ``generation = t``; ``iters`` is the horizon of the schedules;
     ``phase`` the evaluation round inside a generation (SO has two); ``best_x (*batch, D)`` and
-    ``best_f (*batch,)`` the best so far (``None`` before the first evaluation).
+    ``best_f (*batch,)`` the best so far (``None`` before the first evaluation); ``rows`` the
+    rows per block of the update (:mod:`torchiso.core.blocks`; one block by default).
     """
 
     box: Box
@@ -154,6 +155,7 @@ class Context(NamedTuple):
     phase: int
     best_x: Tensor | None
     best_f: Tensor | None
+    rows: int = 1 << 62
 
     def rand(self, *shape: int) -> Tensor:
         """``U[0, 1)`` of ``shape`` on the population's device and dtype."""

@@ -23,6 +23,7 @@ from typing import Any, ClassVar
 
 import torch
 
+from .blocks import block_rows as default_block_rows
 from .box import Bound, Box
 from .contract import Best, Context, Params, PopulationState
 from .hooks import Observable
@@ -82,6 +83,9 @@ class Optimizer(Observable):
         x0: solutions seeded into the initial population, ``(K, D)`` or ``(*batch, K, D)`` with
             ``K <= pop_size``: they replace the first ``K`` random individuals (clamped to the
             box), so a run is never worse than its seeds.
+        block_rows: rows per block of the update (:mod:`torchiso.core.blocks`); the default
+            follows from the shape. The random numbers follow the blocks: the same seed and
+            block give the same run.
         **params: the algorithm's hyper-parameters (fields of its ``Params``).
 
     Subclasses set ``name``, ``Params``, ``State`` and the functions ``initialize``, ``propose``,
@@ -112,6 +116,7 @@ class Optimizer(Observable):
         device: torch.device | str | None = None,
         dtype: torch.dtype | None = None,
         x0: torch.Tensor | None = None,
+        block_rows: int | None = None,
         **params: Any,
     ) -> None:
         if isinstance(pop_size, bool) or not isinstance(pop_size, int):
@@ -131,6 +136,11 @@ class Optimizer(Observable):
         self.iters = iters
         self.generator = make_generator(seed, generator, self.box.lower.device)
         self.x0 = None if x0 is None else self._check_seeds(x0)
+        if block_rows is None:
+            block_rows = default_block_rows(self.batch_shape, self.dim)
+        elif isinstance(block_rows, bool) or not isinstance(block_rows, int) or block_rows < 1:
+            raise ValueError(f"block_rows must be a positive integer, got {block_rows!r}")
+        self.block_rows = block_rows
         self.state: PopulationState | None = None
         self.best: Best | None = None
         self.generation = 0
@@ -178,7 +188,8 @@ class Optimizer(Observable):
         """The :class:`Context` the next update reads."""
         best = self.best
         return Context(self.box, self.generator, self.generation, self.iters, self.phase,
-                       None if best is None else best.x, None if best is None else best.f)
+                       None if best is None else best.x, None if best is None else best.f,
+                       self.block_rows)
 
     def dynamic_params(self) -> dict[str, float | torch.Tensor]:
         """The parameters that change during the run, as the next move uses them (``a``,
@@ -301,6 +312,7 @@ class Optimizer(Observable):
             "algorithm": self.name,
             "params": dict(self.params),
             "pop_size": self.pop_size,
+            "block_rows": self.block_rows,
             "iters": self.iters,
             "lower": self.box.lower.clone(),
             "upper": self.box.upper.clone(),
@@ -336,6 +348,8 @@ class Optimizer(Observable):
 
         self.params = type(self).Params.build(self.name, state_dict["params"])
         self.iters = state_dict["iters"]
+        # part of what the seed means; a checkpoint without it keeps this optimizer's
+        self.block_rows = state_dict.get("block_rows", self.block_rows)
         self.box = Box(state_dict["lower"].to(self.device), state_dict["upper"].to(self.device))
         self.generation = state_dict["generation"]
         self.phase = state_dict["phase"]

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import torch
 
+from ...core.blocks import map_rows
 from ...core.contract import Context, Params, PopulationState, check_choice, check_unit_interval
 from ...core.optimizer import Optimizer
 from ...core.rows import gather_rows
@@ -72,19 +73,26 @@ def propose(state: DEState, params: DEParams, ctx: Context) -> tuple[torch.Tenso
     x = state.x
     batch, n, d = tuple(x.shape[:-2]), x.shape[-2], x.shape[-1]
     r = distinct_partners(batch, n, 3, ctx.generator, x.device)  # (*batch, N, 3)
-    scale = ctx.rand(*batch, n, d if p.scale_per == "coordinate" else 1)
-    scale = p.f_min + (p.f_max - p.f_min) * scale
-    # x1 + F (x2 - x3) in place on the gathered rows, each freed once spent (sums and products
-    # commute exactly): one population-sized temporary at a time beside the difference
-    mutant = gather_rows(x, r[..., 1]).sub_(gather_rows(x, r[..., 2])).mul_(scale)
-    mutant.add_(gather_rows(x, r[..., 0]))
-    cross = ctx.rand(*batch, n, d) < p.cr
-    d_rand = torch.randint(0, d, (*batch, n, 1), generator=ctx.generator, device=x.device)
-    cross = cross | (torch.arange(d, device=x.device) == d_rand)
-    mutated = ctx.rand(*batch, n) < p.mutation_rate
-    cross = cross & mutated.unsqueeze(-1)
-    trial = ctx.box.clip_(torch.where(cross, mutant, x, out=mutant))
-    return trial, state.replace(mutated=mutated)
+
+    def trial(s: slice) -> tuple[torch.Tensor, torch.Tensor]:
+        rs, xs = r[..., s, :], x[..., s, :]
+        k = xs.shape[-2]
+        scale = ctx.rand(*batch, k, d if p.scale_per == "coordinate" else 1)
+        scale = p.f_min + (p.f_max - p.f_min) * scale
+        # x1 + F (x2 - x3) in place on the gathered rows, each freed once spent (sums and products
+        # commute exactly): one temporary of the block at a time beside the difference
+        mutant = gather_rows(x, rs[..., 1]).sub_(gather_rows(x, rs[..., 2])).mul_(scale)
+        mutant.add_(gather_rows(x, rs[..., 0]))
+        cross = ctx.rand(*batch, k, d) < p.cr
+        d_rand = torch.randint(0, d, (*batch, k, 1), generator=ctx.generator, device=x.device)
+        cross = cross | (torch.arange(d, device=x.device) == d_rand)
+        mutated = ctx.rand(*batch, k) < p.mutation_rate
+        cross = cross & mutated.unsqueeze(-1)
+        return ctx.box.clip_(torch.where(cross, mutant, xs, out=mutant)), mutated
+
+    # the partners are drawn whole, the rest one block of rows at a time (torchiso.core.blocks)
+    trials, mutated = map_rows(trial, n, ctx.rows, dims=(-2, -1))
+    return trials, state.replace(mutated=mutated)
 
 
 def accept(state: DEState, params: DEParams, ctx: Context, x: torch.Tensor, f: torch.Tensor) -> DEState:

@@ -31,15 +31,16 @@ from dataclasses import dataclass
 
 import torch
 
+from ...core.blocks import map_rows, row_blocks
 from ...core.contract import Context, Params, PopulationState, check_choice
 from ...core.optimizer import Optimizer
 from ...core.rows import gather_rows
 from ..operators import (
     decreasing_to_zero,
     encircle,
+    last_writers,
     levy,
     random_partners,
-    resolve_last_writer,
     spiral_around,
     spiral_from,
 )
@@ -84,21 +85,33 @@ def moves(state: PopulationState, params: ISOParams, ctx: Context, *, lead: Lead
           levy_length: LevyLength) -> torch.Tensor:
     """Lead, interaction and Lévy flight with the given lead move ``lead(leader, x, a, g)`` and
     Lévy step length ``levy_length(x, leader)`` (what multiplies the draw), each clamped to the box;
-    the ISO variants differ only in these two."""
-    box, g = ctx.box, ctx.generator
+    the ISO variants differ only in these two.
+
+    The lead and the flight run one block of rows at a time (:mod:`~torchiso.core.blocks`); the
+    interaction, whose pairs span the flock, reads the whole post-lead flock and writes its
+    result in blocks, and the flight moves that result in place."""
+    box, g, n = ctx.box, ctx.generator, state.x.shape[-2]
     leader = ctx.best_x.unsqueeze(-2)
-    x = box.clip_(lead(leader, state.x, decreasing_to_zero(params.a, ctx), g))
-    x = box.clip_(interact(x, state.f, params, g))
-    step = levy(tuple(x.shape), g, beta=params.levy_beta, device=x.device, dtype=x.dtype)
-    return box.clip_(x.addcmul_(levy_length(x, leader), step, value=params.levy_scale))
+    a = decreasing_to_zero(params.a, ctx)
+    x = map_rows(lambda s: box.clip_(lead(leader, state.x[..., s, :], a, g)), n, ctx.rows)
+    x = box.clip_(interact(x, state.f, params, g, rows=ctx.rows))
+    length = levy_length(x, leader)  # (*batch, N or 1, D)
+    for s in row_blocks(n, ctx.rows):
+        xs = x[..., s, :]
+        step = levy(tuple(xs.shape), g, beta=params.levy_beta, device=x.device, dtype=x.dtype)
+        box.clip_(xs.addcmul_(length if length.shape[-2] == 1 else length[..., s, :], step,
+                              value=params.levy_scale))
+    return x
 
 
 def dynamic(state: PopulationState, params: ISOParams, ctx: Context) -> dict[str, float]:
     return {"a": decreasing_to_zero(params.a, ctx)}
 
 
-def interact(x: torch.Tensor, f: torch.Tensor, params: ISOParams, g: torch.Generator) -> torch.Tensor:
-    """The sheep interaction of eqs. 20-21 on ``x (*batch, N, D)`` with fitness ``f (*batch, N)``."""
+def interact(x: torch.Tensor, f: torch.Tensor, params: ISOParams, g: torch.Generator, *,
+             rows: int | None = None) -> torch.Tensor:
+    """The sheep interaction of eqs. 20-21 on ``x (*batch, N, D)`` with fitness ``f (*batch, N)``;
+    a new tensor, written ``rows`` rows at a time (all at once by default)."""
     n = x.shape[-2]
     batch = tuple(x.shape[:-2])
     j = random_partners(batch, n, g, x.device)  # (*batch, N)
@@ -109,16 +122,25 @@ def interact(x: torch.Tensor, f: torch.Tensor, params: ISOParams, g: torch.Gener
     b = params.spiral_b
     if params.interaction == "sequential":
         return _interact_sequential(x, j, l, partner_fitter, b)
-    r = gather_rows(x, j)
     i = torch.arange(n, device=x.device).expand_as(j)
     # the less fit sheep of pair (i, j) spirals around the fitter one: i around j (eq. 20)
-    # if j is fitter, else j around i (eq. 21); the radius |r - x| is the same either way.
-    # The centres are rows of x, selected by index (a where over (N, D) is slower), and a
-    # temporary: freed before the merge below needs its room
-    centre_rows = torch.where(partner_fitter, j, i)
-    proposals = spiral_from(r.sub_(x).abs_(), gather_rows(x, centre_rows), l, b)
-    targets = torch.where(partner_fitter, i, j)
-    return resolve_last_writer(x, targets, proposals)
+    # if j is fitter, else j around i (eq. 21); the radius |x_j - x_i| is the same either way.
+    # Where several pairs move one sheep, the last pair's move is kept (resolve_last_writer);
+    # each row's winning pair is found first, so only the kept moves are computed, row block by
+    # row block, from gathered rows: the same numbers as all pairs' moves gathered afterwards
+    centre = torch.where(partner_fitter, j, i)
+    winner = last_writers(torch.where(partner_fitter, i, j), n)  # (*batch, N), -1: not moved
+    del i, partner_fitter
+
+    def moved(s: slice) -> torch.Tensor:
+        w = winner[..., s]
+        pair = w.clamp(min=0)
+        radius = gather_rows(x, j.gather(-1, pair)).sub_(gather_rows(x, pair)).abs_()
+        spin = l.gather(-2, pair.unsqueeze(-1))
+        new = spiral_from(radius, gather_rows(x, centre.gather(-1, pair)), spin, b)
+        return torch.where((w >= 0).unsqueeze(-1), new, x[..., s, :], out=new)
+
+    return map_rows(moved, n, n if rows is None else rows)
 
 
 def _interact_sequential(

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import torch
 
+from ...core.blocks import map_rows, row_blocks
 from ...core.contract import Context, Params, PopulationState, check_unit_interval
 from ...core.optimizer import Optimizer
 from ...core.rows import gather_rows
@@ -54,26 +55,36 @@ def initialize(state: SOState, params: SOParams, ctx: Context) -> SOState:
 
 
 def propose(state: SOState, params: SOParams, ctx: Context) -> tuple[torch.Tensor, SOState]:
+    # each per-coordinate pass runs one block of rows at a time (torchiso.core.blocks)
     x = state.x
+    n = x.shape[-2]
     if ctx.phase == 0:  # the bellwether's lead, eq. 13
-        r = ctx.rand(*x.shape)
-        return ctx.box.clip_(x + r * (ctx.best_x.unsqueeze(-2) - x)), state
-    n = x.shape[-2]  # the interaction, eqs. 14-15
+        best = ctx.best_x.unsqueeze(-2)
+
+        def lead(s: slice) -> torch.Tensor:
+            xs = x[..., s, :]
+            r = ctx.rand(*xs.shape)
+            return ctx.box.clip_(xs + r * (best - xs))
+
+        return map_rows(lead, n, ctx.rows), state
+    # the interaction, eqs. 14-15
     j = random_partners(tuple(x.shape[:-2]), n, ctx.generator, x.device)
     i_fitter = (state.f <= torch.gather(state.f, -1, j)).unsqueeze(-1)
-    xj = gather_rows(x, j)
-    fit, unfit = torch.where(i_fitter, x, xj), torch.where(i_fitter, xj, x)
-    del xj
-    r = ctx.rand(2, *x.shape)
-    gap = fit - unfit
     # proposal order follows the loop: pair i's two moves, then pair i+1's. The moves are written
     # straight into their interleaved rows, r * gap + fit being fit + r * gap exactly (addition
     # commutes): no stacked copy, and each temporary freed as soon as it is spent
     proposals = x.new_empty((*x.shape[:-1], 2, x.shape[-1]))
-    torch.mul(r[0], gap, out=proposals[..., 0, :]).add_(fit)
-    del fit
-    torch.mul(r[1], gap, out=proposals[..., 1, :]).add_(unfit)
-    del r, gap, unfit
+    for s in row_blocks(n, ctx.rows):
+        xs, xj, fitter = x[..., s, :], gather_rows(x, j[..., s]), i_fitter[..., s, :]
+        fit, unfit = torch.where(fitter, xs, xj), torch.where(fitter, xj, xs)
+        del xj
+        r = ctx.rand(2, *xs.shape)
+        gap = fit - unfit
+        out = proposals[..., s, :, :]
+        torch.mul(r[0], gap, out=out[..., 0, :]).add_(fit)
+        del fit
+        torch.mul(r[1], gap, out=out[..., 1, :]).add_(unfit)
+        del r, gap, unfit, out
     i = torch.arange(n, device=x.device).expand_as(j)
     fit_idx = torch.where(i_fitter.squeeze(-1), i, j)
     unfit_idx = torch.where(i_fitter.squeeze(-1), j, i)
@@ -92,8 +103,10 @@ def accept(state: SOState, params: SOParams, ctx: Context, x: torch.Tensor, f: t
     herd = ctx.rand(*f.shape) < params.p
     herd &= stalled.unsqueeze(-1)
     herd.scatter_(-1, best_idx.unsqueeze(-1), False)
-    fresh = ctx.box.uniform(x.shape[-2], ctx.generator)
-    x = torch.where(herd.unsqueeze(-1), fresh, x)
+    # the fresh sheep are drawn one block of rows at a time, into the new flock
+    for s in row_blocks(x.shape[-2], ctx.rows):
+        xs = x[..., s, :]
+        torch.where(herd[..., s].unsqueeze(-1), ctx.box.uniform(xs.shape[-2], ctx.generator), xs, out=xs)
     f = torch.where(herd, torch.full_like(f, float("inf")), f)
     return state.replace(x=x, f=f, flock_best=flock_best)
 

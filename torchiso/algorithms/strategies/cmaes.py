@@ -105,6 +105,7 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
+from ...core.blocks import map_rows
 from ...core.contract import Context, Params, PopulationState
 from ...core.optimizer import Optimizer
 
@@ -460,23 +461,31 @@ def _width(state: CMAESState, params: CMAESParams) -> int:
     return max(int(running.max()) if running.numel() else 0, params.base_popsize(state.dim))
 
 
-def ask(state: CMAESState, params: CMAESParams, generator: torch.Generator | None) -> CMAESSample:
-    """Sample ``(*B, L, D)`` candidates in the box, eqs. (38)-(40) followed by the box map ``T``."""
+def ask(state: CMAESState, params: CMAESParams, generator: torch.Generator | None,
+        rows: int | None = None) -> CMAESSample:
+    """Sample ``(*B, L, D)`` candidates in the box, eqs. (38)-(40) followed by the box map ``T``;
+    ``rows`` rows at a time (:mod:`~torchiso.core.blocks`; all at once by default)."""
     width = _width(state, params)
     dtype, device = state.sigma.dtype, state.sigma.device
     gen_device = generator.device if generator is not None else device
-    z = torch.randn(
-        (*state.batch_shape, width, state.dim), generator=generator, device=gen_device, dtype=dtype
-    ).to(device)
-    if state.B is None:
-        y = z * state.D[..., None, :]
-    else:
-        y = (z * state.D[..., None, :]) @ state.B.transpose(-1, -2)  # row k: B (D * z_k)
-    geno = state.mean[..., None, :] + state.sigma[..., None, None] * y
     lo, hi = state.lower[..., None, :], state.upper[..., None, :]
-    x = to_box(geno, lo, hi, _margin(lo, hi, params))
-    rows = torch.arange(width, device=device)
-    active = (rows < state.lam[..., None]) & ~state.done[..., None]
+    margin = _margin(lo, hi, params)
+
+    def sample(s: slice) -> tuple[Tensor, Tensor, Tensor]:
+        z = torch.randn(
+            (*state.batch_shape, len(range(width)[s]), state.dim), generator=generator,
+            device=gen_device, dtype=dtype,
+        ).to(device)
+        if state.B is None:
+            y = z * state.D[..., None, :]
+        else:
+            y = (z * state.D[..., None, :]) @ state.B.transpose(-1, -2)  # row k: B (D * z_k)
+        geno = state.mean[..., None, :] + state.sigma[..., None, None] * y
+        return to_box(geno, lo, hi, margin), z, y
+
+    x, z, y = map_rows(sample, width, width if rows is None else rows)
+    index = torch.arange(width, device=device)
+    active = (index < state.lam[..., None]) & ~state.done[..., None]
     return CMAESSample(x=x, z=z, y=y, active=active)
 
 
@@ -756,7 +765,7 @@ def _initialize(state: CMAState, params: CMAESParams, ctx: Context) -> CMAState:
 
 
 def _propose(state: CMAState, params: CMAESParams, ctx: Context) -> tuple[Tensor, CMAState]:
-    sample = ask(state.strategy, params, ctx.generator)
+    sample = ask(state.strategy, params, ctx.generator, ctx.rows)
     return sample.x, state.replace(z=sample.z, y=sample.y, active=sample.active)
 
 

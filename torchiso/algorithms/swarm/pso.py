@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import torch
 
+from ...core.blocks import map_rows
 from ...core.contract import Context, Params, PopulationState
 from ...core.optimizer import Optimizer
 from ..operators import linear_schedule
@@ -52,18 +53,25 @@ def initialize(state: SwarmState, params: PSOParams, ctx: Context) -> SwarmState
 
 def propose(state: SwarmState, params: PSOParams, ctx: Context) -> tuple[torch.Tensor, SwarmState]:
     p = params
-    x = state.x
-    r = ctx.rand(2, *x.shape)
     gbest = ctx.best_x.unsqueeze(-2)
-    # w v + c1 r1 (pbest - x) + c2 r2 (gbest - x), term by term in that order, in place on the fresh
-    # tensors (the products commute exactly): two population-sized temporaries fewer at the peak
-    v = state.v * inertia(params, ctx)
-    v += r[0].mul_(p.c1).mul_(state.pbest - x)
-    v += r[1].mul_(p.c2).mul_(gbest - x)
-    del r
+    w = inertia(params, ctx)
     vmax = (p.vmax_frac * ctx.box.width).unsqueeze(-2)
-    v.clamp_(-vmax, vmax)
-    return ctx.box.clip_(x + v), state.replace(v=v)
+
+    def move(s: slice) -> tuple[torch.Tensor, torch.Tensor]:
+        x = state.x[..., s, :]
+        r = ctx.rand(2, *x.shape)
+        # w v + c1 r1 (pbest - x) + c2 r2 (gbest - x), term by term in that order, in place on the
+        # fresh tensors (the products commute exactly): two temporaries fewer at the peak
+        v = state.v[..., s, :] * w
+        v += r[0].mul_(p.c1).mul_(state.pbest[..., s, :] - x)
+        v += r[1].mul_(p.c2).mul_(gbest - x)
+        del r
+        v.clamp_(-vmax, vmax)
+        return ctx.box.clip_(x + v), v
+
+    # one block of rows at a time (torchiso.core.blocks)
+    x, v = map_rows(move, state.x.shape[-2], ctx.rows)
+    return x, state.replace(v=v)
 
 
 def accept(state: SwarmState, params: PSOParams, ctx: Context, x: torch.Tensor,

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import torch
 
+from ...core.blocks import map_rows
 from ...core.contract import Context, Params, PopulationState, check_choice
 from ...core.optimizer import Optimizer
 from ..operators import (
@@ -78,12 +79,17 @@ def dynamic(state: PackState, params: GWOParams, ctx: Context) -> dict[str, floa
 
 def hunt(x: torch.Tensor, leaders: torch.Tensor, a: float | torch.Tensor, ctx: Context) -> torch.Tensor:
     """GWO position update: mean of the encircling moves around ``leaders (*batch, 3, D)``,
-    clamped to the box. ``a`` is a number, or a tensor ``(*batch,)`` with one coefficient per
-    batch entry."""
+    clamped to the box, one block of rows at a time (:mod:`~torchiso.core.blocks`). ``a`` is a
+    number, or a tensor ``(*batch,)`` with one coefficient per batch entry."""
     if isinstance(a, torch.Tensor):
         a = a[..., None, None, None]
-    moves = encircle(leaders.unsqueeze(-2), x.unsqueeze(-3), a, ctx.generator)
-    return ctx.box.clip_(moves.mean(dim=-3))
+    around = leaders.unsqueeze(-2)
+
+    def move(rows: slice) -> torch.Tensor:
+        moves = encircle(around, x[..., rows, :].unsqueeze(-3), a, ctx.generator)
+        return ctx.box.clip_(moves.mean(dim=-3))
+
+    return map_rows(move, x.shape[-2], ctx.rows)
 
 
 class GWO(Optimizer):

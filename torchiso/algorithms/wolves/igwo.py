@@ -39,6 +39,7 @@ from dataclasses import dataclass
 
 import torch
 
+from ...core.blocks import map_rows
 from ...core.contract import Context
 from ..operators import decreasing_to_zero
 from .gwo import GWO, GWOParams, PackState, hunt, update_leaders
@@ -81,25 +82,37 @@ def neighbourhood(x: torch.Tensor, x_gwo: torch.Tensor, rows: slice = slice(None
     return dist <= radius.unsqueeze(-1)  # eq. 11
 
 
-def neighbour_picks(x: torch.Tensor, x_gwo: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-    """:func:`random_neighbours` of :func:`neighbourhood`, ``(*batch, N, K)``, one block of rows of
-    at most :data:`BLOCK_BYTES` at a time."""
+def neighbour_picks(x: torch.Tensor, x_gwo: torch.Tensor, u: torch.Tensor,
+                    rows: slice = slice(None)) -> torch.Tensor:
+    """:func:`random_neighbours` of :func:`neighbourhood` for the rows ``rows`` (all by default),
+    ``u (*batch, len(rows), K)`` -> ``(*batch, len(rows), K)``, one block of rows of at most
+    :data:`BLOCK_BYTES` at a time."""
     n = x.shape[-2]
-    rows = max(1, BLOCK_BYTES // (PAIR_BYTES * n * max(1, math.prod(x.shape[:-2]))))
-    return torch.cat([random_neighbours(neighbourhood(x, x_gwo, slice(i, i + rows)), u[..., i : i + rows, :])
-                      for i in range(0, n, rows)], dim=-2)
+    start, stop, _ = rows.indices(n)
+    step = max(1, BLOCK_BYTES // (PAIR_BYTES * n * max(1, math.prod(x.shape[:-2]))))
+    return torch.cat([random_neighbours(neighbourhood(x, x_gwo, slice(i, min(i + step, stop))),
+                                        u[..., i - start : i - start + step, :])
+                      for i in range(start, stop, step)], dim=-2)
 
 
 def dimension_learning(x: torch.Tensor, x_gwo: torch.Tensor, ctx: Context) -> torch.Tensor:
-    """``X_DLH (*batch, N, D)`` from the population and its GWO candidates, eq. 12."""
+    """``X_DLH (*batch, N, D)`` from the population and its GWO candidates, eq. 12; the
+    per-coordinate draws one block of rows at a time (:mod:`~torchiso.core.blocks`)."""
     n, d = x.shape[-2], x.shape[-1]
     batch = tuple(x.shape[:-2])
-    neighbour = neighbour_picks(x, x_gwo, ctx.rand(*batch, n, d))
-    x_n = torch.gather(x, -2, neighbour)  # x_n[..., i, d] = x[..., neighbour[i, d], d]
+    neighbour = map_rows(lambda s: neighbour_picks(x, x_gwo, ctx.rand(*batch, len(range(n)[s]), d), s),
+                         n, ctx.rows)
     perm = torch.argsort(ctx.rand(*batch, n), dim=-1)
-    x_r = torch.gather(x, -2, perm.unsqueeze(-1).expand(*perm.shape, d))
-    r = ctx.rand(*batch, n, d)
-    return ctx.box.clip_(x + r * (x_n - x_r))
+
+    def learn(s: slice) -> torch.Tensor:
+        xs = x[..., s, :]
+        x_n = torch.gather(x, -2, neighbour[..., s, :])  # x_n[..., i, d] = x[..., neighbour[i, d], d]
+        p = perm[..., s]
+        x_r = torch.gather(x, -2, p.unsqueeze(-1).expand(*p.shape, d))
+        r = ctx.rand(*xs.shape)
+        return ctx.box.clip_(xs + r * (x_n - x_r))
+
+    return map_rows(learn, n, ctx.rows)
 
 
 def propose(state: PackState, params: IGWOParams, ctx: Context) -> tuple[torch.Tensor, PackState]:
