@@ -93,7 +93,9 @@ class Planner(Observable):
         runs: independent runs as one more batch dimension (``None``: a single run).
         seed, generator: the random source.
         chunk_size, max_memory: candidates per evaluation chunk, or the memory budget (bytes)
-            that sets it (default a quarter of the device's free memory).
+            that sets it (default a quarter of the device's free memory). The optimizer's update
+            runs in row blocks of its own (:mod:`torchiso.core.blocks`), whose size follows from
+            the shape, so the budget never changes a result.
         compile: run the fitness through ``torch.compile``.
         x0: a warm start seeded into every run's initial population: decision vectors ``(U, D)``
             (one fleet plan) or ``(K, U, D)``; or ``"straight"``, the straight lines at the safe

@@ -18,6 +18,7 @@ A generation has two greedy phases, each one evaluation round of the flock, then
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -26,7 +27,7 @@ from ...core.blocks import map_rows, row_blocks
 from ...core.contract import Context, Params, PopulationState, check_unit_interval
 from ...core.optimizer import Optimizer
 from ...core.rows import gather_rows
-from ..operators import random_partners, resolve_last_writer
+from ..operators import last_writers, random_partners
 
 
 @dataclass(frozen=True)
@@ -68,28 +69,42 @@ def propose(state: SOState, params: SOParams, ctx: Context) -> tuple[torch.Tenso
 
         return map_rows(lead, n, ctx.rows), state
     # the interaction, eqs. 14-15
-    j = random_partners(tuple(x.shape[:-2]), n, ctx.generator, x.device)
+    batch, d = tuple(x.shape[:-2]), x.shape[-1]
+    j = random_partners(batch, n, ctx.generator, x.device)
     i_fitter = (state.f <= torch.gather(state.f, -1, j)).unsqueeze(-1)
-    # proposal order follows the loop: pair i's two moves, then pair i+1's. The moves are written
-    # straight into their interleaved rows, r * gap + fit being fit + r * gap exactly (addition
-    # commutes): no stacked copy, and each temporary freed as soon as it is spent
-    proposals = x.new_empty((*x.shape[:-1], 2, x.shape[-1]))
+    i = torch.arange(n, device=x.device).expand_as(j)
+    # proposal order follows the loop: pair i's two moves (2i: the fitter sheep's, 2i + 1: the
+    # other's), then pair i+1's; where several name one sheep the last is kept (last_writers).
+    # Each block's moves are written straight to the rows that keep them, through the flattened
+    # rows of the batch with one spare row at the end for the moves nobody keeps: no tensor of
+    # all proposals
+    targets = torch.stack([torch.where(i_fitter.squeeze(-1), i, j),
+                           torch.where(i_fitter.squeeze(-1), j, i)], dim=-1)  # (*batch, N, 2)
+    winner = last_writers(targets.flatten(-2), n)  # (*batch, N)
+    del i
+    rows_total = math.prod(batch) * n
+    flat = x.new_empty((rows_total + 1, d))
+    flat[:rows_total].copy_(x.reshape(-1, d))  # rows nobody names keep their value
+    start = (torch.arange(math.prod(batch), device=x.device) * n).view(*batch, 1, 1)
     for s in row_blocks(n, ctx.rows):
         xs, xj, fitter = x[..., s, :], gather_rows(x, j[..., s]), i_fitter[..., s, :]
         fit, unfit = torch.where(fitter, xs, xj), torch.where(fitter, xj, xs)
         del xj
         r = ctx.rand(2, *xs.shape)
         gap = fit - unfit
-        out = proposals[..., s, :, :]
-        torch.mul(r[0], gap, out=out[..., 0, :]).add_(fit)
+        # r * gap + fit is fit + r * gap exactly (addition commutes); each temporary freed once spent
+        moves = xs.new_empty((*xs.shape[:-1], 2, d))
+        torch.mul(r[0], gap, out=moves[..., 0, :]).add_(fit)
         del fit
-        torch.mul(r[1], gap, out=out[..., 1, :]).add_(unfit)
-        del r, gap, unfit, out
-    i = torch.arange(n, device=x.device).expand_as(j)
-    fit_idx = torch.where(i_fitter.squeeze(-1), i, j)
-    unfit_idx = torch.where(i_fitter.squeeze(-1), j, i)
-    targets = torch.stack([fit_idx, unfit_idx], dim=-1).flatten(-2)
-    return ctx.box.clip_(resolve_last_writer(x, targets, proposals.flatten(-3, -2))), state
+        torch.mul(r[1], gap, out=moves[..., 1, :]).add_(unfit)
+        del r, gap, unfit
+        t = targets[..., s, :]
+        proposal = 2 * torch.arange(n, device=x.device)[s].unsqueeze(-1) + torch.arange(2, device=x.device)
+        kept = winner.gather(-1, t.flatten(-2)).view_as(t) == proposal
+        dest = torch.where(kept, t + start, rows_total)
+        flat.index_copy_(0, dest.reshape(-1), moves.reshape(-1, d))
+        del moves
+    return ctx.box.clip_(flat[:rows_total].view_as(x)), state
 
 
 def accept(state: SOState, params: SOParams, ctx: Context, x: torch.Tensor, f: torch.Tensor) -> SOState:
