@@ -11,6 +11,11 @@ generations; both per individual (``U x N``). The step alone runs on a cheap obj
     python experiments/memory/run.py --sizes 100000 300000          # the step, every algorithm
     python experiments/memory/run.py --planner --sizes 100000         # whole planner runs
     python experiments/memory/run.py --source /path/to/other/tree     # the same on other code
+    python experiments/memory/run.py --whole --label "one block"     # the update unblocked
+
+``--whole`` runs every update as one block of the whole population (``block_rows`` past ``N``:
+the memory of an update without blocks, on the same code); the default is the shape's blocks
+(:mod:`torchiso.core.blocks`).
 
 Prints one JSON line per measurement (results.jsonl collects them).
 """
@@ -36,7 +41,7 @@ def rss() -> int:
         return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
-def one(alg: str, n: int, planner: bool, max_memory: int) -> dict:
+def one(alg: str, n: int, planner: bool, max_memory: int, whole: bool = False) -> dict:
     import torch
 
     torch.set_num_threads(1)
@@ -45,16 +50,18 @@ def one(alg: str, n: int, planner: bool, max_memory: int) -> dict:
     from torchiso.uav.planner import Planner
 
     sc = Scenario.paper_case(3)
+    blocks = {"block_rows": 2 * n} if whole else {}
     base = rss()
     start = time.perf_counter()
     if planner:
-        p = Planner(sc, alg, n, 3, seed=0, max_memory=max_memory)
+        p = Planner(sc, alg, n, 3, seed=0, max_memory=max_memory, **blocks)
         p.step()
         resident = rss() - base
         p.step()
         p.step()
     else:
-        opt = get_algorithm(alg)(torch.zeros(U, D), torch.ones(U, D), n, iters=3, batch_shape=(U,), seed=0)
+        opt = get_algorithm(alg)(torch.zeros(U, D), torch.ones(U, D), n, iters=3, batch_shape=(U,), seed=0,
+                                 **blocks)
         opt.step(lambda x: x[..., 0])
         resident = rss() - base
         opt.step(lambda x: x[..., 0])
@@ -75,17 +82,19 @@ def main() -> None:
     p.add_argument("--max-memory", type=int, default=256 * 2**20)
     p.add_argument("--source", default=str(HERE.parents[1]), help="the torchiso tree to measure")
     p.add_argument("--label", default="this tree")
+    p.add_argument("--whole", action="store_true", help="every update as one block")
     p.add_argument("--one", nargs=2, metavar=("ALG", "N"), help=argparse.SUPPRESS)
     args = p.parse_args()
     if args.one:
-        print(json.dumps(one(args.one[0], int(args.one[1]), args.planner, args.max_memory)))
+        print(json.dumps(one(args.one[0], int(args.one[1]), args.planner, args.max_memory, args.whole)))
         return
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": args.source}
     with open(HERE / "results.jsonl", "a") as log:
         for n in args.sizes:
             for alg in args.algorithms:
                 cmd = [sys.executable, __file__, "--one", alg, str(n), "--max-memory", str(args.max_memory)]
-                done = subprocess.run(cmd + (["--planner"] if args.planner else []), env=env,
+                cmd += (["--planner"] if args.planner else []) + (["--whole"] if args.whole else [])
+                done = subprocess.run(cmd, env=env,
                                       capture_output=True, text=True)
                 if done.returncode:
                     print(f"{alg} N={n}: failed: {done.stderr.strip().splitlines()[-1]}", flush=True)
