@@ -39,6 +39,8 @@ def plot(data: dict[str, Any], out: Path) -> list[str]:
         if not cells:
             continue
         algs = sorted({c["alg"] for c in cells})
+        # one colour per algorithm in every panel, also where a size lacks some algorithm
+        colour = {a: f"C{k}" for k, a in enumerate(sorted({c["alg"] for c in data["cells"]}))}
         sizes = sorted({c["n"] for c in cells})
         fig, axes = plt.subplots(1, len(sizes) + 1, figsize=(4.2 * (len(sizes) + 1), 3.8))
         for ax, n in zip(axes[:-1], sizes, strict=True):
@@ -46,7 +48,8 @@ def plot(data: dict[str, Any], out: Path) -> list[str]:
                 # SO and IGWO evaluate more than N per generation: the rate from the counter
                 per_gen = (c["evaluations_per_uav"] - n) / max(c["iters"] - 1, 1)
                 evals = [n + k * per_gen for k in range(len(c["curve"]))]
-                ax.plot(evals, c["curve"], label=c["alg"].upper(), marker="." if len(evals) < 5 else None)
+                ax.plot(evals, c["curve"], label=c["alg"].upper(), color=colour[c["alg"]],
+                        marker="." if len(evals) < 5 else None)
             ax.set_xscale("log")
             ax.set_title(f"N = {n} per UAV")
             ax.set_xlabel("evaluations per UAV")
@@ -57,7 +60,7 @@ def plot(data: dict[str, Any], out: Path) -> list[str]:
         for alg in algs:
             row = [c for c in cells if c["alg"] == alg]
             ax.errorbar([c["n"] for c in row], [c["mean"] for c in row], [c["std"] for c in row],
-                        label=alg.upper(), capsize=3, marker="o", ms=3)
+                        label=alg.upper(), color=colour[alg], capsize=3, marker="o", ms=3)
         ax.set_xscale("log")
         ax.set_xlabel("population per UAV N")
         ax.set_ylabel("final fleet cost (mean ± std)")

@@ -12,6 +12,9 @@ UAV N in a few sizes, under three budgets:
     python experiments/population/run.py                     # the study (28 minutes here, 1 core)
     python experiments/population/run.py --report-only       # rebuild README tables and PNGs
 
+Cells can run in several processes side by side, each with its own ``--results FILE``;
+``--merge FILE ...`` then adds their cells to results.json (a cell already there is kept).
+
 Writes experiments/population/results.json (after every cell, so a cut run keeps what it did),
 README.md's tables (between the markers) and the PNGs.
 """
@@ -19,6 +22,7 @@ README.md's tables (between the markers) and the PNGs.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import time
@@ -52,7 +56,8 @@ def cell(sc: Scenario, alg: str, n: int, iters: int, runs: int) -> dict[str, Any
 def study(args: argparse.Namespace) -> None:
     torch.set_num_threads(1)
     sc = Scenario.paper_case(3)
-    data: dict[str, Any] = (__import__("json").loads(RESULTS.read_text()) if RESULTS.exists() and args.resume
+    results = args.results
+    data: dict[str, Any] = (json.loads(results.read_text()) if results.exists() and args.resume
                             else {"settings": {}, "cells": []})
     data["settings"] = {"case": 3, "seed": 0, "torch": torch.__version__, "torchiso": __version__,
                         "machine": platform.processor() or platform.machine(),
@@ -71,7 +76,7 @@ def study(args: argparse.Namespace) -> None:
         start = time.perf_counter()
         c = cell(sc, alg, n, iters, runs) | {"budget": budget, "load": os.getloadavg()[0]}
         data["cells"].append(c)
-        write_json_atomic(RESULTS, data)
+        write_json_atomic(results, data)
         print(f"{budget} {alg:>5} N={n:<6} iters={iters:<5} runs={runs:<3} mean={c['mean']:.4f} "
               f"feasible={c['feasible_share']:.0%} {time.perf_counter() - start:.1f} s "
               f"load {c['load']:.2f}", flush=True)
@@ -99,6 +104,17 @@ def study(args: argparse.Namespace) -> None:
             run("c", alg, n, max(1, round(spg[WALL_N] * WALL_ITERS / spg[n])))
 
 
+def merge(paths: list[Path]) -> None:
+    data = json.loads(RESULTS.read_text())
+    have = {(c["budget"], c["alg"], c["n"]) for c in data["cells"]}
+    for path in paths:
+        for c in json.loads(path.read_text())["cells"]:
+            if (c["budget"], c["alg"], c["n"]) not in have:
+                data["cells"].append(c)
+                have.add((c["budget"], c["alg"], c["n"]))
+    write_json_atomic(RESULTS, data)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--algorithms", nargs="+", default=list(DEFAULT_ALGORITHMS))
@@ -109,9 +125,13 @@ def main() -> None:
     p.add_argument("--runs", type=int, default=10)
     p.add_argument("--resume", action="store_true", help="keep the cells already in results.json")
     p.add_argument("--report-only", action="store_true")
+    p.add_argument("--results", type=Path, default=RESULTS, help="the cells' file (default: results.json)")
+    p.add_argument("--merge", nargs="+", type=Path, default=[], help="add these files' cells to results.json")
     args = p.parse_args()
     args.runs_override = {}
-    if not args.report_only:
+    if args.merge:
+        merge(args.merge)
+    elif not args.report_only:
         study(args)
     from report import report
 
