@@ -1,6 +1,9 @@
-"""Zones: GeoJSON parsing, even-odd containment with holes, penetration depth, AGL limits."""
+"""Zones: GeoJSON parsing, even-odd containment with holes, penetration depth, AGL limits, and the
+batched evaluation against a point-by-point reference."""
 
+import dataclasses
 import json
+import math
 
 import pytest
 import torch
@@ -141,3 +144,120 @@ def test_geojson_errors_name_the_feature(feature, match):
     ok = _feature({"type": "Point", "coordinates": [-84.25, 36.6]}, radius=10)
     with pytest.raises(ZoneError, match=match):
         zones_from_geojson(_fc(ok, feature), ORIGIN)
+
+
+# -- the batched evaluation against a point-by-point reference -----------------------------------
+# three polygons of 3, 8 (a square with a square hole) and 6 edges (concave), so the padded edge
+# layout pads two of them; a diamond whose vertices lie on the horizontal lines of grid points
+TRIANGLE = PolygonZone((((200.0, 0.0), (300.0, 10.0), (250.0, 80.0)),), name="triangle")
+ELL = PolygonZone(
+    (((-300.0, -200.0), (-100.0, -200.0), (-100.0, -150.0), (-250.0, -150.0), (-250.0, 0.0), (-300.0, 0.0)),),
+    floor_m=50.0,
+    name="ell",
+)
+DIAMOND = PolygonZone((((0.0, -300.0), (100.0, -250.0), (0.0, -200.0), (-100.0, -250.0)),), name="diamond")
+MIXED = [SQUARE, TRIANGLE, CIRCLE, ELL, DIAMOND]
+
+
+def _reference_horizontal(zone, px, py):
+    """Signed horizontal depth of one point, one edge at a time (even-odd, point-to-segment)."""
+    if isinstance(zone, CircleZone):
+        return zone.radius_m - math.hypot(px - zone.center_m[0], py - zone.center_m[1])
+    inside, best = False, math.inf
+    for ring in zone.rings_m:
+        for (ax, ay), (bx, by) in zip(ring, ring[1:] + ring[:1], strict=True):
+            if (ay > py) != (by > py) and px < ax + (py - ay) * (bx - ax) / (by - ay):
+                inside = not inside
+            ex, ey = bx - ax, by - ay
+            t = min(max(((px - ax) * ex + (py - ay) * ey) / (ex * ex + ey * ey), 0.0), 1.0)
+            best = min(best, math.hypot(px - ax - t * ex, py - ay - t * ey))
+    return best if inside else -best
+
+
+def _reference_depth(zones, pts):
+    # circles first, then polygons: the order of ZoneSet.depth's last axis
+    ordered = sorted(zones, key=lambda z: isinstance(z, PolygonZone))
+    out = []
+    for px, py, pz in pts.tolist():
+        row = []
+        for z in ordered:
+            h = _reference_horizontal(z, px, py)
+            floor = -math.inf if z.floor_m is None else z.floor_m
+            ceiling = math.inf if z.ceiling_m is None else z.ceiling_m
+            row.append(min(h, pz - floor, ceiling - pz))
+        out.append(row)
+    return torch.tensor(out, dtype=torch.float64)
+
+
+def _points(n=3000, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    lo, hi = torch.tensor([-350.0, -350.0, 0.0]), torch.tensor([600.0, 150.0, 350.0])
+    rand = lo + torch.rand(n, 3, generator=g, dtype=torch.float64) * (hi - lo)
+    # grid points: rays through vertices and along horizontal edges, points on edges and corners
+    gx, gy = torch.meshgrid(
+        torch.arange(-350.0, 601.0, 25.0), torch.arange(-350.0, 151.0, 25.0), indexing="ij"
+    )
+    grid = torch.stack([gx.flatten(), gy.flatten(), torch.full((gx.numel(),), 100.0)], -1).double()
+    return torch.cat([rand, grid])
+
+
+def test_depth_matches_a_point_by_point_reference():
+    pts = _points()
+    ref = _reference_depth(MIXED, pts)
+    zs = ZoneSet(MIXED, dtype=torch.float64)
+    torch.testing.assert_close(zs.depth(pts), ref, rtol=0, atol=1e-9)
+    # containment exactly, on the boundary included (depth 0: outside)
+    assert torch.equal(zs.inside(pts), (ref > 0).any(-1))
+    assert zs.inside(pts).any() and not zs.inside(pts).all()
+    torch.testing.assert_close(zs.penetration(pts), ref.amax(-1).clamp(min=0.0), rtol=0, atol=1e-9)
+    h = zs.horizontal_depth(pts[:, :2])
+    torch.testing.assert_close(h, _reference_depth([_unlimited(z) for z in MIXED], pts), rtol=0, atol=1e-9)
+
+
+def _unlimited(zone):
+    return dataclasses.replace(zone, floor_m=None, ceiling_m=None)
+
+
+def test_float32_agrees_with_float64():
+    pts = _points(seed=1)
+    d64 = ZoneSet(MIXED, dtype=torch.float64).depth(pts)
+    d32 = ZoneSet(MIXED, dtype=torch.float32).depth(pts.float())
+    assert d32.dtype == torch.float32
+    torch.testing.assert_close(d32.double(), d64, rtol=0, atol=1e-3)
+    # containment agrees wherever the point is not within rounding of a boundary
+    clear = (d64.abs() > 1e-2).all(-1)
+    assert torch.equal(ZoneSet(MIXED).inside(pts.float())[clear], (d64 > 0).any(-1)[clear])
+
+
+def test_deepest_is_the_largest_depth_and_shapes():
+    zs = ZoneSet(MIXED, dtype=torch.float64)
+    pts = _points(600, seed=2)[:600].reshape(20, 30, 3)
+    d = zs.depth(pts)
+    assert d.shape == (20, 30, len(MIXED))
+    x, y, z = pts.unbind(-1)
+    assert torch.equal(zs.deepest(x, y, z), d.amax(-1))
+    # one kind at a time, and none
+    for kind in ("no_fly", "threat"):
+        sub = zs.select(kind)
+        assert torch.equal(sub.deepest(x, y, z), sub.depth(pts).amax(-1))
+    empty = ZoneSet([], dtype=torch.float64)
+    assert empty.depth(pts).shape == (20, 30, 0) and empty.horizontal_depth(pts[..., :2]).shape == (20, 30, 0)
+    assert torch.equal(empty.penetration(pts), torch.zeros(20, 30, dtype=torch.float64))
+    assert not empty.inside(pts).any() and torch.isneginf(empty.deepest(x, y, z)).all()
+    # a single point
+    assert zs.depth(torch.tensor([10.0, 10.0, 100.0])).shape == (len(MIXED),)
+
+
+def test_gradcheck_through_the_padded_layout():
+    zs = ZoneSet(MIXED, dtype=torch.float64)
+    # points off every boundary and off the circle's centre, where the depth is smooth
+    pts = _points(200, seed=4)[:200]
+    ref = _reference_depth(MIXED, pts)
+    pts = pts[(ref.abs() > 1.0).all(-1)][:40].clone().requires_grad_(True)
+    assert pts.shape[0] == 40
+    assert torch.autograd.gradcheck(zs.depth, (pts,))
+    assert torch.autograd.gradcheck(zs.penetration, (pts,))
+    assert torch.autograd.gradgradcheck(zs.penetration, (pts,))
+    centre = torch.tensor([[500.0, 0.0, 10.0]], dtype=torch.float64, requires_grad=True)
+    zs.penetration(centre).sum().backward()
+    assert torch.equal(centre.grad, torch.zeros_like(centre))

@@ -286,12 +286,11 @@ def _zone_terms(x: Tensor, y: Tensor, z: Tensor, zones: Zones | None, terrain: S
     if zones is None:
         return threat, zero
     sites, no_fly, margin = zones
-    pts = torch.stack([x, y, z], -1)
     if sites is not None:
-        threat = threat + sites.penetration(pts, terrain).sum((1, 2))
+        threat = threat + sites.deepest(x, y, z, terrain).clamp(min=0.0).sum((1, 2))
     inside = zero
     if no_fly is not None:
-        inside = torch.relu(no_fly.depth(pts, terrain).amax(-1) + margin).sum((1, 2))
+        inside = torch.relu(no_fly.deepest(x, y, z, terrain) + margin).sum((1, 2))
     return threat, inside
 
 
@@ -536,7 +535,8 @@ def path_terms(
     col = col + (margin - agl).clamp(min=0.0).sum(-1)
     penalty = smooth_collision_penalty if smooth else collision_penalty
     if cp.no_fly is not None:
-        wp_depth = cp.no_fly.depth(paths[..., 1:-1, :], surface).amax(-1)
+        wp = paths[..., 1:-1, :]
+        wp_depth = cp.no_fly.deepest(wp[..., 0], wp[..., 1], wp[..., 2], surface)
         no_fly = no_fly + torch.relu(wp_depth + cp.no_fly_margin_m).sum(-1)
     w = cp.weights
     single = (

@@ -24,9 +24,14 @@ Evaluation (:class:`ZoneSet`, on a device): for points ``(..., 3)``
   shape's edge and the vertical distances to floor and ceiling), 0 outside. Continuous, and
   differentiable almost everywhere, for a cost.
 
-Polygon containment is the even-odd rule on all ring edges at once (holes come out right with
-no special case): for each point and edge, whether a ray to ``+x`` crosses the edge;
-vectorised over points x edges, no Python loop over points.
+Polygon containment is the even-odd (crossing-number) rule (E. Haines, "Point in Polygon
+Strategies", Graphics Gems IV, 1994) on all ring edges at once, so holes come out right with no
+special case: a point is inside when a ray to ``+x`` crosses an odd number of edges, an edge
+spanning the ray's line half-open (its lower end in, its upper end out) so that a ray through a
+vertex counts one of the vertex's two edges. The horizontal distance is the smallest, over edges,
+distance to the segment (the projection on the edge's line clamped to its ends), taken squared
+and rooted once per polygon. Vectorised over zones x edges x points (:class:`ZoneSet` gives the
+layout), no Python loop over points or edges, no branch on the data.
 """
 
 from __future__ import annotations
@@ -253,12 +258,20 @@ def load_zones(path: str | os.PathLike, origin: GeoOrigin) -> tuple[Zone, ...]:
 
 
 # -- evaluation ------------------------------------------------------------------------------
+#: Where a padding edge lies (both coordinates, metres): its squared distance, 1e30, exceeds every
+#: real one and still fits float32, with the products of a second derivative.
+_FAR_M = 1e15
+
+
 class ZoneSet:
     """Zones packed as tensors on a device for batched containment and penetration depth.
 
-    Circles: centres ``(K, 2)``, radii ``(K,)``. Polygons: every ring edge of every polygon
-    ``(E, 4)`` as ``(ax, ay, bx, by)`` with the index of its polygon, so containment is one
-    ``(..., E)`` crossing test and a segment-sum of crossings per polygon (the parity).
+    The zone axis comes first and the points last, ``(Z, N)`` for ``N`` points, so that every
+    elementwise operation runs over contiguous points (a trailing axis of 2 or 4, zones or edges,
+    defeats vectorisation). Circles: centre and radius columns ``(K, 1)``. Polygons: the edges of
+    all rings of a polygon side by side, padded to ``E`` = the most edges of any polygon, each
+    edge constant ``(P, E, 1)``; containment parity and nearest edge are then reductions over axis
+    1. A padding edge never crosses a ray and is a point farther than any real edge.
     """
 
     def __init__(
@@ -273,27 +286,55 @@ class ZoneSet:
         circles = [z for z in self.zones if isinstance(z, CircleZone)]
         polys = [z for z in self.zones if isinstance(z, PolygonZone)]
         self.circles, self.polygons = tuple(circles), tuple(polys)
-        kw = dict(device=self.device, dtype=dtype)
-        self._c_centre = torch.tensor([z.center_m for z in circles], **kw).reshape(-1, 2)
-        self._c_radius = torch.tensor([z.radius_m for z in circles], **kw)
-        edges, owner = [], []
-        for q, z in enumerate(polys):
-            for ring in z.rings_m:
-                a = np.asarray(ring, dtype=np.float64)
-                b = np.roll(a, -1, axis=0)
-                edges.append(np.concatenate([a, b], axis=1))
-                owner.extend([q] * len(a))
-        self._edges = torch.tensor(np.concatenate(edges) if edges else np.zeros((0, 4)), **kw)
-        self._owner = torch.tensor(owner, dtype=torch.long, device=self.device)
+
+        def col(values: Any, shape: tuple[int, ...]) -> Tensor:
+            return torch.tensor(np.asarray(values, dtype=np.float64).reshape(shape), device=self.device,
+                                dtype=dtype)
+
+        centre = np.asarray([z.center_m for z in circles], dtype=np.float64).reshape(-1, 2)
+        self._c_x, self._c_y = col(centre[:, 0], (-1, 1)), col(centre[:, 1], (-1, 1))
+        self._c_r = col([z.radius_m for z in circles], (-1, 1))
+        self._init_edges(polys)
         ordered = list(circles) + list(polys)
-        self._floor = torch.tensor([-math.inf if z.floor_m is None else z.floor_m for z in ordered], **kw)
-        self._ceiling = torch.tensor(
-            [math.inf if z.ceiling_m is None else z.ceiling_m for z in ordered], **kw
-        )
+        floor = [-math.inf if z.floor_m is None else z.floor_m for z in ordered]
+        ceiling = [math.inf if z.ceiling_m is None else z.ceiling_m for z in ordered]
+        self._floor, self._ceiling = col(floor, (-1, 1)), col(ceiling, (-1, 1))
         self._agl = torch.tensor(
             [z.altitude_ref == "agl" for z in ordered], dtype=torch.bool, device=self.device
-        )
+        ).reshape(-1, 1)
         self.needs_terrain = bool(self._agl.any())
+        # min(h, z + inf, inf - z) is h: without a finite limit the vertical test is skipped
+        self._limited = any(math.isfinite(v) for v in floor + ceiling)
+
+    def _init_edges(self, polys: Sequence[PolygonZone]) -> None:
+        """The per-edge constants ``(P, E, 1)``, computed once in float64: the start ``a``, the
+        edge vector ``e = b - a`` and ``f = e / |e|^2`` (0 for a repeated vertex, whose nearest
+        point is then ``a``) for the nearest point; the ``y`` range ``[lo, hi)`` and the slope
+        ``ex / ey`` for the crossing test."""
+        e_max = max((sum(len(r) for r in z.rings_m) for z in polys), default=0)
+        a = np.full((len(polys), e_max, 2), _FAR_M)
+        b = np.full((len(polys), e_max, 2), _FAR_M)
+        pad = np.ones((len(polys), e_max), dtype=bool)
+        for q, z in enumerate(polys):
+            ring = [np.asarray(r, dtype=np.float64) for r in z.rings_m]
+            k = sum(len(r) for r in ring)
+            a[q, :k] = np.concatenate(ring)
+            b[q, :k] = np.concatenate([np.roll(r, -1, axis=0) for r in ring])
+            pad[q, :k] = False
+        e = b - a
+        len2 = (e * e).sum(-1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f = e * np.where(len2 > 0, 1.0 / len2, 0.0)[..., None]
+            slope = np.where(e[..., 1] != 0, e[..., 0] / e[..., 1], 0.0)
+        lo = np.where(pad, math.inf, np.minimum(a[..., 1], b[..., 1]))
+        hi = np.where(pad, math.inf, np.maximum(a[..., 1], b[..., 1]))
+
+        def t(v: np.ndarray) -> Tensor:
+            return torch.tensor(v[..., None], device=self.device, dtype=self.dtype)
+
+        self._ax, self._ay, self._ex, self._ey = t(a[..., 0]), t(a[..., 1]), t(e[..., 0]), t(e[..., 1])
+        self._fx, self._fy = t(f[..., 0]), t(f[..., 1])
+        self._slope, self._lo, self._hi = t(slope), t(lo), t(hi)
 
     def __len__(self) -> int:
         return len(self.zones)
@@ -305,65 +346,90 @@ class ZoneSet:
     def horizontal_depth(self, xy: Tensor) -> Tensor:
         """Signed horizontal distance ``(..., Z)`` metres from points ``(..., 2)`` to each
         zone's edge: positive inside, negative outside (circles first, then polygons)."""
-        parts = []
-        if self.circles:
-            d = torch.linalg.vector_norm(xy.unsqueeze(-2) - self._c_centre, dim=-1)
-            parts.append(self._c_radius - d)
-        if self.polygons:
-            parts.append(self._polygon_depth(xy))
+        lead = xy.shape[:-1]
+        x, y = xy[..., 0].reshape(-1), xy[..., 1].reshape(-1)
+        parts = self._circle_depth(x, y) + self._polygon_depth(x, y)
         if not parts:
-            return xy.new_zeros(xy.shape[:-1] + (0,))
-        return torch.cat(parts, dim=-1)
+            return xy.new_zeros(lead + (0,))
+        h = parts[0] if len(parts) == 1 else torch.cat(parts)
+        return h.reshape((-1,) + lead).movedim(0, -1)
 
-    def _polygon_depth(self, xy: Tensor) -> Tensor:
-        px, py = xy[..., 0:1], xy[..., 1:2]  # (..., 1) against (E,)
-        ax, ay, bx, by = self._edges.unbind(-1)
-        # even-odd: the edge straddles the point's horizontal line and crosses it east of the point
-        straddle = (ay > py) != (by > py)
-        dy = by - ay
-        safe = torch.where(dy == 0, torch.ones_like(dy), dy)
-        x_cross = ax + (py - ay) * (bx - ax) / safe
-        crossing = (straddle & (px < x_cross)).to(torch.int32)  # (..., E)
-        n_poly = len(self.polygons)
-        flat = crossing.reshape(-1, crossing.shape[-1])
-        counts = flat.new_zeros(flat.shape[0], n_poly).index_add_(1, self._owner, flat)
-        inside = (counts.remainder(2) == 1).reshape(crossing.shape[:-1] + (n_poly,))
-        # distance to each edge segment, then the nearest edge of each polygon
-        ex, ey = bx - ax, by - ay
-        len2 = (ex * ex + ey * ey).clamp(min=1e-30)
-        t = (((px - ax) * ex + (py - ay) * ey) / len2).clamp(0.0, 1.0)
-        d = torch.hypot(px - (ax + t * ex), py - (ay + t * ey))  # (..., E)
-        dmin = torch.full(d.shape[:-1] + (n_poly,), math.inf, dtype=d.dtype, device=d.device)
-        dmin = dmin.scatter_reduce(-1, self._owner.expand(d.shape), d, reduce="amin", include_self=True)
-        return torch.where(inside, dmin, -dmin)
+    def _circle_depth(self, x: Tensor, y: Tensor) -> list[Tensor]:
+        """``[(K, N)]`` from points ``x, y (N,)``, or ``[]`` without circles."""
+        if not self.circles:
+            return []
+        dx, dy = x - self._c_x, y - self._c_y  # (K, N)
+        # floored at the smallest normal number, a value below every radius' rounding, so that
+        # the centre has a zero gradient and not 0/0
+        d = torch.mul(dx, dx).addcmul_(dy, dy).clamp_(min=torch.finfo(dx.dtype).tiny).sqrt_()
+        return [self._c_r - d]
 
-    def _limits(self, points: Tensor, terrain: Any) -> tuple[Tensor, Tensor]:
-        floor, ceiling = self._floor, self._ceiling
+    def _polygon_depth(self, x: Tensor, y: Tensor) -> list[Tensor]:
+        """``[(P, N)]`` from points ``x, y (N,)``, or ``[]`` without polygons."""
+        if not self.polygons:
+            return []
+        vx, vy = x - self._ax, y - self._ay  # (P, E, N) from each edge's start
+        # even-odd: the edge spans the point's horizontal line (half-open, so that a ray through a
+        # vertex counts one of its two edges) and crosses it east of the point
+        crossing = (y >= self._lo).bitwise_and_(y < self._hi).bitwise_and_(vx < vy * self._slope)
+        # a count modulo 256 keeps its parity: one byte per point instead of eight
+        inside = crossing.sum(1, dtype=torch.uint8).bitwise_and_(1).bool()  # (P, N)
+        # the nearest point of each edge, at t in [0, 1] along it, then the offset to it in place of
+        # the offset to the edge's start. Each in-place step overwrites only what no backward
+        # formula reads (the products with constants keep the constants), so autograd goes through
+        # them; fewer fresh (P, E, N) buffers is most of the speed on the CPU
+        t = torch.mul(vx, self._fx).addcmul_(vy, self._fy).clamp_(0.0, 1.0)
+        rx = vx.addcmul_(t, self._ex, value=-1.0)
+        ry = vy.addcmul_(t, self._ey, value=-1.0)
+        # squared distances, one root per polygon (the root is monotone)
+        dist = torch.mul(rx, rx).addcmul_(ry, ry).amin(1).sqrt()  # (P, N)
+        return [torch.where(inside, dist, -dist)]
+
+    def _signed(self, x: Tensor, y: Tensor, z: Tensor, terrain: Any) -> Tensor | None:
+        """Signed depth ``(Z, N)`` of points ``x, y, z (N,)``, or None without zones."""
+        if self.needs_terrain and terrain is None:
+            raise ZoneError("zones: an 'agl' floor or ceiling needs the terrain height (pass terrain=)")
+        parts = self._circle_depth(x, y) + self._polygon_depth(x, y)
+        if not parts:
+            return None
+        h = parts[0] if len(parts) == 1 else torch.cat(parts)
+        if not self._limited:
+            return h
+        floor, ceiling = self._floor, self._ceiling  # (Z, 1)
         if self.needs_terrain:
-            if terrain is None:
-                raise ZoneError("zones: an 'agl' floor or ceiling needs the terrain height (pass terrain=)")
-            ground = terrain.height(points[..., 0], points[..., 1]).unsqueeze(-1)
+            ground = terrain.height(x, y)  # (N,)
             floor = torch.where(self._agl, floor + ground, floor)
             ceiling = torch.where(self._agl, ceiling + ground, ceiling)
-        return floor, ceiling
+        return torch.minimum(h, torch.minimum(z - floor, ceiling - z))
 
     def depth(self, points: Tensor, terrain: Any = None) -> Tensor:
         """Signed depth ``(..., Z)`` metres of points ``(..., 3)`` in each zone: the distance to
         the zone's boundary surface when inside (positive), a negative number otherwise."""
         points = torch.as_tensor(points, device=self.device, dtype=self.dtype)
-        h = self.horizontal_depth(points[..., :2])
-        floor, ceiling = self._limits(points, terrain)
-        z = points[..., 2:3]
-        return torch.minimum(h, torch.minimum(z - floor, ceiling - z))
+        lead = points.shape[:-1]
+        x, y, z = (c.reshape(-1) for c in points.unbind(-1))
+        d = self._signed(x, y, z, terrain)
+        if d is None:
+            return points.new_zeros(lead + (0,))
+        return d.reshape((-1,) + lead).movedim(0, -1)
+
+    def deepest(self, x: Tensor, y: Tensor, z: Tensor, terrain: Any = None) -> Tensor:
+        """Largest signed depth over zones of the points ``(x, y, z)`` (equal shapes ``(...)``),
+        ``(...)`` metres: ``depth(stack([x, y, z], -1)).amax(-1)`` without the stack and the
+        ``(..., Z)`` result; ``-inf`` without zones."""
+        x, y, z = (torch.as_tensor(c, device=self.device, dtype=self.dtype) for c in (x, y, z))
+        shape = x.shape
+        d = self._signed(x.reshape(-1), y.reshape(-1), z.reshape(-1), terrain)
+        if d is None:
+            return torch.full(shape, -math.inf, device=self.device, dtype=self.dtype)
+        return (d[0] if d.shape[0] == 1 else d.amax(0)).reshape(shape)
 
     def penetration(self, points: Tensor, terrain: Any = None) -> Tensor:
         """Largest penetration depth ``(...)`` metres over zones, 0 outside all of them."""
-        d = self.depth(points, terrain)
-        if d.shape[-1] == 0:
-            return d.new_zeros(d.shape[:-1])
-        return d.amax(-1).clamp(min=0.0)
+        points = torch.as_tensor(points, device=self.device, dtype=self.dtype)
+        return self.deepest(*points.unbind(-1), terrain=terrain).clamp(min=0.0)
 
     def inside(self, points: Tensor, terrain: Any = None) -> Tensor:
         """``(...)`` bool: the point lies strictly inside at least one zone."""
-        d = self.depth(points, terrain)
-        return (d > 0).any(-1)
+        points = torch.as_tensor(points, device=self.device, dtype=self.dtype)
+        return self.deepest(*points.unbind(-1), terrain=terrain) > 0
