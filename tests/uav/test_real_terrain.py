@@ -184,6 +184,29 @@ def test_zones_in_cost_and_check(ridge_scenario):
     assert torch.isfinite(xp.grad).all() and xp.grad.abs().sum() > 0
 
 
+def test_zone_terms_against_the_zone_set(ridge_scenario):
+    """The cost's zone terms are the depths of ZoneSet summed: the threat sites' penetration over
+    the samples, the no-fly depth plus the margin over the samples and the free waypoints."""
+    from torchiso.uav.cost import sample_points
+
+    sc = ridge_scenario
+    pb = PlanningProblem(sc, dtype=torch.float64)
+    s = torch.tensor([u.start for u in sc.uavs], dtype=torch.float64)
+    e = torch.tensor([u.target for u in sc.uavs], dtype=torch.float64)
+    t = torch.linspace(0, 1, sc.n_points, dtype=torch.float64)[:, None]
+    paths = s[:, None] + t * (e - s)[:, None]
+    paths[:, 1:-1, 2] = 800.0
+    paths[0, 3, :2] = torch.tensor([0.0, 2500.0], dtype=torch.float64)  # a waypoint in the tower
+    cost = pb.evaluate(paths)
+    cp = pb.params
+    samples = sample_points(paths, sc.samples_per_segment)  # (U, S, m, 3)
+    no_fly = torch.relu(cp.no_fly.depth(samples).amax(-1) + cp.no_fly_margin_m).sum((-2, -1))
+    no_fly = no_fly + torch.relu(cp.no_fly.depth(paths[:, 1:-1]).amax(-1) + cp.no_fly_margin_m).sum(-1)
+    torch.testing.assert_close(cost.no_fly, no_fly)
+    assert cost.no_fly[0] > 0
+    torch.testing.assert_close(cost.threat, cp.threat_zones.penetration(samples).sum((-2, -1)))
+
+
 def test_jacksboro_example_plan_is_feasible():
     pytest.importorskip("matplotlib")
     from torchiso.uav.planner import plan

@@ -67,7 +67,7 @@ is the larger of the widest cone's reach and the widest threat site's; a **no-fl
 plus ``NO_FLY_MARGIN_M`` (the samples stand ``1/m`` of a segment apart, and a chord between two
 of them can cut into a zone's edge) is ``J_no_fly``, a constraint by penalty like the collision:
 ``COLLISION_STEP + J_no_fly / COLLISION_SCALE_M`` when positive. The free waypoints are checked
-too.
+too (in one zone evaluation with the samples).
 
 Parameters. Every function takes its parameters explicitly: numbers, tensors, the terrain
 surface (:class:`~torchiso.uav.terrain.AnalyticSurface` or
@@ -279,10 +279,11 @@ def sample_points(paths: Tensor, m: int) -> Tensor:
 Zones = tuple[ZoneSet | None, ZoneSet | None, float]
 
 
-def _zone_terms(x: Tensor, y: Tensor, z: Tensor, zones: Zones | None, terrain: Surface | None,
-                threat: Tensor, zero: Tensor) -> tuple[Tensor, Tensor]:
-    """``(threat + threat-site penetration, no-fly depth + margin)`` summed over the samples
-    ``x, y, z (b, S, m)`` per path (see the module docstring)."""
+def _zone_terms(x: Tensor, y: Tensor, z: Tensor, wp: Tensor, zones: Zones | None,
+                terrain: Surface | None, threat: Tensor, zero: Tensor) -> tuple[Tensor, Tensor]:
+    """``(threat + threat-site penetration, no-fly depth + margin)`` per path: the threat sites
+    summed over the samples ``x, y, z (b, S, m)``, the no-fly zones over the samples and the free
+    waypoints ``wp (b, n, 3)`` (see the module docstring)."""
     if zones is None:
         return threat, zero
     sites, no_fly, margin = zones
@@ -290,7 +291,10 @@ def _zone_terms(x: Tensor, y: Tensor, z: Tensor, zones: Zones | None, terrain: S
         threat = threat + sites.deepest(x, y, z, terrain).clamp(min=0.0).sum((1, 2))
     inside = zero
     if no_fly is not None:
-        inside = torch.relu(no_fly.deepest(x, y, z, terrain) + margin).sum((1, 2))
+        # one evaluation for both point sets: on small batches the cost is per operation
+        b = x.shape[0]
+        xs, ys, zs = (torch.cat([c.reshape(b, -1), wp[..., k]], 1) for k, c in enumerate((x, y, z)))
+        inside = torch.relu(no_fly.deepest(xs, ys, zs, terrain) + margin).sum(1)
     return threat, inside
 
 
@@ -300,7 +304,8 @@ def _sample_terms(
 ) -> Tensor:
     """Per path of ``p (b, P, 3)``, summed over the threat samples: the cone threat
     (``cones = (H (K,), centres (K, 2), cot(theta), d_Tmin)``) with the threat sites' penetration,
-    with ``terrain`` the depth below ``margin`` metres above the ground, and the no-fly depth;
+    with ``terrain`` the depth below ``margin`` metres above the ground, and the no-fly depth
+    (at the samples and at the free waypoints);
     ``(3, b)`` (a missing term is 0). With cones and an analytic terrain, the cones must stand on
     the terrain's peaks, whose offsets (for isotropic peaks: squared distances) then serve eqs.
     (2) and (10) alike."""
@@ -312,7 +317,7 @@ def _sample_terms(
     y = torch.addcmul(a[..., 1:2], d[..., 1:2], frac)
     z = torch.addcmul(a[..., 2:3], d[..., 2:3], frac)
     if wants_grad(x, y, z):
-        return _sample_terms_differentiable(x, y, z, cones, terrain, margin, zones)
+        return _sample_terms_differentiable(x, y, z, cones, terrain, margin, zones, p[:, 1:-1])
     col = (-1, 1, 1, 1)
     zero = p.new_zeros(p.shape[0])
     analytic = isinstance(terrain, AnalyticSurface)
@@ -339,7 +344,7 @@ def _sample_terms(
             # the compiled loop fuses the mask, and runs much slower with the threshold
             t = t.mul_(below > 0)
         threat = t.sum((0, 2, 3))
-    threat, no_fly = _zone_terms(x, y, z, zones, terrain, threat, zero)
+    threat, no_fly = _zone_terms(x, y, z, p[:, 1:-1], zones, terrain, threat, zero)
     if terrain is None:
         return torch.stack([threat, zero, no_fly])
     if analytic:
@@ -354,11 +359,11 @@ def _sample_terms(
 
 def _sample_terms_differentiable(
     x: Tensor, y: Tensor, z: Tensor, cones: tuple[Tensor, Tensor, float, float] | None,
-    terrain: Surface | None, margin: float, zones: Zones | None = None,
+    terrain: Surface | None, margin: float, zones: Zones | None = None, wp: Tensor | None = None,
 ) -> Tensor:
     """:func:`_sample_terms` out of place, for autograd: the same formulas on the samples
-    ``x, y, z (b, S, m)`` (the horizontal distance floored at 1 nm, where its gradient is
-    undefined)."""
+    ``x, y, z (b, S, m)`` and the free waypoints ``wp (b, n, 3)`` (the horizontal distance floored
+    at 1 nm, where its gradient is undefined)."""
     col = (-1, 1, 1, 1)
     zero = x.new_zeros(x.shape[0])
     threat = zero
@@ -370,7 +375,7 @@ def _sample_terms_differentiable(
         dist = torch.sqrt((dx * dx + dy * dy).clamp(min=1e-18))
         t = torch.clamp(d_min - dist + cot * below, min=0.0) * (below > 0)
         threat = t.sum((0, 2, 3))
-    threat, no_fly = _zone_terms(x, y, z, zones, terrain, threat, zero)
+    threat, no_fly = _zone_terms(x, y, z, wp, zones, terrain, threat, zero)
     if terrain is None:
         return torch.stack([threat, zero, no_fly])
     underground = torch.relu(terrain.height(x, y) + margin - z).sum((1, 2))
@@ -534,10 +539,6 @@ def path_terms(
     # the samples are section centres, so the waypoints themselves are checked here
     col = col + (margin - agl).clamp(min=0.0).sum(-1)
     penalty = smooth_collision_penalty if smooth else collision_penalty
-    if cp.no_fly is not None:
-        wp = paths[..., 1:-1, :]
-        wp_depth = cp.no_fly.deepest(wp[..., 0], wp[..., 1], wp[..., 2], surface)
-        no_fly = no_fly + torch.relu(wp_depth + cp.no_fly_margin_m).sum(-1)
     w = cp.weights
     single = (
         (w[0] * k[..., 0]) * fuel
