@@ -1,16 +1,18 @@
 """Real terrain: the cost on the Jacksboro DEM beside the analytic terrain, and the example planned.
 
-Usage: python experiments/real_terrain/run.py [--individuals 1500] [--compile] [--out FILE]
+Usage: python experiments/real_terrain/run.py [--individuals 1500] [--compile] [--repeat 9] [--out FILE]
 
 1. Fitness throughput (``PlanningProblem.fleet_fitness``, decoding included, paths per second,
    best of 5) in one process, eager (and compiled with ``--compile``): paper case 3 on the
    analytic terrain (6 UAVs, n = 10, m = 10, the cones of Table 4) beside the Jacksboro DEM
    with the same fleet size, n and m and no zones (the raster ground alone), and the
-   ``examples/jacksboro.toml`` scenario as shipped (4 UAVs, n = 12, m = 20, two threat sites
+   ``examples/jacksboro.toml`` scenario as shipped (4 UAVs, n = 12, its m, two threat sites
    and one no-fly polygon).
-2. Planning time: paper case 3 and the Jacksboro example, ISO, 50 individuals, 100 generations,
-   seed 0, one after the other; the example's dense check and each UAV's range beside its
-   straight line.
+2. Planning time: paper case 3 and the Jacksboro example with GWO (the command line's engine)
+   and ISO (the Python ``plan``'s), 50 individuals, 100 generations, seed 0, after a short
+   warm-up plan of each, the two scenarios interleaved ``--repeat`` times (a load change on a
+   shared machine then falls on both): median seconds and their ratio; the example's dense
+   check (ISO) and each UAV's range beside its straight line.
 Writes ``experiments/real_terrain/results.json``.
 """
 
@@ -21,6 +23,7 @@ import dataclasses
 import json
 import math
 import platform
+import statistics
 import time
 from pathlib import Path
 
@@ -67,10 +70,24 @@ def jacksboro_like_case3(example: Scenario) -> Scenario:
                                samples_per_segment=10, name="Jacksboro DEM, case-3 sizes")
 
 
+def planning_times(scenarios: dict[str, Scenario], engine: str, repeat: int) -> tuple[dict, dict]:
+    """``({name: seconds of each plan}, {name: the last plan})``, the scenarios interleaved."""
+    for sc in scenarios.values():
+        plan(sc, engine, 50, 10, seed=0)  # warm-up
+    seconds: dict[str, list[float]] = {name: [] for name in scenarios}
+    last = {}
+    for _ in range(repeat):
+        for name, sc in scenarios.items():
+            last[name] = plan(sc, engine, 50, 100, seed=0)
+            seconds[name].append(last[name].seconds)
+    return seconds, last
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--individuals", type=int, default=1500, help="individuals per UAV per call")
     ap.add_argument("--compile", action="store_true", help="also time the compiled fitness")
+    ap.add_argument("--repeat", type=int, default=9, help="interleaved plans of each scenario")
     ap.add_argument("--out", default=str(HERE / "results.json"))
     args = ap.parse_args()
 
@@ -78,7 +95,8 @@ def main() -> None:
     example = Scenario.from_file(EXAMPLE)
     scenarios = {"paper case 3 (analytic)": case3,
                  "Jacksboro DEM, case-3 sizes, no zones": jacksboro_like_case3(example),
-                 "examples/jacksboro.toml (n 12, m 20, zones)": example}
+                 f"examples/jacksboro.toml (n {example.n_waypoints}, m {example.samples_per_segment}, "
+                 "zones)": example}
     throughput = []
     for name, sc in scenarios.items():
         pb = PlanningProblem(sc)
@@ -92,9 +110,19 @@ def main() -> None:
         throughput.append(row)
         print(json.dumps(row))
 
+    pair = {"paper case 3": case3, "examples/jacksboro.toml": example}
+    timing, plans = [], {}
+    for engine in ("gwo", "iso"):
+        seconds, plans[engine] = planning_times(pair, engine, args.repeat)
+        median = {name: statistics.median(s) for name, s in seconds.items()}
+        row = {"engine": engine, "seconds": seconds, "median_s": median,
+               "ratio": median["examples/jacksboro.toml"] / median["paper case 3"]}
+        timing.append(row)
+        print(json.dumps(row))
+
     runs = []
-    for name, sc in (("paper case 3", case3), ("examples/jacksboro.toml", example)):
-        result = plan(sc, "iso", 50, 100, seed=0)
+    for name, sc in pair.items():
+        result = plans["iso"][name]
         report = check_plan(sc, result.paths)
         straight = [math.dist(u.start, u.target) / 1000.0 for u in sc.uavs]
         row = {"scenario": name, "seconds": result.seconds, "feasible": report["feasible"],
@@ -109,7 +137,8 @@ def main() -> None:
     write_json_atomic(args.out, {
         "machine": {"python": platform.python_version(), "torch": torch.__version__,
                     "threads": torch.get_num_threads(), "processor": platform.processor()},
-        "individuals_per_uav": args.individuals, "throughput": throughput, "plans": runs})
+        "individuals_per_uav": args.individuals, "throughput": throughput,
+        "planning_time": timing, "plans": runs})
     print(f"wrote {args.out}")
 
 
