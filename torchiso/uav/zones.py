@@ -359,8 +359,8 @@ class ZoneSet:
         if not self.circles:
             return []
         dx, dy = x - self._c_x, y - self._c_y  # (K, N)
-        # floored at the smallest normal number, a value below every radius' rounding, so that
-        # the centre has a zero gradient and not 0/0
+        # the square floored at the smallest normal number (its root, ~1e-19 m, is below the
+        # rounding of any radius), so that the centre has a zero gradient, not 0/0
         d = torch.mul(dx, dx).addcmul_(dy, dy).clamp_(min=torch.finfo(dx.dtype).tiny).sqrt_()
         return [self._c_r - d]
 
@@ -377,7 +377,7 @@ class ZoneSet:
         # the nearest point of each edge, at t in [0, 1] along it, then the offset to it in place of
         # the offset to the edge's start. Each in-place step overwrites only what no backward
         # formula reads (the products with constants keep the constants), so autograd goes through
-        # them; fewer fresh (P, E, N) buffers is most of the speed on the CPU
+        # them; fewer fresh (P, E, N) buffers (fresh pages) is much of the speed on the CPU
         t = torch.mul(vx, self._fx).addcmul_(vy, self._fy).clamp_(0.0, 1.0)
         rx = vx.addcmul_(t, self._ex, value=-1.0)
         ry = vy.addcmul_(t, self._ey, value=-1.0)
