@@ -253,9 +253,10 @@ class Planner(Observable):
             reps = gather_rows(x, own.argmin(dim=-1, keepdim=True)).squeeze(-2)
             return self._chunked(lambda c: self._fleet_fitness(c, reps), x), None
         reps = self.optimizer.best_x
-        f = self._chunked(lambda c: self._fleet_fitness(c, reps), x)
-        fresh = self._fleet_fitness(reps.unsqueeze(-2), reps).squeeze(-1)
-        return f, fresh
+        # the representatives' terms once a round, for every chunk and for their fresh score
+        rep = self.problem.representative_terms(reps)
+        f = self._chunked(lambda c: self._fleet_fitness(c, reps, rep_terms=rep), x)
+        return f, self.problem.representatives_fitness(rep)
 
     def _chunked(self, fn: Callable[[Tensor], Tensor], x: Tensor) -> Tensor:
         return evaluate(lambda share: self._in_chunks(fn, share), x)

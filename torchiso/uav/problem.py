@@ -176,17 +176,31 @@ class PlanningProblem:
         paths, ground = self._decoded(x, population=True)
         return path_terms(paths, self.params, self.surface, uav_dim=-2, ground=ground).single
 
-    def fleet_fitness(self, x: Tensor, representatives: Tensor, *, smooth: bool = False) -> Tensor:
+    def fleet_fitness(self, x: Tensor, representatives: Tensor, *, smooth: bool = False,
+                      rep_terms: PathTerms | None = None) -> Tensor:
         """Co-evolution fitness (§2.3, Fig. 5): individual ``i`` of UAV ``u`` in ``x (*batch, U, N,
         D)`` scored by the fleet total of it flown with ``representatives (*batch, U, D)`` of the
-        other UAVs; ``(*batch, U, N)``. Each path is evaluated once (no ``U x N x U`` fleets)."""
+        other UAVs; ``(*batch, U, N)``. Each path is evaluated once (no ``U x N x U`` fleets);
+        ``rep_terms`` (:meth:`representative_terms` of ``representatives``) saves evaluating the
+        representatives again when several calls share them."""
         self._check("x", x)
         # the decoding's terrain heights under the waypoints serve eq. (7) too
         paths, ground = self._decoded(x, population=True)
         own = path_terms(paths, self.params, self.surface, uav_dim=-2, ground=ground, smooth=smooth)
+        if rep_terms is None:
+            rep_terms = self.representative_terms(representatives, smooth=smooth)
+        return fleet_totals(own, rep_terms, self.params)
+
+    def representative_terms(self, representatives: Tensor, *, smooth: bool = False) -> PathTerms:
+        """Single-path terms of ``representatives (*batch, U, D)``, ``(*batch, U)`` each."""
         paths, ground = self._decoded(representatives, population=False)
-        rep = path_terms(paths, self.params, self.surface, uav_dim=-1, ground=ground, smooth=smooth)
-        return fleet_totals(own, rep, self.params)
+        return path_terms(paths, self.params, self.surface, uav_dim=-1, ground=ground, smooth=smooth)
+
+    def representatives_fitness(self, rep_terms: PathTerms) -> Tensor:
+        """Each representative's co-evolution fitness, ``(*batch, U)``: :meth:`fleet_fitness` of
+        the representatives as a population of one (the same numbers, from their terms alone)."""
+        own = PathTerms(*(t.unsqueeze(-1) for t in rep_terms))
+        return fleet_totals(own, rep_terms, self.params).squeeze(-1)
 
     def contributions(self, cost: CostBreakdown) -> dict[str, Tensor]:
         """``w_i k_i J_i`` averaged over the UAVs for the four path terms, and ``w5 J_coop``:
