@@ -1,6 +1,7 @@
 """Cost terms, eqs. (4)-(12): hand-computed values, invariants, co-evolution fitness."""
 
 import math
+from pathlib import Path
 
 import pytest
 import torch
@@ -254,6 +255,24 @@ def test_fleet_fitness_equals_brute_force(case, dtype, device):
     slow = _brute_force(sc, enc, x, reps)  # on the CPU
     tol = 1e-10 if dtype == torch.float64 else 1e-5
     assert torch.allclose(fast, slow, rtol=tol, atol=tol)
+
+
+@pytest.mark.parametrize("source", ["case3", "jacksboro"])
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_representative_terms_give_the_same_bits(source, dtype, device):
+    # the planner evaluates the representatives once a round and reuses their terms
+    root = Path(__file__).resolve().parents[2]
+    sc = Scenario.paper_case(3) if source == "case3" else Scenario.from_file(root / "examples/jacksboro.toml")
+    pr = problem(sc, dtype=dtype, device=device)
+    lo, hi = pr.bounds()
+    g = torch.Generator().manual_seed(7)
+    x = (lo[:, None] + (hi - lo)[:, None] * torch.rand((2, *lo.shape[:1], 9, lo.shape[-1]), generator=g,
+                                                       dtype=dtype).to(device))
+    reps = lo + (hi - lo) * torch.rand((2, *lo.shape), generator=g, dtype=dtype).to(device)
+    terms = pr.representative_terms(reps)
+    assert torch.equal(pr.fleet_fitness(x, reps, rep_terms=terms), pr.fleet_fitness(x, reps))
+    as_population = pr.fleet_fitness(reps.unsqueeze(-2), reps).squeeze(-1)
+    assert torch.equal(pr.representatives_fitness(terms), as_population)
 
 
 @settings(max_examples=20, deadline=None)
