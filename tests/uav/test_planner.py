@@ -229,3 +229,13 @@ def test_default_plan_per_case_is_feasible(case):
     for u, uav in zip(rec["uavs"], sc.uavs, strict=True):
         straight = sum((a - b) ** 2 for a, b in zip(uav.start, uav.target, strict=True)) ** 0.5
         assert u["range_km"] * 1000 >= straight - 1e-3
+
+
+def test_threat_exposure_counts_cones_and_sites_apart(case1):
+    rec = plan_record(plan(case1, "iso", 8, 5, seed=0), case=1)
+    rec["feasibility"]["warnings"] = ["UAV 1: enters the threat cone of peak 2 by 3.0 m",
+                                      "UAV 2: enters threat site 'radar east' by 3.0 m"]
+    text = format_plan(rec)
+    assert "Threat exposure (a cost, not a constraint): 1 cone entries, 1 threat-site entries" in text
+    rec["feasibility"]["warnings"] = rec["feasibility"]["warnings"][:1]
+    assert "Threat exposure (cost of eqs. 8-10, not a constraint): 1 cone entries" in format_plan(rec)

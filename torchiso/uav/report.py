@@ -112,8 +112,11 @@ def format_plan(record: dict[str, Any]) -> str:
         lines.extend(f"  ! {v}" for v in feas.get("violations", []))
     warnings = feas.get("warnings", [])
     if warnings:
-        lines.append(f"Threat exposure (cost of eqs. 8-10, not a constraint): {len(warnings)} "
-                     "cone entries")
+        cones = sum("threat cone" in w for w in warnings)
+        counts = [f"{n} {what}" for n, what in ((cones, "cone entries"),
+                                                (len(warnings) - cones, "threat-site entries")) if n]
+        cost = "cost of eqs. 8-10" if cones == len(warnings) else "a cost"
+        lines.append(f"Threat exposure ({cost}, not a constraint): {', '.join(counts)}")
         lines.extend(f"  - {w}" for w in warnings)
     return "\n".join(lines)
 
