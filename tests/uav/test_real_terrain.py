@@ -157,14 +157,21 @@ def test_cost_and_encoding_read_the_raster_ground(ridge_scenario):
     assert (low.single > 1).all()
 
 
-def test_zones_in_cost_and_check(ridge_scenario):
-    sc = ridge_scenario
-    pb = PlanningProblem(sc, dtype=torch.float64)
+def straight_above_the_ridge(sc):
+    """Every UAV on its straight line, the free waypoints at 800 m: above the ridge, so that only
+    the zones matter; ``(U, n+2, 3)`` float64."""
     s = torch.tensor([u.start for u in sc.uavs], dtype=torch.float64)
     e = torch.tensor([u.target for u in sc.uavs], dtype=torch.float64)
     t = torch.linspace(0, 1, sc.n_points, dtype=torch.float64)[:, None]
     paths = s[:, None] + t * (e - s)[:, None]
-    paths[:, 1:-1, 2] = 800.0  # above the ridge: only the zones matter
+    paths[:, 1:-1, 2] = 800.0
+    return paths
+
+
+def test_zones_in_cost_and_check(ridge_scenario):
+    sc = ridge_scenario
+    pb = PlanningProblem(sc, dtype=torch.float64)
+    paths = straight_above_the_ridge(sc)
     cost = pb.evaluate(paths)
     # UAV 1's straight line crosses the tower's no-fly circle; UAV 2's the radar site
     assert cost.no_fly[0] > 0 and cost.no_fly[1] == 0
@@ -191,11 +198,7 @@ def test_zone_terms_against_the_zone_set(ridge_scenario):
 
     sc = ridge_scenario
     pb = PlanningProblem(sc, dtype=torch.float64)
-    s = torch.tensor([u.start for u in sc.uavs], dtype=torch.float64)
-    e = torch.tensor([u.target for u in sc.uavs], dtype=torch.float64)
-    t = torch.linspace(0, 1, sc.n_points, dtype=torch.float64)[:, None]
-    paths = s[:, None] + t * (e - s)[:, None]
-    paths[:, 1:-1, 2] = 800.0
+    paths = straight_above_the_ridge(sc)
     paths[0, 3, :2] = torch.tensor([0.0, 2500.0], dtype=torch.float64)  # a waypoint in the tower
     cost = pb.evaluate(paths)
     cp = pb.params
