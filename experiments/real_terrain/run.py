@@ -8,11 +8,12 @@ Usage: python experiments/real_terrain/run.py [--individuals 1500] [--compile] [
    with the same fleet size, n and m and no zones (the raster ground alone), and the
    ``examples/jacksboro.toml`` scenario as shipped (4 UAVs, n = 12, its m, two threat sites
    and one no-fly polygon).
-2. Planning time: paper case 3 and the Jacksboro example with GWO (the command line's engine)
-   and ISO (the Python ``plan``'s), 50 individuals, 100 generations, seed 0, after a short
-   warm-up plan of each, the two scenarios interleaved ``--repeat`` times (a load change on a
-   shared machine then falls on both): median seconds and their ratio; the example's dense
-   check (ISO) and each UAV's range beside its straight line.
+2. Planning time: paper case 3, the DEM at case 3's sizes and the Jacksboro example with GWO
+   (the command line's engine) and ISO (the Python ``plan``'s), 50 individuals, 100
+   generations, seed 0, after a short warm-up plan of each, the scenarios interleaved
+   ``--repeat`` times (a load change on a shared machine then falls on all): median seconds,
+   and the median of each alternation's ratio to case 3; the
+   example's dense check (ISO) and each UAV's range beside its straight line.
 Writes ``experiments/real_terrain/results.json``.
 """
 
@@ -111,12 +112,19 @@ def main() -> None:
         print(json.dumps(row))
 
     pair = {"paper case 3": case3, "examples/jacksboro.toml": example}
+    timed = {"paper case 3": case3,
+             "Jacksboro DEM, case-3 sizes": scenarios["Jacksboro DEM, case-3 sizes, no zones"],
+             "examples/jacksboro.toml": example}
     timing, plans = [], {}
     for engine in ("gwo", "iso"):
-        seconds, plans[engine] = planning_times(pair, engine, args.repeat)
+        seconds, plans[engine] = planning_times(timed, engine, args.repeat)
         median = {name: statistics.median(s) for name, s in seconds.items()}
+        # the ratio of each alternating pair, then their median: a change of load between pairs
+        # (seen here) then moves neither side alone
+        ratios = {name: statistics.median(e / c for c, e in zip(seconds["paper case 3"], s, strict=True))
+                  for name, s in seconds.items() if name != "paper case 3"}
         row = {"engine": engine, "seconds": seconds, "median_s": median,
-               "ratio": median["examples/jacksboro.toml"] / median["paper case 3"]}
+               "ratio": ratios["examples/jacksboro.toml"], "ratios": ratios}
         timing.append(row)
         print(json.dumps(row))
 
