@@ -22,7 +22,14 @@ tangent plane's height by a constant and changes horizontal scale by under 1e-5.
 :func:`GeoOrigin.to_local` inverts :func:`GeoOrigin.to_geodetic` exactly (to micrometres): for
 the east/north of a latitude/longitude it finds the ellipsoidal height at which the point lies
 on the plane (``up = 0``) by a few fixed-point steps, since ``geodetic2enu`` at any other height
-gives a slightly different east/north.
+gives a slightly different east/north. A point goes to latitude/longitude and back to within
+1e-6 m up to 300 km from the origin, 0.02 m at 1000 km, 0.7 m at 1500 km and hundreds of metres
+beyond, where three steps no longer converge (:mod:`torchiso.uav.export` checks every point it
+writes).
+
+Latitudes and longitudes are checked wherever they are read (:func:`latitude`,
+:func:`longitude`): finite numbers in [-90, 90] and [-180, 180] degrees; a longitude is never
+wrapped (200 is refused, not taken as -160).
 
 ``pymap3d`` (pure Python, WGS 84) is an optional dependency: ``pip install 'torchiso[geo]'``.
 """
@@ -36,9 +43,15 @@ from typing import Any
 
 import numpy as np
 
+from ..core.messages import plain
 from ..core.optional import require
 
-__all__ = ["GeoOrigin", "GeoError", "WARN_DISTANCE_M", "require_pymap3d"]
+__all__ = ["GeoOrigin", "GeoError", "LAT_RANGE_DEG", "LON_RANGE_DEG", "WARN_DISTANCE_M", "latitude",
+           "longitude", "require_pymap3d"]
+
+#: The valid latitudes and longitudes, degrees (both ends included).
+LAT_RANGE_DEG = (-90.0, 90.0)
+LON_RANGE_DEG = (-180.0, 180.0)
 
 #: Distance from the origin beyond which conversions warn about the flat-map approximation.
 WARN_DISTANCE_M = 20_000.0
@@ -55,18 +68,43 @@ def require_pymap3d() -> Any:
 
 def _finite(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise GeoError(f"{name}: must be a number, got {value!r}")
+        raise GeoError(f"{name}: must be a number, got {plain(value)}")
     v = float(value)
     if not math.isfinite(v):
-        raise GeoError(f"{name}: must be finite, got {value!r}")
+        raise GeoError(f"{name}: must be finite, got {plain(value)}")
     return v
 
 
-def _array(name: str, value: Any) -> np.ndarray:
+def _in_range(name: str, value: Any, bounds: tuple[float, float]) -> float:
+    v = _finite(name, value)
+    if not bounds[0] <= v <= bounds[1]:
+        raise GeoError(f"{name}: must lie in [{bounds[0]:g}, {bounds[1]:g}] degrees, got {plain(value)}")
+    return v
+
+
+def latitude(name: str, value: Any) -> float:
+    """``value`` as a latitude in degrees, or a one-line :class:`GeoError` naming ``name``."""
+    return _in_range(name, value, LAT_RANGE_DEG)
+
+
+def longitude(name: str, value: Any) -> float:
+    """``value`` as a longitude in degrees (not wrapped), or a one-line :class:`GeoError`."""
+    return _in_range(name, value, LON_RANGE_DEG)
+
+
+def _array(name: str, value: Any, bounds: tuple[float, float] | None = None) -> np.ndarray:
     a = np.asarray(value, dtype=np.float64)
-    if not np.all(np.isfinite(a)):
-        bad = np.flatnonzero(~np.isfinite(a))[0]
-        raise GeoError(f"{name}: must be finite, got {a.reshape(-1)[bad]!r} at flat index {int(bad)}")
+    bad = ~np.isfinite(a)
+    if bounds is not None:
+        bad |= ~((a >= bounds[0]) & (a <= bounds[1]))
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[0])
+        v = a.reshape(-1)[k]
+        problem = "must be finite"
+        if bounds is not None and math.isfinite(v):
+            problem = f"must lie in [{bounds[0]:g}, {bounds[1]:g}] degrees"
+        where = f" at flat index {k}" if a.ndim else ""
+        raise GeoError(f"{name}: {problem}, got {plain(v)}{where}")
     return a
 
 
@@ -84,16 +122,12 @@ class GeoOrigin:
     alt_m: float = 0.0
 
     def __post_init__(self) -> None:
-        lat = _finite("origin.lat_deg", self.lat_deg)
-        lon = _finite("origin.lon_deg", self.lon_deg)
-        alt = _finite("origin.alt_m", self.alt_m)
         # the east/north axes are undefined at the poles
-        if not -89.0 <= lat <= 89.0:
-            raise GeoError(f"origin.lat_deg: must lie in [-89, 89] degrees, got {self.lat_deg!r}")
-        if not -180.0 <= lon <= 180.0:
-            raise GeoError(f"origin.lon_deg: must lie in [-180, 180] degrees, got {self.lon_deg!r}")
+        lat = _in_range("origin.lat_deg", self.lat_deg, (-89.0, 89.0))
+        lon = longitude("origin.lon_deg", self.lon_deg)
+        alt = _finite("origin.alt_m", self.alt_m)
         if not -500.0 <= alt <= 10_000.0:
-            raise GeoError(f"origin.alt_m: must lie in [-500, 10000] m, got {self.alt_m!r}")
+            raise GeoError(f"origin.alt_m: must lie in [-500, 10000] m, got {plain(self.alt_m)}")
         object.__setattr__(self, "lat_deg", lat)
         object.__setattr__(self, "lon_deg", lon)
         object.__setattr__(self, "alt_m", alt)
@@ -102,7 +136,7 @@ class GeoOrigin:
     def from_mapping(cls, value: Any, name: str = "origin") -> GeoOrigin:
         """From ``{"lat_deg": .., "lon_deg": .., "alt_m": ..}`` (``alt_m`` optional)."""
         if not isinstance(value, dict):
-            raise GeoError(f"{name}: must be a table with lat_deg, lon_deg[, alt_m], got {value!r}")
+            raise GeoError(f"{name}: must be a table with lat_deg, lon_deg[, alt_m], got {plain(value)}")
         unknown = sorted(set(value) - {"lat_deg", "lon_deg", "alt_m"})
         if unknown:
             raise GeoError(f"{name}.{unknown[0]}: unknown key (allowed: alt_m, lat_deg, lon_deg)")
@@ -144,12 +178,9 @@ class GeoOrigin:
         :meth:`to_geodetic` (``z_m`` is ``alt_m``)."""
         pm = require_pymap3d()
         lat, lon, alt = np.broadcast_arrays(
-            _array("lat_deg", lat_deg), _array("lon_deg", lon_deg), _array("alt_m", alt_m)
+            _array("lat_deg", lat_deg, LAT_RANGE_DEG), _array("lon_deg", lon_deg, LON_RANGE_DEG),
+            _array("alt_m", alt_m)
         )
-        if np.any(np.abs(lat) > 90.0):
-            raise GeoError(f"lat_deg: must lie in [-90, 90], got {lat[np.abs(lat) > 90.0].flat[0]!r}")
-        if np.any(np.abs(lon) > 360.0):
-            raise GeoError(f"lon_deg: must lie in [-360, 360], got {lon[np.abs(lon) > 360.0].flat[0]!r}")
         # the ellipsoidal height at which (lat, lon) lies on the plane: start at the plane's own
         # height and remove the residual "up"; du/dh = cos(angle to the origin) ~ 1, so each step
         # gains about (d / R)^2, three steps reach micrometres at 100 km
