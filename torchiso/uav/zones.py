@@ -13,8 +13,20 @@ circle is a ``Point`` with a ``radius`` property in metres (the common conventio
 ``altitude_ref`` (``"amsl"`` default, or ``"agl"``). Ring orientation is not enforced (RFC 7946
 asks writers for counter-clockwise outer rings and readers not to reject the other); a
 ``MultiPolygon`` gives one zone per part. Positions are converted to local metres with a
-:class:`~torchiso.uav.geo.GeoOrigin`. Malformed input raises :class:`ZoneError` naming the
-feature index and the problem.
+:class:`~torchiso.uav.geo.GeoOrigin` (without the far-point warning: how far a zone may lie is
+the scenario's rule, and the planning space warns about the flat map). Malformed input raises
+:class:`ZoneError` naming the feature index and the problem.
+
+Polygons must be simple (checked on construction, :func:`ring_problem`): each ring has at least
+3 distinct vertices once repeated consecutive vertices are merged, its vertices do not all lie on
+one line (zero area), no two of its edges cross, touch or overlap (a bow-tie, a ring touching
+itself at a vertex, an edge running back along the previous one), and with holes: no two rings
+cross or touch, every hole lies inside the outer ring and outside every other hole. Even-odd
+filling would otherwise silently fill a bow-tie's lobes, or a "hole" outside the outer ring, with
+a shape the user did not draw. The test is the orientation predicate of closed segments (T. H.
+Cormen et al., *Introduction to Algorithms*, 3rd ed., §33.1: two segments meet when each
+straddles the other's line, or an end point lies on the other segment), over all pairs of edges
+at once: O(E^2) for E edges, in blocks of rows so that memory stays bounded.
 
 Evaluation (:class:`ZoneSet`, on a device): for points ``(..., 3)``
 
@@ -39,7 +51,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -48,7 +60,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from .geo import GeoOrigin
+from ..core.messages import plain, prefixed
+from .geo import LAT_RANGE_DEG, LON_RANGE_DEG, GeoOrigin
 
 __all__ = [
     "CircleZone",
@@ -56,7 +69,10 @@ __all__ = [
     "Zone",
     "ZoneError",
     "ZoneSet",
+    "distance_to_box_m",
     "load_zones",
+    "ring_problem",
+    "segments_meet",
     "signed_area_m2",
     "zones_from_geojson",
 ]
@@ -72,13 +88,14 @@ class ZoneError(ValueError):
 def _check_limits(name: str, floor_m: float | None, ceiling_m: float | None, ref: str, kind: str) -> None:
     for key, v in (("floor_m", floor_m), ("ceiling_m", ceiling_m)):
         if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
-            raise ZoneError(f"{name}: {key} must be a finite number or absent, got {v!r}")
+            raise ZoneError(f"{name}: {key} must be a finite number or absent, got {plain(v)}")
     if floor_m is not None and ceiling_m is not None and not floor_m < ceiling_m:
-        raise ZoneError(f"{name}: floor_m must be below ceiling_m, got {floor_m!r} >= {ceiling_m!r}")
+        raise ZoneError(
+            f"{name}: floor_m must be below ceiling_m, got {plain(floor_m)} >= {plain(ceiling_m)}")
     if ref not in ("amsl", "agl"):
-        raise ZoneError(f"{name}: altitude_ref must be 'amsl' or 'agl', got {ref!r}")
+        raise ZoneError(f"{name}: altitude_ref must be 'amsl' or 'agl', got {plain(ref)}")
     if kind not in ("no_fly", "threat"):
-        raise ZoneError(f"{name}: kind must be 'no_fly' or 'threat', got {kind!r}")
+        raise ZoneError(f"{name}: kind must be 'no_fly' or 'threat', got {plain(kind)}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -103,9 +120,9 @@ class CircleZone(_Extent):
     def __post_init__(self) -> None:
         label = self.name or "circle zone"
         if not (len(self.center_m) == 2 and all(math.isfinite(float(v)) for v in self.center_m)):
-            raise ZoneError(f"{label}: center_m must be 2 finite numbers, got {self.center_m!r}")
+            raise ZoneError(f"{label}: center_m must be 2 finite numbers, got {plain(self.center_m)}")
         if not (math.isfinite(self.radius_m) and self.radius_m > 0):
-            raise ZoneError(f"{label}: radius_m must be > 0, got {self.radius_m!r}")
+            raise ZoneError(f"{label}: radius_m must be > 0, got {plain(self.radius_m)}")
         _check_limits(label, self.floor_m, self.ceiling_m, self.altitude_ref, self.kind)
 
 
@@ -120,13 +137,9 @@ class PolygonZone(_Extent):
         label = self.name or "polygon zone"
         if not self.rings_m:
             raise ZoneError(f"{label}: needs an outer ring")
-        for k, ring in enumerate(self.rings_m):
-            if len(ring) < 3:
-                raise ZoneError(f"{label}: ring {k} needs at least 3 distinct vertices, got {len(ring)}")
-            if not all(len(p) == 2 and math.isfinite(p[0]) and math.isfinite(p[1]) for p in ring):
-                raise ZoneError(f"{label}: ring {k} has a non-finite or malformed vertex")
-            if abs(signed_area_m2(ring)) <= 0.0:
-                raise ZoneError(f"{label}: ring {k} has zero area")
+        problem = ring_problem(self.rings_m)
+        if problem is not None:
+            raise ZoneError(f"{label}: {problem}")
         _check_limits(label, self.floor_m, self.ceiling_m, self.altitude_ref, self.kind)
 
     @property
@@ -144,38 +157,202 @@ def signed_area_m2(ring: Sequence[Sequence[float]]) -> float:
     return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
 
 
+# -- geometry checks ---------------------------------------------------------------------------
+#: Vertices "on one line" when the ring's second singular value (its width across the best line)
+#: is below this fraction of the first (its length): far below any real zone, far above rounding.
+_FLAT = 1e-9
+#: Edge pairs per block of the O(E^2) intersection test (a few MB of float64 temporaries).
+_PAIRS_PER_BLOCK = 1 << 20
+
+
+def _orient(ax: np.ndarray, ay: np.ndarray, bx: np.ndarray, by: np.ndarray, cx: np.ndarray,
+            cy: np.ndarray) -> np.ndarray:
+    """Sign of the turn a -> b -> c: +1 left, -1 right, 0 on one line."""
+    return np.sign((bx - ax) * (cy - ay) - (by - ay) * (cx - ax))
+
+
+def _between(ax: np.ndarray, bx: np.ndarray, cx: np.ndarray) -> np.ndarray:
+    return (np.minimum(ax, bx) <= cx) & (cx <= np.maximum(ax, bx))
+
+
+def segments_meet(p: np.ndarray, q: np.ndarray, r: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Whether the closed segments ``p-q`` and ``r-s`` share a point (crossing, touching or
+    overlapping); end points ``(..., 2)`` broadcast against each other."""
+    (px, py), (qx, qy), (rx, ry), (sx, sy) = (np.moveaxis(np.asarray(v, np.float64), -1, 0)
+                                              for v in (p, q, r, s))
+    d1, d2 = _orient(rx, ry, sx, sy, px, py), _orient(rx, ry, sx, sy, qx, qy)
+    d3, d4 = _orient(px, py, qx, qy, rx, ry), _orient(px, py, qx, qy, sx, sy)
+    meet = (d1 * d2 < 0) & (d3 * d4 < 0)
+
+    def on(ax, ay, bx, by, cx, cy, d):  # c, on the line of a-b, lies within the segment
+        return (d == 0) & _between(ax, bx, cx) & _between(ay, by, cy)
+
+    return (meet | on(rx, ry, sx, sy, px, py, d1) | on(rx, ry, sx, sy, qx, qy, d2)
+            | on(px, py, qx, qy, rx, ry, d3) | on(px, py, qx, qy, sx, sy, d4))
+
+
+def _point(p: np.ndarray) -> str:
+    return f"({p[0]:.1f}, {p[1]:.1f})"
+
+
+def _ring_name(k: int) -> str:
+    return "outer ring" if k == 0 else f"hole {k - 1}"
+
+
+def _first_meeting(a: np.ndarray, b: np.ndarray, skip: np.ndarray) -> tuple[int, int] | None:
+    """First pair ``(i, j)``, ``i < j``, of edges ``a[i]-b[i]`` and ``a[j]-b[j]`` that meet,
+    ignoring pairs where ``skip(i, j)``; blocks of rows bound the memory."""
+    n = len(a)
+    rows = max(1, _PAIRS_PER_BLOCK // max(n, 1))
+    j = np.arange(n)
+    for start in range(0, n, rows):
+        i = np.arange(start, min(n, start + rows))[:, None]
+        hit = segments_meet(a[i], b[i], a[None, :], b[None, :]) & (j > i) & ~skip(i, j)
+        if hit.any():
+            r, c = np.argwhere(hit)[0]
+            return int(i[r, 0]), int(c)
+    return None
+
+
+def ring_problem(rings: Sequence[Sequence[Sequence[float]]]) -> str | None:
+    """What makes a polygon (``rings[0]`` outer, the others holes; local metres, not closed) not
+    simple, as a message naming the ring, or None (the rules are in the module docstring)."""
+    if not rings:
+        return "needs an outer ring"
+    merged: list[np.ndarray] = []
+    given: list[np.ndarray] = []
+    for k, ring in enumerate(rings):
+        name = _ring_name(k)
+        try:
+            a = np.asarray(ring, dtype=np.float64)
+        except (TypeError, ValueError):
+            a = np.empty((0, 0))
+        if isinstance(ring, (str, bytes)) or a.ndim != 2 or a.shape[1] != 2 or not np.isfinite(a).all():
+            return f"{name} has a non-finite or malformed vertex"
+        # a vertex equal to the one before adds a zero-length edge: merge it (keeping the first of
+        # each run, whose index in the given ring the messages name)
+        kept = np.flatnonzero(np.any(a != np.roll(a, 1, axis=0), axis=1)) if len(a) > 1 else np.arange(len(a))
+        a = a[kept]
+        if len(a) < 3:
+            return f"{name} needs at least 3 distinct vertices, got {len(a)}"
+        sv = np.linalg.svd(a - a.mean(0), compute_uv=False)
+        if sv[1] <= _FLAT * sv[0]:
+            return f"{name} has zero area (its vertices lie on one line)"
+        merged.append(a)
+        given.append(kept)
+    ring_of = np.concatenate([np.full(len(a), k) for k, a in enumerate(merged)])
+    index = np.concatenate([np.arange(len(a)) for a in merged])
+    vertex = np.concatenate(given)  # each merged vertex's index in its given ring
+    size = np.array([len(a) for a in merged])[ring_of]
+    a = np.concatenate(merged)
+    b = np.concatenate([np.roll(r, -1, axis=0) for r in merged])
+    # an edge runs back along the previous one (a spike): they meet beyond their shared vertex
+    d_in = a - np.concatenate([np.roll(r, 1, axis=0) for r in merged])
+    d_out = b - a
+    cross = d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0]
+    spike = np.flatnonzero((cross == 0) & ((d_in * d_out).sum(1) < 0))
+    if spike.size:
+        e = int(spike[0])
+        return (f"{_ring_name(int(ring_of[e]))} folds back on itself at vertex {vertex[e]} "
+                f"{_point(a[e])} m: an edge runs back along the one before")
+
+    def adjacent(i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        # consecutive edges of a ring share a vertex by construction
+        same = ring_of[i] == ring_of[j]
+        step = (index[j] - index[i]) % size[i]
+        return same & ((step == 1) | (step == size[i] - 1))
+
+    pair = _first_meeting(a, b, adjacent)
+    if pair is not None:
+        i, j = pair
+        ki, kj = int(ring_of[i]), int(ring_of[j])
+
+        def edge(e: int) -> str:
+            last = e + 1 == len(vertex) or ring_of[e + 1] != ring_of[e]
+            nxt = vertex[e - index[e]] if last else vertex[e + 1]
+            return f"{vertex[e]}-{nxt} ({_point(a[e])} to {_point(b[e])} m)"
+
+        if ki == kj:
+            return f"{_ring_name(ki)} is not simple: its edges {edge(i)} and {edge(j)} cross or touch"
+        return f"{_ring_name(ki)} and {_ring_name(kj)} cross or touch: edges {edge(i)} and {edge(j)}"
+    if len(merged) > 1:
+        # rings that never meet are nested or apart: one vertex of each hole decides
+        probe = torch.tensor(np.stack([r[0] for r in merged[1:]]), dtype=torch.float64)
+        outer = ZoneSet([PolygonZone((rings[0],))], dtype=torch.float64).horizontal_depth(probe)[:, 0]
+        outside = torch.nonzero(outer < 0).flatten()
+        if outside.numel():
+            return f"{_ring_name(int(outside[0]) + 1)} lies outside the outer ring"
+        holes = ZoneSet([PolygonZone((h,)) for h in rings[1:]], dtype=torch.float64)
+        nested = holes.horizontal_depth(probe) > 0
+        nested.fill_diagonal_(False)
+        if nested.any():
+            inner, outer_hole = (int(v) for v in torch.nonzero(nested)[0])
+            return f"{_ring_name(inner + 1)} lies inside {_ring_name(outer_hole + 1)}"
+    return None
+
+
+def _point_box_m(x: np.ndarray, y: np.ndarray, box: Sequence[float]) -> np.ndarray:
+    """Distance, metres, from points to the rectangle ``box = (west, south, east, north)``."""
+    w, s, e, n = box
+    return np.hypot(np.maximum(np.maximum(w - x, x - e), 0.0), np.maximum(np.maximum(s - y, y - n), 0.0))
+
+
+def distance_to_box_m(zone: Zone, box: Sequence[float]) -> float:
+    """Horizontal distance, metres, from a zone's footprint to the rectangle ``box = (west,
+    south, east, north)``; 0 when they meet. A polygon's holes count (a box inside a hole lies
+    away from the zone)."""
+    if isinstance(zone, CircleZone):
+        c = np.asarray(zone.center_m, dtype=np.float64)
+        return float(max(_point_box_m(c[0], c[1], box) - zone.radius_m, 0.0))
+    w, s, e, n = box
+    corners = np.array([(w, s), (e, s), (e, n), (w, n)], dtype=np.float64)
+    a = np.concatenate([np.asarray(r, dtype=np.float64) for r in zone.rings_m])
+    b = np.concatenate([np.roll(np.asarray(r, dtype=np.float64), -1, axis=0) for r in zone.rings_m])
+    if segments_meet(a[:, None], b[:, None], corners[None], np.roll(corners, -1, axis=0)[None]).any():
+        return 0.0
+    # apart or nested: the distance is from a corner to an edge or from a vertex to the box
+    depth = ZoneSet([zone], dtype=torch.float64).horizontal_depth(torch.from_numpy(corners))[:, 0]
+    if bool((depth >= 0).any()):
+        return 0.0
+    return float(min(float((-depth).min()), float(_point_box_m(a[:, 0], a[:, 1], box).min())))
+
+
 # -- GeoJSON -----------------------------------------------------------------------------
 _PROPS = {"kind", "name", "radius", "floor_m", "ceiling_m", "altitude_ref"}
 
 
 def _position(where: str, p: Any) -> tuple[float, float]:
     if not isinstance(p, (list, tuple)) or len(p) not in (2, 3):
-        raise ZoneError(f"{where}: a position must be [lon, lat] or [lon, lat, alt], got {p!r}")
+        raise ZoneError(f"{where}: a position must be [lon, lat] or [lon, lat, alt], got {plain(p)}")
     if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in p):
-        raise ZoneError(f"{where}: position must hold finite numbers, got {p!r}")
+        raise ZoneError(f"{where}: position must hold finite numbers, got {plain(p)}")
     lon, lat = float(p[0]), float(p[1])
-    if not (-180.0 <= lon <= 180.0 and -90.0 <= lat <= 90.0):
-        raise ZoneError(f"{where}: position out of range (GeoJSON order is [lon, lat]), got {p!r}")
+    if not (LON_RANGE_DEG[0] <= lon <= LON_RANGE_DEG[1] and LAT_RANGE_DEG[0] <= lat <= LAT_RANGE_DEG[1]):
+        raise ZoneError(
+            f"{where}: position out of range (GeoJSON order is [lon, lat]: lon in [-180, 180], lat in "
+            f"[-90, 90] degrees), got {plain(p)}")
     return lon, lat
 
 
 def _ring(where: str, ring: Any, origin: GeoOrigin) -> tuple[tuple[float, float], ...]:
     if not isinstance(ring, list) or len(ring) < 4:
-        raise ZoneError(f"{where}: a linear ring needs at least 4 positions, got {ring!r:.80}")
+        raise ZoneError(f"{where}: a linear ring needs at least 4 positions, got {plain(ring)}")
     pts = [_position(f"{where}[{i}]", p) for i, p in enumerate(ring)]
     if pts[0] != pts[-1]:
         raise ZoneError(f"{where}: ring is not closed (first {list(pts[0])} != last {list(pts[-1])})")
     lon = np.array([p[0] for p in pts[:-1]])
     lat = np.array([p[1] for p in pts[:-1]])
-    x, y, _ = origin.to_local(lat, lon)
+    x, y, _ = origin.to_local(lat, lon, warn_beyond_m=None)
     return tuple((float(a), float(b)) for a, b in zip(x, y, strict=True))
 
 
-def zones_from_geojson(data: Mapping[str, Any], origin: GeoOrigin, source: str = "zones") -> tuple[Zone, ...]:
-    """Zones of a parsed GeoJSON FeatureCollection (see the module docstring)."""
+def zones_from_geojson(data: Mapping[str, Any], origin: GeoOrigin, source: str = "zones",
+                       check: Callable[[Zone], str | None] | None = None) -> tuple[Zone, ...]:
+    """Zones of a parsed GeoJSON FeatureCollection (see the module docstring); ``check`` may
+    refuse a zone (it returns the problem, or None), which is then reported for its feature."""
     if not isinstance(data, Mapping) or data.get("type") != "FeatureCollection":
         raise ZoneError(
-            f"{source}: top level must be a FeatureCollection, got type {data.get('type')!r}"
+            f"{source}: top level must be a FeatureCollection, got type {plain(data.get('type'))}"
             if isinstance(data, Mapping)
             else f"{source}: top level must be a JSON object"
         )
@@ -193,7 +370,7 @@ def zones_from_geojson(data: Mapping[str, Any], origin: GeoOrigin, source: str =
         unknown = sorted(set(props) - _PROPS)
         if unknown:
             raise ZoneError(
-                f"{where}: unknown property {unknown[0]!r} (allowed: {', '.join(sorted(_PROPS))})"
+                f"{where}: unknown property {plain(unknown[0])} (allowed: {', '.join(sorted(_PROPS))})"
             )
         geom = f.get("geometry")
         if not isinstance(geom, Mapping) or "coordinates" not in geom:
@@ -205,6 +382,7 @@ def zones_from_geojson(data: Mapping[str, Any], origin: GeoOrigin, source: str =
             kind=props.get("kind", "no_fly"),
             name=str(props.get("name", f"zone {i}")),
         )
+        first = len(zones)
         try:
             kind = geom.get("type")
             coords = geom["coordinates"]
@@ -212,10 +390,11 @@ def zones_from_geojson(data: Mapping[str, Any], origin: GeoOrigin, source: str =
                 radius = props.get("radius")
                 if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not radius > 0:
                     raise ZoneError(
-                        f"{where}: a Point zone needs a positive 'radius' property in metres, got {radius!r}"
+                        f"{where}: a Point zone needs a positive 'radius' property in metres, got "
+                        f"{plain(radius)}"
                     )
                 lon, lat = _position(f"{where}.coordinates", coords)
-                x, y, _ = origin.to_local(lat, lon)
+                x, y, _ = origin.to_local(lat, lon, warn_beyond_m=None)
                 zones.append(CircleZone((float(x), float(y)), float(radius), **common))
             elif kind == "Polygon":
                 if not isinstance(coords, list) or not coords:
@@ -234,17 +413,23 @@ def zones_from_geojson(data: Mapping[str, Any], origin: GeoOrigin, source: str =
                     zones.append(PolygonZone(rings, **{**common, "name": f"{common['name']} part {j}"}))
             else:
                 raise ZoneError(
-                    f"{where}: geometry type {kind!r} is not a zone (Point with radius, Polygon, "
+                    f"{where}: geometry type {plain(kind)} is not a zone (Point with radius, Polygon, "
                     "MultiPolygon)"
                 )
+            for zone in zones[first:] if check is not None else ():
+                problem = check(zone)
+                if problem is not None:
+                    raise ZoneError(f"{where}: {problem}")
         except ZoneError as err:
-            msg = str(err)
-            raise ZoneError(msg if msg.startswith(where) else f"{where}: {msg}") from None
+            # an unnamed feature is named by its index already: not by its default name too
+            msg = str(err) if "name" in props else str(err).removeprefix(f"{common['name']}: ")
+            raise ZoneError(prefixed(where, msg)) from None
     return tuple(zones)
 
 
-def load_zones(path: str | os.PathLike, origin: GeoOrigin) -> tuple[Zone, ...]:
-    """Zones from a GeoJSON file (see the module docstring)."""
+def load_zones(path: str | os.PathLike, origin: GeoOrigin,
+               check: Callable[[Zone], str | None] | None = None) -> tuple[Zone, ...]:
+    """Zones from a GeoJSON file (see the module docstring and :func:`zones_from_geojson`)."""
     name = str(path)
     try:
         text = Path(path).read_text(encoding="utf-8")
@@ -254,7 +439,7 @@ def load_zones(path: str | os.PathLike, origin: GeoOrigin) -> tuple[Zone, ...]:
         data = json.loads(text)
     except json.JSONDecodeError as err:
         raise ZoneError(f"{name}: not JSON (line {err.lineno} column {err.colno}: {err.msg})") from None
-    return zones_from_geojson(data, origin, source=name)
+    return zones_from_geojson(data, origin, source=name, check=check)
 
 
 # -- evaluation ------------------------------------------------------------------------------
@@ -385,22 +570,48 @@ class ZoneSet:
         dist = torch.mul(rx, rx).addcmul_(ry, ry).amin(1).sqrt()  # (P, N)
         return [torch.where(inside, dist, -dist)]
 
-    def _signed(self, x: Tensor, y: Tensor, z: Tensor, terrain: Any) -> Tensor | None:
-        """Signed depth ``(Z, N)`` of points ``x, y, z (N,)``, or None without zones."""
+    def _horizontal(self, x: Tensor, y: Tensor, terrain: Any) -> Tensor | None:
+        """Signed horizontal depth ``(Z, N)`` of points ``x, y (N,)``, or None without zones."""
         if self.needs_terrain and terrain is None:
             raise ZoneError("zones: an 'agl' floor or ceiling needs the terrain height (pass terrain=)")
         parts = self._circle_depth(x, y) + self._polygon_depth(x, y)
         if not parts:
             return None
-        h = parts[0] if len(parts) == 1 else torch.cat(parts)
-        if not self._limited:
-            return h
+        return parts[0] if len(parts) == 1 else torch.cat(parts)
+
+    def _limits(self, x: Tensor, y: Tensor, terrain: Any) -> tuple[Tensor, Tensor]:
+        """Floor and ceiling above sea level, ``(Z, 1)``, or ``(Z, N)`` over the ground at the
+        points ``x, y (N,)`` when a limit is ``agl``."""
         floor, ceiling = self._floor, self._ceiling  # (Z, 1)
         if self.needs_terrain:
             ground = terrain.height(x, y)  # (N,)
             floor = torch.where(self._agl, floor + ground, floor)
             ceiling = torch.where(self._agl, ceiling + ground, ceiling)
+        return floor, ceiling
+
+    def _signed(self, x: Tensor, y: Tensor, z: Tensor, terrain: Any) -> Tensor | None:
+        """Signed depth ``(Z, N)`` of points ``x, y, z (N,)``, or None without zones."""
+        h = self._horizontal(x, y, terrain)
+        if h is None or not self._limited:
+            return h
+        floor, ceiling = self._limits(x, y, terrain)
         return torch.minimum(h, torch.minimum(z - floor, ceiling - z))
+
+    def column_hits(self, x: Tensor, y: Tensor, z_low: Tensor, z_high: Tensor, terrain: Any = None) -> Tensor:
+        """``(..., Z)`` bool: the vertical segment from ``(x, y, z_low)`` up to ``(x, y, z_high)``
+        (equal shapes ``(...)``, metres) passes through each zone's interior: the point lies
+        strictly inside the footprint and the segment overlaps the open interval between floor and
+        ceiling. With ``z_low == z_high`` it is :meth:`inside`, zone by zone."""
+        x, y, z_low, z_high = (torch.as_tensor(c, device=self.device, dtype=self.dtype)
+                               for c in (x, y, z_low, z_high))
+        shape = x.shape
+        x, y, lo, hi = (c.reshape(-1) for c in (x, y, z_low, z_high))
+        h = self._horizontal(x, y, terrain)
+        if h is None:
+            return torch.zeros(shape + (0,), dtype=torch.bool, device=self.device)
+        floor, ceiling = self._limits(x, y, terrain)
+        hit = (h > 0) & (hi > floor) & (lo < ceiling)
+        return hit.reshape((-1,) + shape).movedim(0, -1)
 
     def depth(self, points: Tensor, terrain: Any = None) -> Tensor:
         """Signed depth ``(..., Z)`` metres of points ``(..., 3)`` in each zone: the distance to
