@@ -101,3 +101,19 @@ def test_local_plan_cannot_be_exported(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "--export" in err and "no [origin]" in err and "\n" not in err
     assert not out.exists()
+
+
+def test_a_start_in_a_no_fly_zone_exits_2_before_any_work(tmp_path, capsys):
+    path = _scenario_file(tmp_path)
+    data = json.loads(path.read_text())
+    data["no_fly"][0]["center"] = [-3400.0, 1500.0]  # 100 m from UAV 1's start, radius 300 m
+    path.write_text(json.dumps(data))
+    out, record_file = tmp_path / "missions", tmp_path / "result.json"
+    rc = main(["plan", "--scenario", str(path), "--iters", "1000", "--quiet", "--out", str(record_file),
+               "--export", str(out)])
+    captured = capsys.readouterr()
+    err = captured.err.strip()
+    assert rc == 2 and captured.out == ""
+    assert err.startswith(f"error: torchiso: --scenario {str(path)!r}: uavs[0].start") and "\n" not in err
+    assert "uavs[0].start: lies inside no-fly zone 'mast'; no plan can avoid it" in err
+    assert not out.exists() and not record_file.exists()

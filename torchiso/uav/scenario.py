@@ -44,6 +44,13 @@ a given ``space`` must lie inside the data. Starts and targets over elevation da
 least ``clearance_m`` above the ground: they are the points the UAVs take off to and descend
 from, vertically, at their launch and landing sites.
 
+Geography (``docs/MODEL.md``, "Real terrain, zones and geographic coordinates"). Latitudes and
+longitudes are range-checked where they are read, never wrapped. Every zone must reach within
+:func:`zone_margin_m` of the planning area (a tenth of its larger side, at least 1 km): a zone
+farther out cannot touch the plan and is refused as a mistake. No start or target may lie in a
+no-fly zone, nor the vertical climb from its launch site (or descent to its landing site) pass
+through one: no plan could then be feasible, so it is refused before any work.
+
 Files. :meth:`Scenario.from_file` reads TOML or JSON with the layout documented in
 ``docs/MODEL.md`` ("Scenario") (example: ``examples/scenario_example.toml``). Every field is
 validated before any work; a problem raises :class:`ScenarioError` (a ``ValueError``) whose
@@ -55,17 +62,18 @@ from __future__ import annotations
 import json
 import math
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import torch
 
-from .geo import WARN_DISTANCE_M, GeoError, GeoOrigin
+from ..core.messages import plain, prefixed
+from .geo import WARN_DISTANCE_M, GeoError, GeoOrigin, latitude, longitude
 from .raster import RasterError, RasterTerrain
 from .terrain import PAPER_COEFFICIENTS, PAPER_PEAKS, Peak, Terrain
-from .zones import CircleZone, PolygonZone, Zone, ZoneError, load_zones
+from .zones import CircleZone, PolygonZone, Zone, ZoneError, ZoneSet, distance_to_box_m, load_zones
 
 __all__ = [
     "UAV",
@@ -75,11 +83,19 @@ __all__ = [
     "PAPER_WEIGHTS",
     "PAPER_SPACE",
     "DEM_HEADROOM_M",
+    "ZONE_MARGIN_FRACTION",
+    "ZONE_MARGIN_MIN_M",
+    "zone_margin_m",
 ]
 
 #: Height of the planning space above the highest ground of a raster terrain when ``space`` is
 #: not given (the paper's 500 m space height).
 DEM_HEADROOM_M = 500.0
+
+#: A zone must reach within ``max(ZONE_MARGIN_MIN_M, ZONE_MARGIN_FRACTION * max(X, Y))`` of the
+#: planning area (:func:`zone_margin_m`; ``docs/MODEL.md``, "Zones and the planning area").
+ZONE_MARGIN_FRACTION = 0.1
+ZONE_MARGIN_MIN_M = 1000.0
 
 PAPER_SPACE: tuple[float, float, float] = (100_000.0, 100_000.0, 500.0)
 PAPER_WEIGHTS: tuple[float, float, float, float, float] = (0.4, 0.2, 0.1, 0.2, 0.1)
@@ -114,7 +130,23 @@ class ScenarioError(ValueError):
 
 
 def _fail(name: str, problem: str, value: Any) -> ScenarioError:
-    return ScenarioError(f"{name}: {problem}, got {value!r}")
+    return ScenarioError(f"{name}: {problem}, got {plain(value)}")
+
+
+def zone_margin_m(space: Sequence[float]) -> float:
+    """How far outside the planning area ``space = (X, Y, ...)`` a zone may lie, metres: a tenth
+    of the larger horizontal side, at least 1 km."""
+    return max(ZONE_MARGIN_MIN_M, ZONE_MARGIN_FRACTION * max(float(space[0]), float(space[1])))
+
+
+def _reach_problem(zone: Zone, low: Sequence[float], high: Sequence[float], margin_m: float) -> str | None:
+    """Why ``zone`` lies too far from the planning area ``[low, high]`` (horizontally), or None."""
+    d = distance_to_box_m(zone, (low[0], low[1], high[0], high[1]))
+    if d <= margin_m:
+        return None
+    return (f"lies {d / 1000:.1f} km outside the planning area x [{low[0]:.0f}, {high[0]:.0f}] y "
+            f"[{low[1]:.0f}, {high[1]:.0f}] m; a zone must reach within {margin_m / 1000:.1f} km of it "
+            "(check its coordinates)")
 
 
 def default_safe_altitudes(n_uavs: int, z_max: float = PAPER_SPACE[2]) -> tuple[float, ...]:
@@ -261,13 +293,13 @@ class Scenario:
         if v_min <= 0:
             raise _fail("v_min", "must be > 0", self.v_min)
         if v_min >= v_max:
-            raise _fail("v_max", f"must be > v_min={v_min!r}", self.v_max)
+            raise _fail("v_max", f"must be > v_min={plain(v_min)}", self.v_max)
         weights = _vector("weights", self.weights, 5)
         for i, w in enumerate(weights):
             if w < 0:
                 raise _fail(f"weights[{i}]", "must be >= 0", w)
         if abs(sum(weights) - 1.0) > 1e-6:
-            raise _fail("weights", f"must sum to 1 (sum={sum(weights)!r})", list(self.weights))
+            raise _fail("weights", f"must sum to 1 (sum={plain(sum(weights))})", list(self.weights))
         _integer("n_waypoints", self.n_waypoints, 1)
         _integer("samples_per_segment", self.samples_per_segment, 1)
         theta = _number("cone_slope_deg", self.cone_slope_deg)
@@ -276,7 +308,7 @@ class Scenario:
         if _number("d_t_min", self.d_t_min) < 0:
             raise _fail("d_t_min", "must be >= 0", self.d_t_min)
         if not 0.0 <= _number("clearance_m", self.clearance_m) < space[2]:
-            raise _fail("clearance_m", f"must be in [0, {space[2]!r}) m", self.clearance_m)
+            raise _fail("clearance_m", f"must be in [0, {plain(space[2])}) m", self.clearance_m)
         if not isinstance(self.name, str):
             raise _fail("name", "must be a string", self.name)
         lo_xy = _vector("space_min", self.space_min, 2)
@@ -319,7 +351,7 @@ class Scenario:
                     if not lo <= v <= hi:
                         raise _fail(
                             f"uavs[{u}].{which}[{i}]",
-                            f"{axis} outside the planning space [{lo!r}, {hi!r}] m",
+                            f"{axis} outside the planning space [{plain(lo)}, {plain(hi)}] m",
                             v,
                         )
                 if isinstance(self.terrain, RasterTerrain):
@@ -327,7 +359,7 @@ class Scenario:
                     if pt[2] < ground + self.clearance_m:
                         raise _fail(
                             f"uavs[{u}].{which}[2]",
-                            f"must be >= clearance_m = {self.clearance_m!r} m above the ground "
+                            f"must be >= clearance_m = {plain(self.clearance_m)} m above the ground "
                             f"({ground:.1f} m there; take-off and landing are vertical below it)",
                             pt[2],
                         )
@@ -337,8 +369,14 @@ class Scenario:
             h = _number(f"uavs[{u}].safe_altitude", uav.safe_altitude)
             if not 0.0 <= h <= space[2]:
                 raise _fail(
-                    f"uavs[{u}].safe_altitude", f"must be in [0, {space[2]!r}] m", uav.safe_altitude
+                    f"uavs[{u}].safe_altitude", f"must be in [0, {plain(space[2])}] m", uav.safe_altitude
                 )
+        margin = zone_margin_m(space)
+        for k, z in enumerate(self.zones):
+            problem = _reach_problem(z, low, high, margin)
+            if problem is not None:
+                raise ScenarioError(f"zones[{k}] ({z.kind} {plain(z.name)}): {problem}")
+        self._validate_endpoints_clear()
         if self.origin is not None:
             corners = [(x, y) for x in (low[0], high[0]) for y in (low[1], high[1])]
             far = max(math.hypot(x, y) for x, y in corners)
@@ -351,6 +389,32 @@ class Scenario:
                     UserWarning,
                     stacklevel=4,
                 )
+
+    def _validate_endpoints_clear(self) -> None:
+        """No start or target, and no vertical climb from a launch site to its start (or descent
+        from a target to its landing site), lies in a no-fly zone: no plan could then be
+        feasible, and it is known before any work."""
+        fenced = ZoneSet(self.no_fly_zones, "cpu", torch.float64)
+        if not len(fenced):
+            return
+        ends = torch.tensor([[u.start, u.target] for u in self.uavs], dtype=torch.float64)  # (U, 2, 3)
+        x, y, z = ends.unbind(-1)
+        surface = self.terrain.surface("cpu", torch.float64)
+        ground = surface.height(x, y)
+        point = fenced.column_hits(x, y, z, z, surface)  # (U, 2, Z)
+        column = fenced.column_hits(x, y, torch.minimum(z, ground), torch.maximum(z, ground), surface)
+        order = fenced.circles + fenced.polygons
+        for (u, e, k) in torch.nonzero(point | column).tolist():
+            which, site = ("start", "launch site") if e == 0 else ("target", "landing site")
+            zone = f"no-fly zone {plain(order[k].name)}"
+            if point[u, e, k]:
+                problem = f"lies inside {zone}"
+            else:
+                move = "climb from" if e == 0 else "descent to"
+                problem = (f"the vertical {move} its {site} (ground {float(ground[u, e]):.1f} m) passes "
+                           f"through {zone}")
+            raise _fail(f"uavs[{u}].{which}", f"{problem}; no plan can avoid it",
+                        list(getattr(self.uavs[u], which)))
 
     def _validate_raster(self, low: tuple[float, ...], high: tuple[float, ...]) -> None:
         """The elevation data covers the planning space and lies below its ceiling."""
@@ -440,7 +504,7 @@ class Scenario:
             kw["terrain"] = terrain
         if isinstance(terrain, RasterTerrain):
             _raster_space(terrain, kw)
-        kw["zones"] = _zones_from_dict(data, origin, base_dir)
+        kw["zones"] = _zones_from_dict(data, origin, base_dir, _reach_check(kw))
         raw_uavs = data["uavs"]
         if isinstance(raw_uavs, (str, bytes, Mapping)) or not isinstance(raw_uavs, Sequence):
             raise _fail("uavs", "must be a list of UAV tables", raw_uavs)
@@ -677,12 +741,7 @@ def _geo_point(name: str, raw: Any, origin: GeoOrigin | None,
     if ("alt_m" in raw) == ("agl_m" in raw):
         raise _fail(name, "give exactly one of alt_m (above sea level) and agl_m (above the ground)",
                     dict(raw))
-    lat, lon = _number(f"{name}.lat_deg", raw["lat_deg"]), _number(f"{name}.lon_deg", raw["lon_deg"])
-    try:
-        x, y, _ = origin.to_local(lat, lon, warn_beyond_m=None)
-    except GeoError as err:
-        raise ScenarioError(f"{name}: {err}") from None
-    x, y = float(x), float(y)
+    x, y = _geo_to_local(name, raw, origin)
     if "alt_m" in raw:
         z = _number(f"{name}.alt_m", raw["alt_m"])
     else:
@@ -692,9 +751,36 @@ def _geo_point(name: str, raw: Any, origin: GeoOrigin | None,
     return (x, y, z)
 
 
-def _zones_from_dict(data: Mapping[str, Any], origin: GeoOrigin | None,
-                     base_dir: str | Path | None) -> tuple[Zone, ...]:
-    """``[zones] geojson = ...`` then the ``[[threats]]`` and ``[[no_fly]]`` tables."""
+def _reach_check(kw: Mapping[str, Any]) -> Callable[[Zone], str | None]:
+    """The planning-area rule for the zones of a file, so that each is refused under the name it
+    has there; a space that is itself invalid is left to the constructor's message."""
+    try:
+        space = _vector("space", kw.get("space", PAPER_SPACE), 3)
+        x0, y0 = _vector("space_min", kw.get("space_min", (0.0, 0.0)), 2)
+    except ScenarioError:
+        return lambda zone: None
+    if not (space[0] > 0 and space[1] > 0):
+        return lambda zone: None
+    low, high, margin = (x0, y0), (x0 + space[0], y0 + space[1]), zone_margin_m(space)
+    return lambda zone: _reach_problem(zone, low, high, margin)
+
+
+def _geo_to_local(name: str, raw: Mapping[str, Any], origin: GeoOrigin) -> tuple[float, float]:
+    """Local ``(x, y)`` metres of the table ``name`` = ``{lat_deg, lon_deg, ...}``, its latitude
+    and longitude checked (finite, in range, not wrapped) under their own names."""
+    try:
+        lat = latitude(f"{name}.lat_deg", raw["lat_deg"])
+        lon = longitude(f"{name}.lon_deg", raw["lon_deg"])
+    except GeoError as err:
+        raise ScenarioError(str(err)) from None
+    x, y, _ = origin.to_local(lat, lon, warn_beyond_m=None)
+    return float(x), float(y)
+
+
+def _zones_from_dict(data: Mapping[str, Any], origin: GeoOrigin | None, base_dir: str | Path | None,
+                     check: Callable[[Zone], str | None]) -> tuple[Zone, ...]:
+    """``[zones] geojson = ...`` then the ``[[threats]]`` and ``[[no_fly]]`` tables, each zone
+    passing ``check`` (a problem, or None)."""
     zones: list[Zone] = []
     if "zones" in data:
         raw = _mapping("zones", data["zones"], {"geojson"})
@@ -704,9 +790,9 @@ def _zones_from_dict(data: Mapping[str, Any], origin: GeoOrigin | None,
                 raise _fail("zones.geojson", "GeoJSON is in longitude/latitude: needs the scenario's "
                             "[origin]", raw["geojson"])
             try:
-                zones += load_zones(path, origin)
+                zones += load_zones(path, origin, check=check)
             except (ZoneError, GeoError) as err:
-                raise ScenarioError(f"zones.geojson: {err}") from None
+                raise ScenarioError(prefixed("zones.geojson", err)) from None
     for key, kind in (("threats", "threat"), ("no_fly", "no_fly")):
         if key not in data:
             continue
@@ -714,7 +800,11 @@ def _zones_from_dict(data: Mapping[str, Any], origin: GeoOrigin | None,
         if isinstance(tables, (str, bytes, Mapping)) or not isinstance(tables, Sequence):
             raise _fail(key, "must be a list of tables", tables)
         for k, t in enumerate(tables):
-            zones.append(_zone_from_dict(f"{key}[{k}]", t, kind, origin))
+            zone = _zone_from_dict(f"{key}[{k}]", t, kind, origin)
+            problem = check(zone)
+            if problem is not None:
+                raise ScenarioError(f"{key}[{k}]: {problem}")
+            zones.append(zone)
     return tuple(zones)
 
 
@@ -765,13 +855,10 @@ def _zone_from_dict(name: str, raw: Any, kind: str, origin: GeoOrigin | None) ->
             for key in ("lat_deg", "lon_deg"):
                 if key not in geo:
                     raise _fail(f"{name}.center_geo.{key}", "missing", None)
-            x, y, _ = origin.to_local(_number(f"{name}.center_geo.lat_deg", geo["lat_deg"]),
-                                      _number(f"{name}.center_geo.lon_deg", geo["lon_deg"]),
-                                      warn_beyond_m=None)
-            centre = (float(x), float(y))
+            centre = _geo_to_local(f"{name}.center_geo", geo, origin)
         return CircleZone(centre, radius, altitude_ref=ref, kind=kind, name=label, **limits)  # type: ignore[arg-type]
     except (ZoneError, GeoError) as err:
-        raise ScenarioError(f"{name}: {err}") from None
+        raise ScenarioError(prefixed(name, err)) from None
 
 
 def _zone_to_dict(z: Zone) -> dict[str, Any]:
