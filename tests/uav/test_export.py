@@ -177,3 +177,43 @@ def test_first_waypoint_below_the_launch_site_takes_off_to_the_start(tmp_path):
     valley[0, 0, 2] = valley[0, 1, 2] = home - 1.0
     with pytest.raises(ExportError, match="take-off altitude .* is not above its start ground"):
         export_mission(valley, tmp_path / "n", origin=ORIGIN, arrival_time_s=2000.0, terrain=TERRAIN)
+
+
+FAR_POINT = PATHS.copy()
+FAR_POINT[1, 2, 1] += 3e6  # 3000 km north
+
+
+@pytest.mark.parametrize(("paths", "zones", "message"), [
+    (PATHS, (CircleZone((3e6, 0.0), 100.0, name="far"),), "zones: no-fly 'far' centre: (3000000.0, 0.0) m"),
+    (PATHS, (PolygonZone((((0.0, -500.0), (3e6, -500.0), (0.0, -490.0)),), name="sliver"),),
+     "zones: no-fly 'sliver' vertices[1]: (3000000.0, -500.0) m"),
+    (PATHS, (CircleZone((3e6, 0.0), 100.0, kind="threat", name="site"),), "zones: threat 'site' centre"),
+    (FAR_POINT, (), "paths[1, 2]: (1400.0, 3001300.0) m"),
+])
+def test_a_point_that_would_move_through_lat_lon_is_refused(tmp_path, paths, zones, message):
+    d = tmp_path / "missions"
+    d.mkdir()
+    (d / "uav0.plan").write_text("the mission flown yesterday")
+    with pytest.raises(ExportError) as err:
+        export_mission(paths, d, origin=ORIGIN, arrival_time_s=100.0, zones=zones, terrain=TERRAIN)
+    msg = str(err.value)
+    assert msg.startswith(message) and "\n" not in msg
+    assert "through latitude/longitude and back (more than 1 m)" in msg
+    assert msg.endswith("nothing was written")
+    # nothing overwritten, nothing left behind
+    assert [p.name for p in d.iterdir()] == ["uav0.plan"]
+    assert (d / "uav0.plan").read_text() == "the mission flown yesterday"
+    assert [p.name for p in tmp_path.iterdir()] == ["missions"]
+
+
+def test_fence_vertices_come_back_to_the_micrometre(tmp_path):
+    export_mission(PATHS, tmp_path / "m", origin=ORIGIN, arrival_time_s=100.0, zones=ZONES, terrain=TERRAIN)
+    plan = json.loads((tmp_path / "m" / "uav0.plan").read_text())
+    lat, lon = np.array(plan["geoFence"]["polygons"][0]["polygon"]).T
+    x, y, _ = ORIGIN.to_local(lat, lon)
+    # clockwise: the counter-clockwise ring given, reversed
+    ring = np.array(ZONES[1].outer_m)[::-1]
+    assert np.abs(x - ring[:, 0]).max() < 1e-6 and np.abs(y - ring[:, 1]).max() < 1e-6
+    (circle,) = plan["geoFence"]["circles"]
+    x, y, _ = ORIGIN.to_local(*circle["circle"]["center"])
+    assert abs(x - 1000.0) < 1e-6 and abs(y + 800.0) < 1e-6

@@ -41,9 +41,14 @@ are.
 Numbers. JSON is written with ``allow_nan=False``; a "no value" param is ``null`` (QGC reads it
 as NaN, "keep current", e.g. yaw). The WPL format has no null: 0 is written there (ArduPilot,
 which reads WPL, ignores yaw on waypoints). Latitudes/longitudes keep full float precision in
-JSON and 9 decimals in WPL (1e-9 degree, 0.1 mm). Files are written atomically: everything goes
-to a temporary directory first; a new target directory is renamed into place as a whole, an
-existing one receives each finished file by an atomic rename.
+JSON and 9 decimals in WPL (1e-9 degree, 0.1 mm). Every position written (path points, fence
+circles and vertices, rally points, the zones of the GeoJSON) is converted back to the local
+frame first, and an export where one would move by more than :data:`ROUND_TRIP_TOLERANCE_M`
+(1 m) is refused with a one-line error naming the point: the flat map plane of
+:mod:`torchiso.uav.geo` no longer inverts that far (about 1600 km) from the origin. Files are
+written atomically: everything goes to a temporary directory first; a new target directory is
+renamed into place as a whole, an existing one receives each finished file by an atomic rename,
+and a refused export writes nothing.
 """
 
 from __future__ import annotations
@@ -67,7 +72,7 @@ from .geo import GeoOrigin
 from .zones import CircleZone, PolygonZone, Zone, ZoneSet, signed_area_m2
 
 __all__ = ["ExportError", "check_export_dir", "export_mission", "export_plan", "mission_items", "FIRMWARE",
-           "VEHICLE"]
+           "ROUND_TRIP_TOLERANCE_M", "VEHICLE"]
 
 #: MAV_AUTOPILOT ids for QGC's ``firmwareType``.
 FIRMWARE = {"px4": 12, "ardupilot": 3}
@@ -77,6 +82,8 @@ VEHICLE = {"fixed_wing": 1, "multirotor": 2}
 CMD_WAYPOINT, CMD_LAND, CMD_TAKEOFF, CMD_CHANGE_SPEED = 16, 21, 22, 178
 FRAME_GLOBAL, FRAME_MISSION, FRAME_RELATIVE = 0, 2, 3
 SPEED_TYPE_GROUND = 1
+#: The farthest, metres, a written position may move through latitude/longitude and back.
+ROUND_TRIP_TOLERANCE_M = 1.0
 
 
 class ExportError(ValueError):
@@ -94,6 +101,27 @@ def _paths_array(paths: Any) -> np.ndarray:
         u, p, k = np.argwhere(bad)[0]
         raise ExportError(f"paths: non-finite value {float(a[u, p, k])!r} at uav {u} point {p} axis {k}")
     return a
+
+
+def _geodetic(origin: GeoOrigin, x_m: Any, y_m: Any, what: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(lat_deg, lon_deg)`` of local points, refused when one would not come back to within
+    :data:`ROUND_TRIP_TOLERANCE_M` (``what`` names them in the message, followed by the point's
+    index when there are several)."""
+    x, y = np.broadcast_arrays(np.asarray(x_m, dtype=np.float64), np.asarray(y_m, dtype=np.float64))
+    # no far-point warning: the planning space warns about the flat map, and a point too far to
+    # come back is refused below
+    lat, lon, _ = origin.to_geodetic(x, y, 0.0, warn_beyond_m=None)
+    x2, y2, _ = origin.to_local(lat, lon, warn_beyond_m=None)
+    moved = np.hypot(x2 - x, y2 - y)
+    bad = ~(moved <= ROUND_TRIP_TOLERANCE_M)
+    if bad.any():
+        k = tuple(int(v) for v in np.argwhere(bad)[0])
+        at = f"[{', '.join(map(str, k))}]" if k else ""
+        raise ExportError(
+            f"{what}{at}: ({float(x[k]):.1f}, {float(y[k]):.1f}) m would move {float(moved[k]):.1f} m "
+            f"through latitude/longitude and back (more than {ROUND_TRIP_TOLERANCE_M:g} m), "
+            f"{math.hypot(float(x[k]), float(y[k])) / 1000:.0f} km from the origin; nothing was written")
+    return lat, lon
 
 
 def _ground(terrain: Any, xy: np.ndarray, fallback: np.ndarray) -> np.ndarray:
@@ -142,7 +170,7 @@ def _fence(zones: Sequence[Zone], origin: GeoOrigin) -> dict[str, Any]:
         if z.kind != "no_fly":
             continue
         if isinstance(z, CircleZone):
-            lat, lon, _ = origin.to_geodetic(z.center_m[0], z.center_m[1], 0.0)
+            lat, lon = _geodetic(origin, z.center_m[0], z.center_m[1], f"zones: no-fly {z.name!r} centre")
             circles.append(
                 {
                     "circle": {"center": [float(lat), float(lon)], "radius": float(z.radius_m)},
@@ -151,11 +179,10 @@ def _fence(zones: Sequence[Zone], origin: GeoOrigin) -> dict[str, Any]:
                 }
             )
         elif isinstance(z, PolygonZone):
-            ring = list(z.outer_m)
-            if signed_area_m2(ring) > 0:  # QGC's fences are clockwise
-                ring = ring[::-1]
-            a = np.asarray(ring)
-            lat, lon, _ = origin.to_geodetic(a[:, 0], a[:, 1], 0.0)
+            a = np.asarray(z.outer_m, dtype=np.float64)
+            lat, lon = _geodetic(origin, a[:, 0], a[:, 1], f"zones: no-fly {z.name!r} vertices")
+            if signed_area_m2(z.outer_m) > 0:  # QGC's fences are clockwise
+                lat, lon = lat[::-1], lon[::-1]
             polygons.append(
                 {
                     "inclusion": False,
@@ -208,12 +235,12 @@ def _wpl(home: tuple[float, float, float], items: list[tuple[int, int, list[floa
     return "\n".join(lines) + "\n"
 
 
-def _geojson_ring(origin: GeoOrigin, ring_m: Sequence[Sequence[float]], ccw: bool) -> list[list[float]]:
-    ring = list(ring_m)
-    if (signed_area_m2(ring) > 0) != ccw:
-        ring = ring[::-1]
-    a = np.asarray(ring)
-    lat, lon, _ = origin.to_geodetic(a[:, 0], a[:, 1], 0.0)
+def _geojson_ring(origin: GeoOrigin, ring_m: Sequence[Sequence[float]], ccw: bool,
+                  what: str) -> list[list[float]]:
+    a = np.asarray(ring_m, dtype=np.float64)
+    lat, lon = _geodetic(origin, a[:, 0], a[:, 1], what)
+    if (signed_area_m2(ring_m) > 0) != ccw:
+        lat, lon = lat[::-1], lon[::-1]
     pts = [[float(q), float(p)] for p, q in zip(lat, lon, strict=True)]
     return pts + [pts[0]]
 
@@ -225,12 +252,13 @@ def _zone_feature(z: Zone, origin: GeoOrigin) -> dict[str, Any]:
     if z.ceiling_m is not None:
         props["ceiling_m"] = z.ceiling_m
     if isinstance(z, CircleZone):
-        lat, lon, _ = origin.to_geodetic(z.center_m[0], z.center_m[1], 0.0)
+        lat, lon = _geodetic(origin, z.center_m[0], z.center_m[1], f"zones: {z.kind} {z.name!r} centre")
         props["radius"] = z.radius_m
         geom = {"type": "Point", "coordinates": [float(lon), float(lat)]}
     else:
         # RFC 7946: outer ring counter-clockwise, holes clockwise
-        rings = [_geojson_ring(origin, r, ccw=(k == 0)) for k, r in enumerate(z.rings_m)]
+        rings = [_geojson_ring(origin, r, ccw=(k == 0), what=f"zones: {z.kind} {z.name!r} ring {k} vertices")
+                 for k, r in enumerate(z.rings_m)]
         geom = {"type": "Polygon", "coordinates": rings}
     return {"type": "Feature", "geometry": geom, "properties": props}
 
@@ -349,7 +377,7 @@ def export_mission(
 
     home_ground = _ground(terrain, p[:, 0, :2], p[:, 0, 2])
     land_ground = _ground(terrain, p[:, -1, :2], p[:, -1, 2])
-    lat, lon, _ = origin.to_geodetic(p[..., 0], p[..., 1], 0.0)
+    lat, lon = _geodetic(origin, p[..., 0], p[..., 1], "paths")
     fence_json = _fence(zones, origin) if fence else {"version": 2, "circles": [], "polygons": []}
 
     files: dict[str, str] = {}
@@ -375,7 +403,7 @@ def export_mission(
         home = (float(lat[u, 0]), float(lon[u, 0]), float(home_ground[u]))
         points = []
         if rally is not None:
-            rlat, rlon, _ = origin.to_geodetic(rally[:, 0], rally[:, 1], 0.0)
+            rlat, rlon = _geodetic(origin, rally[:, 0], rally[:, 1], "rally_m")
             # MAVLink rally altitudes are relative to home
             points = [
                 [float(a), float(b), float(c - home_ground[u])]
