@@ -5,6 +5,7 @@ and one-line messages with their prefix once (the round trip at export: test_exp
 import copy
 import json
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -347,3 +348,12 @@ def test_prefix_once_and_plain_values():
     assert prefixed("no_fly[0]", "no_fly[0].center: bad") == "no_fly[0].center: bad"
     assert prefixed("no_fly", "no_fly[3]: bad") == "no_fly[3]: bad"
     assert prefixed("no_fly[0]", "radar: bad") == "no_fly[0]: radar: bad"
+
+
+def test_the_jacksboro_example_passes_the_rules():
+    sc = Scenario.from_file(Path(__file__).resolve().parents[2] / "examples" / "jacksboro.toml")
+    (x0, y0, _), (x1, y1, _) = sc.space_box
+    assert zone_margin_m(sc.space) == pytest.approx(2400.0)
+    # both radars and the settlement lie inside the area, the settlement's ring is simple
+    assert [distance_to_box_m(z, (x0, y0, x1, y1)) for z in sc.zones] == [0.0, 0.0, 0.0]
+    assert ring_problem(sc.no_fly_zones[0].rings_m) is None
