@@ -118,7 +118,7 @@ def test_jacksboro_dem():
     xm, ym, _ = origin.to_local(la, lo, warn_beyond_m=None)
     mid = float(surf.height(torch.tensor(xm), torch.tensor(ym)))
     assert math.isclose(mid, 0.5 * (z[100, 300] + z[100, 301]), abs_tol=1e-3)
-    with pytest.raises(RasterError, match="not the requested"):
+    with pytest.raises(RasterError, match="the file covers only part of the planning area"):
         load_jacksboro_dem(origin, bounds_m=(-20_000, 0, 0, 1000))
 
 
@@ -199,7 +199,7 @@ def test_geotiff_errors(tmp_path):
     data[10, 10] = -32768
     p = tmp_path / "nodata.tif"
     _write_tif(p, data, from_origin(-84.26, 36.61, 0.001, 0.001), "EPSG:4326", nodata=-32768)
-    with pytest.raises(RasterError, match=r"nodata.tif: 1 nodata cells in the requested area"):
+    with pytest.raises(RasterError, match=r"nodata.tif: 1 nodata/non-finite cells in the cells the planning area uses"):
         load_geotiff(p, origin)
     q = tmp_path / "nocrs.tif"
     _write_tif(q, data, from_origin(-84.26, 36.61, 0.001, 0.001), None)

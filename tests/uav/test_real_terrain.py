@@ -101,7 +101,7 @@ def test_relative_paths_and_geojson(tmp_path):
 
 
 @pytest.mark.parametrize(("change", "needle"), [
-    (lambda d: d.update(space=[20000.0, 8000.0, 1000.0]), "space: the planning space"),
+    (lambda d: d.update(space=[20000.0, 8000.0, 1000.0]), "ridge.npy: the file covers only part of the"),
     (lambda d: d.update(space=[10000.0, 8000.0, 450.0], space_min=[-5000.0, -4000.0]), "space[2]"),
     (lambda d: d["uavs"][1].update(start=[-4000.0, -2000.0, 310.0]), "uavs[1].start[2]"),
     (lambda d: d.pop("origin"), "needs the scenario's [origin]"),

@@ -91,6 +91,52 @@ def _label(source: str | os.PathLike | None) -> str:
     return str(source) if source is not None else "elevation grid"
 
 
+def _real_heights(name: str, values: Any) -> np.ndarray:
+    """A float64 copy of numeric heights; integers convert, anything else is refused: a complex
+    DEM would lose its imaginary part, text and objects are not heights."""
+    try:
+        a = values if isinstance(values, np.ndarray) else np.asarray(values)
+    except (TypeError, ValueError) as err:
+        raise RasterError(f"{name}: heights are not numeric ({err})") from None
+    _check_dtype(name, a.dtype)
+    return np.array(a, dtype=np.float64)
+
+
+def _check_dtype(name: str, dtype: np.dtype) -> None:
+    if dtype.kind == "c":
+        raise RasterError(f"{name}: heights are complex (dtype {dtype}); a DEM must be real-valued")
+    if dtype.kind not in "iuf":
+        raise RasterError(f"{name}: heights must be numbers, got dtype {dtype!s}")
+
+
+def _check_shape(name: str, shape: tuple[int, ...]) -> None:
+    if len(shape) != 2 or shape[0] < 2 or shape[1] < 2:
+        raise RasterError(f"{name}: heights must be a 2-D array of at least 2 x 2 cells, got shape {shape}")
+
+
+def _check_georef(name: str, west_m: Any, south_m: Any, dx_m: Any, dy_m: Any) -> None:
+    """The outer edges and cell sizes of a regular local grid: finite numbers, sizes > 0."""
+    for key, v in (("west_m", west_m), ("south_m", south_m), ("dx_m", dx_m), ("dy_m", dy_m)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+            raise RasterError(f"{name}: {key} must be a number, got {v!r}")
+        if not math.isfinite(float(v)):
+            raise RasterError(f"{name}: {key} must be finite, got {v!r}")
+    if dx_m <= 0 or dy_m <= 0:
+        raise RasterError(f"{name}: cell sizes must be > 0 m, got dx_m={dx_m!r}, dy_m={dy_m!r}")
+
+
+def _require_finite(name: str, values: np.ndarray, r0: int = 0, c0: int = 0, where: str = "") -> None:
+    """Refuse NaN/inf (nodata) cells; ``r0``/``c0``: offset of ``values`` in the source, so that
+    the message gives the source's row and column."""
+    bad = ~np.isfinite(values)
+    if bad.any():
+        r, c = np.argwhere(bad)[0]
+        raise RasterError(
+            f"{name}: {int(bad.sum())} nodata/non-finite cells{where} (first at row {r + r0}, "
+            f"col {c + c0}); fill or crop them before planning"
+        )
+
+
 @dataclass(frozen=True)
 class PixelMap:
     """Polynomial map from local metres to fractional pixel-centre indices of a grid.
@@ -215,21 +261,9 @@ class ElevationGrid:
 
     def __post_init__(self) -> None:
         name = _label(self.source)
-        try:
-            h = np.array(self.heights, dtype=np.float64, copy=True)
-        except (TypeError, ValueError) as err:
-            raise RasterError(f"{name}: heights are not numeric ({err})") from None
-        if h.ndim != 2 or h.shape[0] < 2 or h.shape[1] < 2:
-            raise RasterError(
-                f"{name}: heights must be a 2-D array of at least 2 x 2 cells, got shape {h.shape}"
-            )
-        bad = ~np.isfinite(h)
-        if bad.any():
-            r, c = np.argwhere(bad)[0]
-            raise RasterError(
-                f"{name}: {int(bad.sum())} nodata/non-finite cells (first at row {r}, col {c}); "
-                "fill or crop them before planning"
-            )
+        h = _real_heights(name, self.heights)
+        _check_shape(name, h.shape)
+        _require_finite(name, h)
         b = tuple(float(v) for v in self.bounds_m)
         if len(b) != 4 or not all(math.isfinite(v) for v in b) or not (b[0] < b[2] and b[1] < b[3]):
             raise RasterError(
@@ -252,14 +286,7 @@ class ElevationGrid:
     ) -> ElevationGrid:
         """A regular grid of the local frame: outer ``west_m``/``south_m`` edges and cell sizes
         ``dx_m``/``dy_m`` (metres), row 0 north (see the module docstring)."""
-        name = _label(source)
-        for key, v in (("west_m", west_m), ("south_m", south_m), ("dx_m", dx_m), ("dy_m", dy_m)):
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-                raise RasterError(f"{name}: {key} must be a number, got {v!r}")
-            if not math.isfinite(float(v)):
-                raise RasterError(f"{name}: {key} must be finite, got {v!r}")
-        if dx_m <= 0 or dy_m <= 0:
-            raise RasterError(f"{name}: cell sizes must be > 0 m, got dx_m={dx_m!r}, dy_m={dy_m!r}")
+        _check_georef(_label(source), west_m, south_m, dx_m, dy_m)
         shape = np.shape(heights)
         rows, cols = (shape + (1, 1))[:2] if len(shape) < 2 else shape[:2]
         north = float(south_m) + rows * float(dy_m)
@@ -385,9 +412,78 @@ class RasterSurface:
 # -- loaders ------------------------------------------------------------------------------
 _ARRAY_KEYS = {"path", "key", "west_m", "south_m", "dx_m", "dy_m", "nodata", "first_row", "crs"}
 
+#: Reads the source's cells ``[r0, r1] x [c0, c1]`` (inclusive, row 0 north) as float64 heights
+#: with NaN at nodata: ``read(r0, r1, c0, c1)``.
+Reader = Callable[[int, int, int, int], np.ndarray]
+
+
+def _box_text(box_m: tuple[float, float, float, float]) -> str:
+    w, s, e, n = box_m
+    return f"x [{w:.1f}, {e:.1f}] y [{s:.1f}, {n:.1f}] m"
+
+
+def _not_covered(name: str, partial: bool, area: str, data: str) -> RasterError:
+    how = "covers only part of" if partial else "does not cover"
+    return RasterError(f"{name}: the file {how} the planning area {area}; the file spans {data}")
+
+
+def _require_within(
+    name: str, window_m: tuple[float, float, float, float], bounds_m: tuple[float, float, float, float]
+) -> None:
+    """The planning window lies inside the ``bounds_m`` asked for (to a micrometre)."""
+    w, s, e, n = window_m
+    if w < bounds_m[0] - 1e-6 or s < bounds_m[1] - 1e-6 or e > bounds_m[2] + 1e-6 or n > bounds_m[3] + 1e-6:
+        raise RasterError(
+            f"{name}: the planning area {_box_text(window_m)} is not inside bounds_m {_box_text(bounds_m)}"
+        )
+
+
+def _boundary(box_m: tuple[float, float, float, float], k: int = 65) -> tuple[np.ndarray, np.ndarray]:
+    """``k`` points along each of the W, S, E and N sides of a local box."""
+    w, s, e, n = box_m
+    t = np.linspace(0.0, 1.0, k)
+    bx = np.concatenate([np.full(k, w), w + t * (e - w), np.full(k, e), w + t * (e - w)])
+    by = np.concatenate([s + t * (n - s), np.full(k, s), s + t * (n - s), np.full(k, n)])
+    return bx, by
+
+
+def _windowed_grid(
+    name: str,
+    pm: PixelMap,
+    shape: tuple[int, int],
+    box_m: tuple[float, float, float, float],
+    read: Reader,
+    crs: str | None,
+) -> ElevationGrid:
+    """The grid of the source cells that the local ``box_m`` needs, read through ``read``.
+
+    The window holds the cells the box's boundary maps to (the extremes of a near-affine map lie
+    there) plus one cell of margin on each side, so that bilinear sampling anywhere in the box
+    reads the source's own four neighbours; ``pm`` is shifted to the window by whole cells. Only
+    the window is checked for nodata: cells the planning never reads may be missing.
+    """
+    bc, br = pm(*_boundary(box_m))
+    rows, cols = shape
+    c0 = max(int(math.floor(bc.min())) - 1, 0)
+    c1 = min(int(math.ceil(bc.max())) + 1, cols - 1)
+    r0 = max(int(math.floor(br.min())) - 1, 0)
+    r1 = min(int(math.ceil(br.max())) + 1, rows - 1)
+    values = read(r0, r1, c0, c1)
+    _require_finite(
+        name, values, r0, c0, f" in the cells the planning area uses (rows {r0}-{r1}, cols {c0}-{c1})"
+    )
+    shifted = PixelMap(
+        pm.centre_m,
+        pm.scale_m,
+        pm.degree,
+        (pm.col_coeffs[0] - c0,) + pm.col_coeffs[1:],
+        (pm.row_coeffs[0] - r0,) + pm.row_coeffs[1:],
+    )
+    return ElevationGrid(values, shifted, box_m, source=name, crs=crs)
+
 
 def _nodata_to_nan(name: str, h: np.ndarray, nodata: Any) -> np.ndarray:
-    h = np.array(h, dtype=np.float64)
+    h = _real_heights(name, h)
     if nodata is not None:
         if isinstance(nodata, bool) or not isinstance(nodata, (int, float, np.floating, np.integer)):
             raise RasterError(f"{name}: nodata must be a number, got {nodata!r}")
@@ -395,13 +491,63 @@ def _nodata_to_nan(name: str, h: np.ndarray, nodata: Any) -> np.ndarray:
     return h
 
 
-def load_array(path: str | os.PathLike, georef: Mapping[str, Any]) -> ElevationGrid:
+def _npy_dtype(p: Path) -> np.dtype | None:
+    """The dtype a ``.npy`` header declares; None for any other file."""
+    fmt = np.lib.format
+    try:
+        with open(p, "rb") as f:
+            version = fmt.read_magic(f)
+            read = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+            return np.dtype(read(f)[2])
+    except (OSError, ValueError, EOFError, TypeError):
+        return None
+
+
+def _open_array(name: str, p: Path, key: Any) -> np.ndarray:
+    """The heights array of a ``.npy`` (memory-mapped: only the cells sliced from it are read)
+    or of a ``.npz`` (its members are zip entries, read whole)."""
+    dtype = _npy_dtype(p)
+    if dtype is not None and dtype.hasobject:
+        raise RasterError(f"{name}: heights must be numbers, got dtype {dtype!s} (Python objects)")
+    try:
+        loaded = np.load(p, mmap_mode="r", allow_pickle=False)
+        if not isinstance(loaded, np.lib.npyio.NpzFile):
+            return loaded
+        with loaded:
+            files = list(loaded.files)
+            if key is None:
+                key = (
+                    files[0]
+                    if len(files) == 1
+                    else next((k for k in ("elevation", "heights") if k in files), None)
+                )
+            if key not in files:
+                raise RasterError(
+                    f"{name}: no array {key!r} in the .npz (has: {', '.join(files)}); set 'key'"
+                )
+            return loaded[key]
+    except RasterError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
+        raise RasterError(f"{name}: not a readable .npy/.npz file ({type(err).__name__}: {err})") from None
+
+
+def load_array(
+    path: str | os.PathLike,
+    georef: Mapping[str, Any],
+    *,
+    window_m: tuple[float, float, float, float] | None = None,
+) -> ElevationGrid:
     """Heights from ``.npy`` or ``.npz`` with an explicit georeference.
 
     ``georef`` keys (local metres): ``west_m``, ``south_m``, ``dx_m`` (required), ``dy_m``
     (default ``dx_m``), ``key`` (the ``.npz`` array; default: the only array, else
     ``"elevation"`` or ``"heights"``), ``nodata`` (a value marking missing cells),
     ``first_row`` (``"north"``, the default, or ``"south"``), ``crs`` (informational).
+
+    ``window_m``: the local ``(west, south, east, north)`` the planning uses; it must lie inside
+    the array, and only its cells plus one of margin are kept (of a ``.npy``, only those are
+    read). Default: the whole array.
     """
     name = str(path)
     unknown = sorted(set(georef) - _ARRAY_KEYS)
@@ -415,113 +561,106 @@ def load_array(path: str | os.PathLike, georef: Mapping[str, Any]) -> ElevationG
     p = Path(path)
     if not p.is_file():
         raise RasterError(f"{name}: no such file")
-    try:
-        loaded = np.load(p, allow_pickle=False)
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
-        raise RasterError(f"{name}: not a readable .npy/.npz file ({type(err).__name__}: {err})") from None
-    if isinstance(loaded, np.lib.npyio.NpzFile):
-        with loaded:
-            files = list(loaded.files)
-            key = georef.get("key")
-            if key is None:
-                key = (
-                    files[0]
-                    if len(files) == 1
-                    else next((k for k in ("elevation", "heights") if k in files), None)
-                )
-            if key not in files:
-                raise RasterError(
-                    f"{name}: no array {key!r} in the .npz (has: {', '.join(files)}); set 'key'"
-                )
-            h = loaded[key]
-    else:
-        h = loaded
+    h = _open_array(name, p, georef.get("key"))
+    _check_dtype(name, h.dtype)
+    _check_shape(name, h.shape)
     first_row = georef.get("first_row", "north")
     if first_row not in ("north", "south"):
         raise RasterError(f"{name}: first_row must be 'north' or 'south', got {first_row!r}")
-    h = _nodata_to_nan(name, h, georef.get("nodata"))
     if first_row == "south":
         h = h[::-1]
-    return ElevationGrid.regular(
-        h,
-        georef["west_m"],
-        georef["south_m"],
-        georef["dx_m"],
-        georef.get("dy_m", georef["dx_m"]),
-        source=name,
-        crs=georef.get("crs"),
-    )
+    west, south, dx = georef["west_m"], georef["south_m"], georef["dx_m"]
+    dy = georef.get("dy_m", dx)
+    nodata, crs = georef.get("nodata"), georef.get("crs")
+    if window_m is None:
+        h = _nodata_to_nan(name, h, nodata)
+        return ElevationGrid.regular(h, west, south, dx, dy, source=name, crs=crs)
+    _check_georef(name, west, south, dx, dy)
+    rows, cols = h.shape
+    data = (float(west), float(south), float(west) + cols * float(dx), float(south) + rows * float(dy))
+    w, s, e, n = (float(v) for v in window_m)
+    if not (data[0] <= w and data[1] <= s and e <= data[2] and n <= data[3]):
+        partial = w < data[2] and data[0] < e and s < data[3] and data[1] < n
+        raise _not_covered(name, partial, _box_text((w, s, e, n)), _box_text(data))
+    pm = PixelMap.affine(data[0], data[3], float(dx), float(dy))
+
+    def read(r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+        return _nodata_to_nan(name, h[r0 : r1 + 1, c0 : c1 + 1], nodata)
+
+    return _windowed_grid(name, pm, (rows, cols), (w, s, e, n), read, crs)
 
 
 def _geographic_grid(
     name: str,
-    values: np.ndarray,
+    shape: tuple[int, int],
+    read: Reader,
     to_pixel: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
     edge_latlon: tuple[np.ndarray, ...],
     origin: GeoOrigin,
     bounds_m: tuple[float, float, float, float] | None,
+    window_m: tuple[float, float, float, float] | None,
     crs: str | None,
     warn_beyond_m: float | None,
 ) -> ElevationGrid:
     """An :class:`ElevationGrid` on a geographic (or projected) source grid.
 
-    ``values`` ``(R, C)``: native heights, NaN at nodata, row 0 north; ``to_pixel(lat, lon)``:
-    exact fractional pixel-centre ``(col, row)``; ``edge_latlon``: ``(lat, lon)`` samples, each
-    ``(2, K)``, along the western, southern, eastern and northern edges of the footprint.
-    Without ``bounds_m`` the local rectangle is the largest axis-aligned one inside the
-    footprint (meridians converge, so the footprint is not a local rectangle). The native cells
-    the rectangle needs are kept (cropped, one cell of margin) and a polynomial
-    :class:`PixelMap` replaces the per-point geodesy.
+    ``shape`` ``(R, C)`` and ``read``: the source's native heights (row 0 north);
+    ``to_pixel(lat, lon)``: exact fractional pixel-centre ``(col, row)``; ``edge_latlon``:
+    ``(lat, lon)`` samples, each ``(2, K)``, along the western, southern, eastern and northern
+    edges of the footprint. The local area is ``bounds_m``, else ``window_m``, else the largest
+    axis-aligned rectangle inside the footprint (meridians converge, so the footprint is not a
+    local rectangle); a given area must lie inside the footprint. A polynomial
+    :class:`PixelMap` fitted over the area replaces the per-point geodesy, and only the native
+    cells that ``window_m`` (default: the area) needs are read.
     """
+    rows, cols = shape
+    lat_e = np.concatenate([e[0] for e in edge_latlon])
+    lon_e = np.concatenate([e[1] for e in edge_latlon])
+    spans = f"lat [{lat_e.min():.5f}, {lat_e.max():.5f}] lon [{lon_e.min():.5f}, {lon_e.max():.5f}] deg"
     local = [origin.to_local(e[0], e[1], warn_beyond_m=warn_beyond_m)[:2] for e in edge_latlon]
-    inner = (
-        float(local[0][0].max()),
-        float(local[1][1].max()),
-        float(local[2][0].min()),
-        float(local[3][1].min()),
-    )
-    if bounds_m is None:
-        bounds_m = inner
-    w, s, e, n = (float(v) for v in bounds_m)
-    if not (w < e and s < n):
-        raise RasterError(f"{name}: empty local bounds {bounds_m!r}")
-    if w < inner[0] - 1e-6 or s < inner[1] - 1e-6 or e > inner[2] + 1e-6 or n > inner[3] + 1e-6:
-        raise RasterError(
-            f"{name}: data covers local x [{inner[0]:.1f}, {inner[2]:.1f}] "
-            f"y [{inner[1]:.1f}, {inner[3]:.1f}] m, "
-            f"not the requested x [{w:.1f}, {e:.1f}] y [{s:.1f}, {n:.1f}] m"
-        )
 
     def exact(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         lat, lon, _ = origin.to_geodetic(x, y, 0.0, warn_beyond_m=None)
         return to_pixel(lat, lon)
 
-    pm = fit_pixel_map(name, exact, (w, s, e, n))
-    # the native cells the rectangle touches: its boundary maps to the extreme indices
-    t = np.linspace(0.0, 1.0, 65)
-    bx = np.concatenate([np.full(65, w), w + t * (e - w), np.full(65, e), w + t * (e - w)])
-    by = np.concatenate([s + t * (n - s), np.full(65, s), s + t * (n - s), np.full(65, n)])
-    bc, br = pm(bx, by)
-    rows, cols = values.shape
-    c0 = max(int(math.floor(bc.min())) - 1, 0)
-    c1 = min(int(math.ceil(bc.max())) + 1, cols - 1)
-    r0 = max(int(math.floor(br.min())) - 1, 0)
-    r1 = min(int(math.ceil(br.max())) + 1, rows - 1)
-    crop = values[r0 : r1 + 1, c0 : c1 + 1]
-    if not np.all(np.isfinite(crop)):
-        bad = np.argwhere(~np.isfinite(crop))[0]
-        raise RasterError(
-            f"{name}: {int((~np.isfinite(crop)).sum())} nodata cells in the requested area "
-            f"(first at native row {bad[0] + r0}, col {bad[1] + c0})"
+    given = bounds_m if bounds_m is not None else window_m
+    if given is None:
+        inner = (
+            float(local[0][0].max()),
+            float(local[1][1].max()),
+            float(local[2][0].min()),
+            float(local[3][1].min()),
         )
-    shifted = PixelMap(
-        pm.centre_m,
-        pm.scale_m,
-        pm.degree,
-        (pm.col_coeffs[0] - c0,) + pm.col_coeffs[1:],
-        (pm.row_coeffs[0] - r0,) + pm.row_coeffs[1:],
-    )
-    return ElevationGrid(crop, shifted, (w, s, e, n), source=name, crs=crs)
+        if not (inner[0] < inner[2] and inner[1] < inner[3]):
+            raise RasterError(
+                f"{name}: the file spans {spans}, too far from the origin (lat {origin.lat_deg}, "
+                f"lon {origin.lon_deg}) for a local rectangle inside it; move the origin into it"
+            )
+        area = inner
+    else:
+        area = tuple(float(v) for v in given)  # type: ignore[assignment]
+        w, s, e, n = area
+        if not (w < e and s < n):
+            raise RasterError(f"{name}: the planning area needs west < east and south < north, got {area!r}")
+        bx, by = _boundary(area)
+        col, row = exact(bx, by)
+        tol = 1e-3  # pixels: the footprint's edge is the outer cells' outer edge, at -1/2 and R - 1/2
+        inside = (col >= -0.5 - tol) & (col <= cols - 0.5 + tol)
+        inside &= (row >= -0.5 - tol) & (row <= rows - 0.5 + tol)
+        if not inside.all():
+            fx, fy = (np.concatenate([p[i] for p in local]) for i in (0, 1))
+            partial = bool(inside.any() or np.any((fx >= w) & (fx <= e) & (fy >= s) & (fy <= n)))
+            lat, lon, _ = origin.to_geodetic(bx, by, 0.0, warn_beyond_m=None)
+            where = (
+                f"lat [{lat.min():.5f}, {lat.max():.5f}] lon [{lon.min():.5f}, {lon.max():.5f}] deg "
+                f"({_box_text(area)} from the origin)"
+            )
+            raise _not_covered(name, partial, where, spans)
+    if window_m is not None and bounds_m is not None:
+        _require_within(name, window_m, area)
+    pm = fit_pixel_map(name, exact, area)
+    use = area if window_m is None else tuple(float(v) for v in window_m)
+    return _windowed_grid(name, pm, shape, use, read, crs)  # type: ignore[arg-type]
 
 
 def _edges(south: float, north: float, west: float, east: float, k: int = 65) -> tuple[np.ndarray, ...]:
@@ -549,6 +688,7 @@ def load_jacksboro_dem(
     bounds_m: tuple[float, float, float, float] | None = None,
     path: str | os.PathLike | None = None,
     warn_beyond_m: float | None = None,
+    window_m: tuple[float, float, float, float] | None = None,
 ) -> tuple[ElevationGrid, GeoOrigin]:
     """matplotlib's Jacksboro fault DEM in the local frame; returns ``(grid, origin)``.
 
@@ -566,16 +706,20 @@ def load_jacksboro_dem(
         warn_beyond_m: distance from the origin beyond which to warn about the flat map plane;
             off by default since the whole DEM reaches 22 km from its centre (about 4 cm
             horizontal error there, see :mod:`torchiso.uav.geo`).
+        window_m: the local rectangle the planning uses (inside ``bounds_m``); only its cells
+            are kept. Default: ``bounds_m``.
     """
     p = str(path) if path is not None else jacksboro_dem_path()
     try:
         with np.load(p, allow_pickle=False) as d:
-            z = np.asarray(d["elevation"], dtype=np.float64)
+            raw = d["elevation"]
             dlon, dlat = float(d["dx"]), float(d["dy"])
             west, east = float(d["xmin"]), float(d["xmax"])
             north, south = float(d["ymin"]), float(d["ymax"])  # swapped names in the file
     except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
         raise RasterError(f"{p}: not the Jacksboro DEM .npz ({type(err).__name__}: {err})") from None
+    z = _real_heights(p, raw)
+    _check_shape(p, z.shape)
     rows, cols = z.shape
     if abs(cols * dlon - (east - west)) > 1e-6 or abs(rows * dlat - (north - south)) > 1e-6:
         raise RasterError(f"{p}: bounds and cell size disagree with the shape {z.shape}")
@@ -585,8 +729,12 @@ def load_jacksboro_dem(
     def to_pixel(lat: np.ndarray, lon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return (lon - west) / dlon - 0.5, (north - lat) / dlat - 0.5
 
+    def read(r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+        return z[r0 : r1 + 1, c0 : c1 + 1]
+
     grid = _geographic_grid(
-        p, z, to_pixel, _edges(south, north, west, east), origin, bounds_m, "EPSG:4326", warn_beyond_m
+        p, (rows, cols), read, to_pixel, _edges(south, north, west, east), origin, bounds_m, window_m,
+        "EPSG:4326", warn_beyond_m,
     )
     return grid, origin
 
@@ -602,23 +750,29 @@ def load_geotiff(
     band: int = 1,
     bounds_m: tuple[float, float, float, float] | None = None,
     warn_beyond_m: float | None = None,
+    window_m: tuple[float, float, float, float] | None = None,
 ) -> ElevationGrid:
     """A GeoTIFF (any CRS rasterio knows) in the local frame of ``origin``.
 
     Local points map to WGS 84 lon/lat (:meth:`GeoOrigin.to_geodetic`), then to the file's CRS
     (PROJ, through ``rasterio.warp.transform``), then to pixel indices with the file's affine
-    transform; that chain is fitted once by a polynomial :class:`PixelMap`. Cells equal to the
-    file's nodata value (or NaN) raise :class:`RasterError` if the requested area touches them.
+    transform; that chain is fitted once by a polynomial :class:`PixelMap`. Only the block of
+    cells the planning area needs is read (a rasterio window), so a file far larger than the area
+    costs the memory of the area. Cells equal to the file's nodata value (or NaN) raise
+    :class:`RasterError` if that block holds them; complex bands are refused.
 
     Args:
         origin: the local frame's origin (a geographic conversion is always needed).
         band: 1-based band index.
-        bounds_m: local ``(west, south, east, north)``; default the largest local rectangle
-            inside the file's footprint.
+        bounds_m: local ``(west, south, east, north)``; default ``window_m``, else the largest
+            local rectangle inside the file's footprint.
+        window_m: the local rectangle the planning uses (inside ``bounds_m``); only its cells
+            are read. Default: ``bounds_m``.
     """
     rasterio = _require_rasterio()
     from rasterio.errors import RasterioIOError
     from rasterio.warp import transform as warp_transform
+    from rasterio.windows import Window
 
     name = str(path)
     if not Path(path).is_file():
@@ -629,34 +783,61 @@ def load_geotiff(
                 raise RasterError(f"{name}: no CRS in the file; a geographic conversion needs one")
             if not 1 <= band <= ds.count:
                 raise RasterError(f"{name}: band {band} out of range 1..{ds.count}")
-            values = ds.read(band, masked=True).astype(np.float64).filled(np.nan)
+            kind = str(ds.dtypes[band - 1])
+            if "complex" in kind:
+                raise RasterError(f"{name}: band {band} is complex ({kind}); a DEM must be real-valued")
+            _check_dtype(name, np.dtype(kind))
             crs, affine, nodata = ds.crs, ds.transform, ds.nodata
-            bounds = ds.bounds
+            if abs(affine.b) > 1e-12 or abs(affine.d) > 1e-12:
+                raise RasterError(
+                    f"{name}: rotated/sheared rasters are not supported (affine {tuple(affine)[:6]})"
+                )
+
+            def read(r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+                block = ds.read(band, window=Window(c0, r0, c1 - c0 + 1, r1 - r0 + 1), masked=True)
+                values = _real_heights(name, block.data)
+                values[np.ma.getmaskarray(block)] = np.nan
+                if nodata is not None and not np.isnan(nodata):
+                    values[values == nodata] = np.nan
+                return values
+
+            edges = _footprint(ds.bounds, crs, warp_transform)
+            return _geographic_grid(
+                name, (ds.height, ds.width), read, _crs_to_pixel(crs, ~affine, warp_transform), edges,
+                origin, bounds_m, window_m, crs.to_string(), warn_beyond_m,
+            )
     except RasterioIOError as err:
         raise RasterError(f"{name}: cannot read as a GeoTIFF ({err})") from None
-    if nodata is not None and not np.isnan(nodata):
-        values[values == nodata] = np.nan
-    if abs(affine.b) > 1e-12 or abs(affine.d) > 1e-12:
-        raise RasterError(f"{name}: rotated/sheared rasters are not supported (affine {tuple(affine)[:6]})")
-    crs_text = crs.to_string()
-    wgs84 = "EPSG:4326"
-    inverse = ~affine
 
-    def to_crs(lat: np.ndarray, lon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if crs.is_geographic and crs.to_epsg() == 4326:
-            return lon, lat
-        xs, ys = warp_transform(wgs84, crs, lon.reshape(-1).tolist(), lat.reshape(-1).tolist())
-        return np.asarray(xs).reshape(lat.shape), np.asarray(ys).reshape(lat.shape)
+
+def _is_wgs84(crs: Any) -> bool:
+    return bool(crs.is_geographic and crs.to_epsg() == 4326)
+
+
+def _crs_to_pixel(
+    crs: Any, inverse: Any, warp_transform: Callable[..., Any]
+) -> Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """``(lat, lon)`` -> fractional pixel-centre ``(col, row)`` of a raster in ``crs`` whose
+    inverse affine transform is ``inverse``."""
 
     def to_pixel(lat: np.ndarray, lon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        X, Y = to_crs(lat, lon)
+        if _is_wgs84(crs):
+            X, Y = lon, lat
+        else:
+            xs, ys = warp_transform("EPSG:4326", crs, lon.reshape(-1).tolist(), lat.reshape(-1).tolist())
+            X, Y = np.asarray(xs).reshape(lat.shape), np.asarray(ys).reshape(lat.shape)
         # the affine maps pixel corners; subtracting 1/2 gives pixel-centre indices
         col_edge = inverse.a * X + inverse.b * Y + inverse.c
         row_edge = inverse.d * X + inverse.e * Y + inverse.f
         return col_edge - 0.5, row_edge - 0.5
 
-    # the footprint's edges in lon/lat: sample the CRS-space rectangle and convert back
-    k = 65
+    return to_pixel
+
+
+def _footprint(
+    bounds: Any, crs: Any, warp_transform: Callable[..., Any], k: int = 65
+) -> tuple[np.ndarray, ...]:
+    """``(lat, lon)`` samples along the W, S, E, N edges of a raster's ``bounds`` in ``crs``."""
     t = np.linspace(0.0, 1.0, k)
     bx = bounds.left + t * (bounds.right - bounds.left)
     by = bounds.bottom + t * (bounds.top - bounds.bottom)
@@ -668,12 +849,12 @@ def load_geotiff(
     ]
     edges = []
     for sx, sy in sides:
-        if crs.is_geographic and crs.to_epsg() == 4326:
+        if _is_wgs84(crs):
             lon, lat = sx, sy
         else:
-            lon, lat = (np.asarray(v) for v in warp_transform(crs, wgs84, sx.tolist(), sy.tolist()))
+            lon, lat = (np.asarray(v) for v in warp_transform(crs, "EPSG:4326", sx.tolist(), sy.tolist()))
         edges.append(np.stack([lat, lon]))
-    return _geographic_grid(name, values, to_pixel, tuple(edges), origin, bounds_m, crs_text, warn_beyond_m)
+    return tuple(edges)
 
 
 # -- the terrain of a scenario ------------------------------------------------------------
@@ -713,30 +894,36 @@ class RasterTerrain:
         georef: Mapping[str, Any] | None = None,
         bounds_m: tuple[float, float, float, float] | None = None,
         band: int = 1,
+        window_m: tuple[float, float, float, float] | None = None,
     ) -> RasterTerrain:
         """Load the grid of ``source`` (one of :data:`TERRAIN_SOURCES`); problems raise
         :class:`RasterError` (one line). ``jacksboro`` and ``geotiff`` need the local frame's
-        ``origin``; ``array`` needs ``path`` and ``georef`` (local metres), and ``bounds_m`` must
-        then lie inside the array."""
+        ``origin``; ``array`` needs ``path`` and ``georef`` (local metres).
+
+        ``window_m``: the local rectangle the planning uses (a scenario's space), inside
+        ``bounds_m`` when both are given; only the cells it needs are read and kept (default:
+        ``bounds_m``, else the whole data). It is not stored: a scenario file keeps its space."""
         if source not in TERRAIN_SOURCES:
             raise RasterError(f"source: must be one of {', '.join(TERRAIN_SOURCES)}, got {source!r}")
         if bounds_m is not None:
             bounds_m = tuple(float(v) for v in bounds_m)  # type: ignore[assignment]
+        if window_m is not None:
+            window_m = tuple(float(v) for v in window_m)  # type: ignore[assignment]
         text = None if path is None else str(path)
         if source in ("jacksboro", "geotiff") and origin is None:
             raise RasterError(f"{source}: a geographic elevation source needs the scenario's [origin]")
         if source == "jacksboro":
-            grid, _ = load_jacksboro_dem(origin, bounds_m=bounds_m, path=text)
+            grid, _ = load_jacksboro_dem(origin, bounds_m=bounds_m, path=text, window_m=window_m)
         elif source == "geotiff":
             if text is None:
                 raise RasterError("geotiff: needs a path")
-            grid = load_geotiff(text, origin, band=band, bounds_m=bounds_m)  # type: ignore[arg-type]
+            grid = load_geotiff(text, origin, band=band, bounds_m=bounds_m, window_m=window_m)  # type: ignore[arg-type]
         else:
             if text is None or georef is None:
                 raise RasterError("array: needs a path and a georef table (west_m, south_m, dx_m)")
-            grid = load_array(text, georef)
-            if bounds_m is not None:
-                grid.require_covers(bounds_m[0], bounds_m[1], bounds_m[2], bounds_m[3])
+            if window_m is not None and bounds_m is not None:
+                _require_within(text, window_m, bounds_m)
+            grid = load_array(text, georef, window_m=window_m if window_m is not None else bounds_m)
         pairs = tuple(sorted((georef or {}).items()))
         return cls(grid, source, text, pairs, bounds_m, int(band))  # type: ignore[arg-type]
 

@@ -436,7 +436,7 @@ class Scenario:
             kw["name"] = data["name"]
         terrain: Terrain | RasterTerrain = Terrain.paper()
         if "terrain" in data:
-            terrain = _terrain_from_dict(data["terrain"], origin, base_dir)
+            terrain = _terrain_from_dict(data["terrain"], origin, base_dir, _planning_window(kw))
             kw["terrain"] = terrain
         if isinstance(terrain, RasterTerrain):
             _raster_space(terrain, kw)
@@ -587,10 +587,10 @@ _MOVED = {"encoding": "encoding attribute", "evaluate": "evaluate(paths)",
           "objective": "objective(x)"}
 
 
-def _terrain_from_dict(raw: Any, origin: GeoOrigin | None,
-                       base_dir: str | Path | None) -> Terrain | RasterTerrain:
+def _terrain_from_dict(raw: Any, origin: GeoOrigin | None, base_dir: str | Path | None,
+                       window_m: tuple[float, float, float, float] | None = None) -> Terrain | RasterTerrain:
     if isinstance(raw, Mapping) and raw.get("source", "paper") != "paper":
-        return _raster_from_dict(raw, origin, base_dir)
+        return _raster_from_dict(raw, origin, base_dir, window_m)
     raw = _mapping("terrain", raw, _TERRAIN_KEYS)
     coeffs = {c: _number(f"terrain.{c}", raw[c]) for c in PAPER_COEFFICIENTS if c in raw}
     peaks: tuple[Peak, ...] = PAPER_PEAKS
@@ -624,12 +624,23 @@ def _resolve(path: Any, name: str, base_dir: str | Path | None) -> str:
     return str(p)
 
 
-def _raster_from_dict(raw: Mapping[str, Any], origin: GeoOrigin | None,
-                      base_dir: str | Path | None) -> RasterTerrain:
-    """``[terrain] source = "jacksboro" | "geotiff" | "array"`` with its path, georef, bounds_m."""
+def _planning_window(kw: Mapping[str, Any]) -> tuple[float, float, float, float] | None:
+    """The local rectangle of a given ``space`` (the only part of elevation data read), or None
+    (no space, or one whose extent validation refuses)."""
+    if "space" not in kw:
+        return None
+    x0, y0 = kw.get("space_min", (0.0, 0.0))
+    sx, sy = kw["space"][:2]
+    return (x0, y0, x0 + sx, y0 + sy) if sx > 0 and sy > 0 else None
+
+
+def _raster_from_dict(raw: Mapping[str, Any], origin: GeoOrigin | None, base_dir: str | Path | None,
+                      window_m: tuple[float, float, float, float] | None = None) -> RasterTerrain:
+    """``[terrain] source = "jacksboro" | "geotiff" | "array"`` with its path, georef, bounds_m;
+    only the cells of ``window_m`` are read."""
     raw = _mapping("terrain", raw, _RASTER_KEYS)
     source = raw["source"]
-    kw: dict[str, Any] = {"origin": origin}
+    kw: dict[str, Any] = {"origin": origin, "window_m": window_m}
     if "path" in raw:
         kw["path"] = _resolve(raw["path"], "terrain.path", base_dir)
     if "georef" in raw:
