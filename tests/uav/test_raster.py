@@ -199,7 +199,7 @@ def test_geotiff_errors(tmp_path):
     data[10, 10] = -32768
     p = tmp_path / "nodata.tif"
     _write_tif(p, data, from_origin(-84.26, 36.61, 0.001, 0.001), "EPSG:4326", nodata=-32768)
-    with pytest.raises(RasterError, match=r"nodata.tif: 1 nodata/non-finite cells in the cells the planning area uses"):
+    with pytest.raises(RasterError, match=r"nodata.tif: 1 nodata/non-finite cells in the cells the planning"):
         load_geotiff(p, origin)
     q = tmp_path / "nocrs.tif"
     _write_tif(q, data, from_origin(-84.26, 36.61, 0.001, 0.001), None)

@@ -34,7 +34,12 @@ local grid was the alternative; it interpolates twice and, on the Jacksboro DEM 
 native spacing, was off by up to 7.8 m (mean 0.4 m) on steep slopes.
 
 Loaders, each returning an :class:`ElevationGrid` (problems raise :class:`RasterError`, one
-line naming the file):
+line naming the file). Each reads only the **window** of the planning area (``window_m``, else
+``bounds_m``, else all): the cells the area's boundary maps to plus a cell of margin, through a
+rasterio window for a GeoTIFF and a memory map for a ``.npy``; the pixel map is shifted to the
+window by whole cells, so the sampler sees the file's heights and georeference. Heights must be
+real numbers (integers convert; complex, text and objects are refused) and finite inside the
+window (nodata outside it does not matter):
 
 * :func:`load_array`: ``.npy`` / ``.npz`` with the georeference given explicitly (a scenario
   table, local metres);

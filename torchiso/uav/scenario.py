@@ -38,11 +38,12 @@ more than 20 km from the origin warns (the flat map plane shortens distances the
 
 Elevation data. A raster terrain's grid is loaded once, when the scenario is built (the data
 stays frozen: :class:`~torchiso.uav.raster.RasterTerrain` keeps the source, which is what the
-file stores, and a read-only array). Without ``space`` the planning area is the grid's area and
-the ceiling ``Z`` the highest ground rounded up to 100 m plus 500 m (the paper's space height);
-a given ``space`` must lie inside the data. Starts and targets over elevation data must lie at
-least ``clearance_m`` above the ground: they are the points the UAVs take off to and descend
-from, vertically, at their launch and landing sites.
+file stores, and a read-only array); with ``space`` only the cells of the space are read. Without
+``space`` the planning area is the grid's area and the ceiling ``Z`` the highest ground rounded
+up to 100 m plus 500 m (the paper's space height); a given ``space`` must lie inside the data.
+Starts and targets over elevation data must lie at least ``clearance_m`` above the ground: they
+are the points the UAVs take off to and descend from, vertically, at their launch and landing
+sites.
 
 Files. :meth:`Scenario.from_file` reads TOML or JSON with the layout documented in
 ``docs/MODEL.md`` ("Scenario") (example: ``examples/scenario_example.toml``). Every field is
