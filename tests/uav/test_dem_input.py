@@ -266,8 +266,8 @@ def test_geotiff_coverage_messages(tmp_path, origin):
     assert msg.endswith("; the file spans lat [49.90000, 50.00000] lon [10.00000, 10.10000] deg")
     with pytest.raises(RasterError) as err:  # no area given: the file itself is out of reach
         load_geotiff(far, origin)
-    assert "far.tif: the file spans lat [49.90000, 50.00000] lon [10.00000, 10.10000] deg, too far from " \
-        "the origin (lat 36.63, lon -84.28)" in _one_line(err, far)
+    assert "far.tif: the file does not cover the planning area: it spans lat [49.90000, 50.00000] " \
+        "lon [10.00000, 10.10000] deg, too far from the origin (lat 36.63, lon -84.28)" in _one_line(err, far)
     near = _tif(tmp_path / "near.tif", data)  # lat [36.55, 36.65] lon [-84.30, -84.20]
     with pytest.raises(RasterError) as err:
         load_geotiff(near, origin, window_m=(-500.0, -500.0, 500.0, 5000.0))

@@ -419,7 +419,7 @@ _ARRAY_KEYS = {"path", "key", "west_m", "south_m", "dx_m", "dy_m", "nodata", "fi
 
 #: Reads the source's cells ``[r0, r1] x [c0, c1]`` (inclusive, row 0 north) as float64 heights
 #: with NaN at nodata: ``read(r0, r1, c0, c1)``.
-Reader = Callable[[int, int, int, int], np.ndarray]
+_Reader = Callable[[int, int, int, int], np.ndarray]
 
 
 def _box_text(box_m: tuple[float, float, float, float]) -> str:
@@ -457,7 +457,7 @@ def _windowed_grid(
     pm: PixelMap,
     shape: tuple[int, int],
     box_m: tuple[float, float, float, float],
-    read: Reader,
+    read: _Reader,
     crs: str | None,
 ) -> ElevationGrid:
     """The grid of the source cells that the local ``box_m`` needs, read through ``read``.
@@ -598,7 +598,7 @@ def load_array(
 def _geographic_grid(
     name: str,
     shape: tuple[int, int],
-    read: Reader,
+    read: _Reader,
     to_pixel: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
     edge_latlon: tuple[np.ndarray, ...],
     origin: GeoOrigin,
@@ -638,8 +638,9 @@ def _geographic_grid(
         )
         if not (inner[0] < inner[2] and inner[1] < inner[3]):
             raise RasterError(
-                f"{name}: the file spans {spans}, too far from the origin (lat {origin.lat_deg}, "
-                f"lon {origin.lon_deg}) for a local rectangle inside it; move the origin into it"
+                f"{name}: the file does not cover the planning area: it spans {spans}, too far from "
+                f"the origin (lat {origin.lat_deg}, lon {origin.lon_deg}) for a local rectangle; "
+                "move the origin into the file or give bounds_m"
             )
         area = inner
     else:
