@@ -38,11 +38,12 @@ more than 20 km from the origin warns (the flat map plane shortens distances the
 
 Elevation data. A raster terrain's grid is loaded once, when the scenario is built (the data
 stays frozen: :class:`~torchiso.uav.raster.RasterTerrain` keeps the source, which is what the
-file stores, and a read-only array). Without ``space`` the planning area is the grid's area and
-the ceiling ``Z`` the highest ground rounded up to 100 m plus 500 m (the paper's space height);
-a given ``space`` must lie inside the data. Starts and targets over elevation data must lie at
-least ``clearance_m`` above the ground: they are the points the UAVs take off to and descend
-from, vertically, at their launch and landing sites.
+file stores, and a read-only array); with ``space`` only the cells of the space are read. Without
+``space`` the planning area is the grid's area and the ceiling ``Z`` the highest ground rounded
+up to 100 m plus 500 m (the paper's space height); a given ``space`` must lie inside the data.
+Starts and targets over elevation data must lie at least ``clearance_m`` above the ground: they
+are the points the UAVs take off to and descend from, vertically, at their launch and landing
+sites.
 
 Geography (``docs/MODEL.md``, "Real terrain, zones and geographic coordinates"). Latitudes and
 longitudes are range-checked where they are read, never wrapped. Every zone must reach within
@@ -500,7 +501,7 @@ class Scenario:
             kw["name"] = data["name"]
         terrain: Terrain | RasterTerrain = Terrain.paper()
         if "terrain" in data:
-            terrain = _terrain_from_dict(data["terrain"], origin, base_dir)
+            terrain = _terrain_from_dict(data["terrain"], origin, base_dir, _planning_window(kw))
             kw["terrain"] = terrain
         if isinstance(terrain, RasterTerrain):
             _raster_space(terrain, kw)
@@ -651,10 +652,10 @@ _MOVED = {"encoding": "encoding attribute", "evaluate": "evaluate(paths)",
           "objective": "objective(x)"}
 
 
-def _terrain_from_dict(raw: Any, origin: GeoOrigin | None,
-                       base_dir: str | Path | None) -> Terrain | RasterTerrain:
+def _terrain_from_dict(raw: Any, origin: GeoOrigin | None, base_dir: str | Path | None,
+                       window_m: tuple[float, float, float, float] | None = None) -> Terrain | RasterTerrain:
     if isinstance(raw, Mapping) and raw.get("source", "paper") != "paper":
-        return _raster_from_dict(raw, origin, base_dir)
+        return _raster_from_dict(raw, origin, base_dir, window_m)
     raw = _mapping("terrain", raw, _TERRAIN_KEYS)
     coeffs = {c: _number(f"terrain.{c}", raw[c]) for c in PAPER_COEFFICIENTS if c in raw}
     peaks: tuple[Peak, ...] = PAPER_PEAKS
@@ -688,12 +689,23 @@ def _resolve(path: Any, name: str, base_dir: str | Path | None) -> str:
     return str(p)
 
 
-def _raster_from_dict(raw: Mapping[str, Any], origin: GeoOrigin | None,
-                      base_dir: str | Path | None) -> RasterTerrain:
-    """``[terrain] source = "jacksboro" | "geotiff" | "array"`` with its path, georef, bounds_m."""
+def _planning_window(kw: Mapping[str, Any]) -> tuple[float, float, float, float] | None:
+    """The local rectangle of a given ``space`` (the only part of elevation data read), or None
+    (no space, or one whose extent validation refuses)."""
+    if "space" not in kw:
+        return None
+    x0, y0 = kw.get("space_min", (0.0, 0.0))
+    sx, sy = kw["space"][:2]
+    return (x0, y0, x0 + sx, y0 + sy) if sx > 0 and sy > 0 else None
+
+
+def _raster_from_dict(raw: Mapping[str, Any], origin: GeoOrigin | None, base_dir: str | Path | None,
+                      window_m: tuple[float, float, float, float] | None = None) -> RasterTerrain:
+    """``[terrain] source = "jacksboro" | "geotiff" | "array"`` with its path, georef, bounds_m;
+    only the cells of ``window_m`` are read."""
     raw = _mapping("terrain", raw, _RASTER_KEYS)
     source = raw["source"]
-    kw: dict[str, Any] = {"origin": origin}
+    kw: dict[str, Any] = {"origin": origin, "window_m": window_m}
     if "path" in raw:
         kw["path"] = _resolve(raw["path"], "terrain.path", base_dir)
     if "georef" in raw:
