@@ -170,7 +170,7 @@ def test_bad_checkpoints_are_one_line_errors_before_any_work(checkpoint, tmp_pat
     other = tmp_path / "r.json"
     other.write_text("{}")
     assert "cut.pt" in one_line_error(["plan", "--resume", str(truncated)], capsys)
-    assert "cannot be read" in one_line_error(["plan", "--resume", str(other)], capsys)
+    assert "not a torchiso checkpoint" in one_line_error(["plan", "--resume", str(other)], capsys)
     assert "not 'compare'" in one_line_error(["compare", "--resume", str(checkpoint)], capsys)
     # a checkpoint whose planner state is for another scenario than the one it names
     data = torch.load(checkpoint, weights_only=True)

@@ -12,10 +12,11 @@ A checkpoint is one ``torch.save`` file of plain Python values and tensors, so t
 
 It is written atomically (:func:`torchiso.core.io.write_atomic`): the file on disk is the previous
 checkpoint or the new one, never a part, however the process ends. :func:`load_checkpoint`
-checks the layout before anything else reads it; every failure is one line naming the file
-(``FileNotFoundError`` for a missing file, ``ValueError`` otherwise). Whether the state fits the
-run it is loaded into is the loader's check (``Optimizer.load_state_dict``,
-``Planner.load_state_dict``).
+checks the file before anything else reads it: a whole ZIP archive whose members pass their
+CRC-32, unpickled with ``weights_only=True``, then the layout. Every failure is one line naming the
+file (``FileNotFoundError`` for a missing file, :class:`CheckpointError`, a ``ValueError``,
+otherwise). Whether the state fits the run it is loaded into is the loader's check
+(``Optimizer.load_state_dict``, ``Planner.load_state_dict``).
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ from __future__ import annotations
 import io
 import os
 import pickle
+import re
+import warnings
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -62,28 +65,87 @@ def save_checkpoint(path: str | os.PathLike, kind: str, settings: Mapping[str, A
     return len(data)
 
 
+class CheckpointError(ValueError):
+    """A file that is not a checkpoint this run can continue: ``reason`` says why in one line."""
+
+    def __init__(self, path: Path, reason: str) -> None:
+        super().__init__(f"checkpoint {str(path)!r}: {reason}")
+        self.path, self.reason = path, reason
+
+
+# a ZIP archive's first local file header: how every torch.save file since torch 1.6 begins
+_ZIP_MAGIC = b"PK\x03\x04"
+# how torch's weights-only unpickler names a function or class it refuses to import
+_UNSAFE_GLOBAL = re.compile(r"\bGLOBAL ([\w.]+)")
+
+
 def load_checkpoint(path: str | os.PathLike, kind: str) -> Checkpoint:
     """Read a checkpoint written by :func:`save_checkpoint` for ``kind``, tensors on the CPU."""
     p = Path(path)
     if not p.exists():
         raise FileNotFoundError(f"checkpoint {str(p)!r} does not exist")
     if p.is_dir():
-        raise ValueError(f"checkpoint {str(p)!r} is a directory")
-    try:
-        data = torch.load(p, map_location="cpu", weights_only=True)
-    except (RuntimeError, EOFError, OSError, ValueError, zipfile.BadZipFile,
-            pickle.UnpicklingError) as exc:
-        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ValueError(f"checkpoint {str(p)!r} cannot be read (truncated or corrupt: {reason})") from None
+        raise CheckpointError(p, "a directory, not a checkpoint file")
+    _check_archive(p)
+    data = _unpickle(p)
     if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ValueError(f"checkpoint {str(p)!r} is not a torchiso checkpoint")
+        raise CheckpointError(p, "not a torchiso checkpoint (a torch.save file of something else)")
     version = data.get("version")
     if version != VERSION:
-        raise ValueError(f"checkpoint {str(p)!r} has format version {version!r}; this torchiso "
-                         f"({__version__}) reads version {VERSION}")
+        raise CheckpointError(p, f"format version {version!r}; this torchiso ({__version__}) reads "
+                                 f"version {VERSION}")
     if data.get("kind") != kind:
-        raise ValueError(f"checkpoint {str(p)!r} is a {data.get('kind')!r} checkpoint, not {kind!r}")
+        raise CheckpointError(p, f"a {data.get('kind')!r} checkpoint, not {kind!r}")
     settings, state = data.get("settings"), data.get("state")
     if not isinstance(settings, dict) or not isinstance(state, dict):
-        raise ValueError(f"checkpoint {str(p)!r} lacks its settings or state")
+        raise CheckpointError(p, "the checkpoint lacks its settings or state")
     return Checkpoint(p, kind, str(data.get("torchiso")), settings, state)
+
+
+def _check_archive(p: Path) -> None:
+    """The file is a whole ZIP archive whose members pass their CRC-32, checked before torch reads
+    it: torch.load neither checks the CRCs (a flipped bit would load as a wrong number) nor says
+    more than ``[Errno 22]`` for a file cut short, and a file that is no archive (a pickle) is
+    refused without being unpickled at all."""
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(len(_ZIP_MAGIC))
+    except OSError as exc:
+        raise CheckpointError(p, f"cannot be read ({exc.strerror or type(exc).__name__})") from None
+    if not head:
+        raise CheckpointError(p, "truncated or corrupt checkpoint (the file is empty)")
+    if head != _ZIP_MAGIC:
+        raise CheckpointError(p, "not a torchiso checkpoint (not the ZIP archive torch.save writes; "
+                                 "not unpickled)")
+    size = p.stat().st_size
+    try:
+        with zipfile.ZipFile(p) as archive:
+            bad = archive.testzip()
+            names = archive.namelist()
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, NotImplementedError):
+        # the archive's directory sits at its end: what a file cut short loses first
+        raise CheckpointError(p, f"truncated or corrupt checkpoint ({size} bytes; its ZIP directory "
+                                 "is missing or damaged)") from None
+    if bad is not None:
+        raise CheckpointError(p, f"truncated or corrupt checkpoint (the CRC-32 of {bad!r} does not "
+                                 "match its data)")
+    if not any(n == "data.pkl" or n.endswith("/data.pkl") for n in names):
+        raise CheckpointError(p, "not a torchiso checkpoint (a ZIP archive, but not one torch.save "
+                                 "writes)")
+
+
+def _unpickle(p: Path) -> Any:
+    """``torch.load(weights_only=True)``: only tensors and plain Python values are built, anything
+    else is refused unbuilt. torch's warnings and its multi-line advice to load the file unsafely
+    are replaced by one line."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return torch.load(p, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:  # what the weights-only unpickler refuses to build
+        found = _UNSAFE_GLOBAL.search(str(exc))
+        what = f" ({found.group(1)})" if found else ""
+        raise CheckpointError(p, "not a torchiso checkpoint: it holds objects a checkpoint may not "
+                                 f"hold{what}; not loaded") from None
+    except Exception as exc:  # noqa: BLE001 - damaged data fails torch's reader in any way at all
+        raise CheckpointError(p, f"truncated or corrupt checkpoint ({type(exc).__name__})") from None
