@@ -5,8 +5,20 @@ from __future__ import annotations
 import argparse
 
 from ..core.io import check_writable, write_json_atomic
-from ..studies.bbob import check_settings, format_summary, import_cocoex, parse_int_list, run_bbob
-from .common import UsageError, csv_list, device_arg, positive_float, positive_int, validated
+from ..studies.bbob import (
+    SettingError,
+    check_settings,
+    format_summary,
+    import_cocoex,
+    parse_int_list,
+    run_bbob,
+)
+from .common import UsageError, add_seed, csv_list, device_arg, positive_float, positive_int, validated
+
+# the flag of each parameter of check_settings
+FLAGS = {"algorithms": "--algorithms", "dims": "--dims", "instances": "--instances",
+         "functions": "--functions", "budget_multiplier": "--budget-multiplier", "pop_size": "--pop",
+         "out": "--out"}
 
 
 def _ints(flag: str):
@@ -30,7 +42,7 @@ def add_parser(sub) -> None:
                    help="population of the swarm algorithms (CMA-ES: 4 + 3 ln D with IPOP)")
     b.add_argument("--out", required=True, help="folder for COCO's data (one subfolder per algorithm)")
     b.add_argument("--records", default=None, help="also write the per-run records as JSON here")
-    b.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    add_seed(b)
     b.add_argument("--device", type=device_arg, default="cpu", help="cpu, cuda, cuda:1")
     b.add_argument("--quiet", action="store_true", help="no line per function")
 
@@ -39,11 +51,14 @@ def run(args: argparse.Namespace) -> int:
     try:
         check_settings(args.algorithms, args.dims, args.instances, args.functions,
                        args.budget_multiplier, args.pop, args.out)
-    except ValueError as exc:  # the message names the argument and its value
-        raise UsageError(f"torchiso bbob: {exc}") from None
+    except SettingError as exc:
+        raise UsageError(f"torchiso bbob: {FLAGS[exc.name]}: {exc.reason}") from None
     if args.records:
         validated("--records", args.records, check_writable)
-    validated("bbob", "cocoex", lambda _: import_cocoex())
+    try:
+        import_cocoex()
+    except ImportError as exc:
+        raise UsageError(f"torchiso bbob: {exc}") from None
     study = run_bbob(args.algorithms, args.dims, args.instances, args.functions,
                      budget_multiplier=args.budget_multiplier, out=args.out, pop_size=args.pop,
                      seed=args.seed, device=args.device, log=None if args.quiet else print)

@@ -17,6 +17,7 @@ from .common import (
     DTYPES,
     add_checkpoint_args,
     add_common,
+    check_pop,
     check_resumed_recording,
     checkpoint_target,
     csv_list,
@@ -53,6 +54,7 @@ def run(args: argparse.Namespace) -> int:
     ck = resume_from(args, SETTINGS)
     for a in args.algorithms:
         validated("--algorithms", a, get_algorithm)
+    check_pop("bench", args.pop, args.algorithms)
     for f in args.functions:
         validated("--functions", f, get_function)
     if args.out:

@@ -12,11 +12,12 @@ from typing import Any
 
 import torch
 
+from ..algorithms.registry import get_algorithm
 from ..core.io import check_writable
 from ..monitors.rerun import RerunRecorder
 from ..monitors.rerun.stream import partial_path
 from ..uav import Scenario
-from ..workflows.checkpoint import Checkpoint, load_checkpoint
+from ..workflows.checkpoint import Checkpoint, CheckpointError, load_checkpoint
 from ..workflows.distributed import DEFAULT_TIMEOUT, is_main
 from .signals import Stop
 
@@ -42,7 +43,7 @@ def csv_list(value: str) -> list[str]:
     return items
 
 
-def _integer_at_least(minimum: int) -> Callable[[str], int]:
+def _integer_at_least(minimum: int, maximum: int | None = None) -> Callable[[str], int]:
     def parse(value: str) -> int:
         try:
             n = int(value)
@@ -50,6 +51,8 @@ def _integer_at_least(minimum: int) -> Callable[[str], int]:
             raise argparse.ArgumentTypeError(f"not an integer: {value!r}") from None
         if n < minimum:
             raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {n}")
+        if maximum is not None and n > maximum:
+            raise argparse.ArgumentTypeError(f"must be <= {maximum}, got {n}")
         return n
 
     return parse
@@ -57,6 +60,18 @@ def _integer_at_least(minimum: int) -> Callable[[str], int]:
 
 positive_int = _integer_at_least(1)
 non_negative_int = _integer_at_least(0)
+# torch seeds its generators with 64 bits; a signed 64-bit seed leaves the studies room for the
+# offsets they add per function and dimension, and fits every file format that stores it
+seed_int = _integer_at_least(0, 2**63 - 1)
+
+
+def check_pop(command: str, pop: int, algorithms: Sequence[str], unit: str = "") -> None:
+    """Before any work: ``--pop`` is at least what each algorithm needs (``unit``: " per UAV")."""
+    for name in algorithms:
+        cls = get_algorithm(name)
+        if pop < cls.min_pop_size:
+            raise UsageError(f"torchiso {command}: --pop: {cls.name} needs at least "
+                             f"{cls.min_pop_size} individuals{unit}, got {pop}")
 
 
 def positive_float(value: str) -> float:
@@ -80,8 +95,12 @@ def device_arg(value: str) -> torch.device:
     return dev
 
 
+def add_seed(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed", type=seed_int, default=0, help="random seed, 0 to 2^63 - 1 (default 0)")
+
+
 def add_common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    add_seed(p)
     p.add_argument("--device", type=device_arg, default=torch.device("cpu"), help="cpu, cuda, cuda:1")
     p.add_argument("--dtype", choices=sorted(DTYPES), default="float32")
     p.add_argument("--out", default=None, help="write results as JSON to this file")
@@ -176,7 +195,12 @@ def resume_from(args: argparse.Namespace, names: Sequence[str]) -> Checkpoint | 
     checkpoint is an error naming it."""
     if args.resume is None:
         return None
-    ck = validated("--resume", args.resume, lambda p: load_checkpoint(p, args.command))
+    try:
+        ck = load_checkpoint(args.resume, args.command)
+    except CheckpointError as exc:  # its reason alone: the flag and the file name it already
+        raise UsageError(f"torchiso: --resume {args.resume!r}: {exc.reason}") from None
+    except FileNotFoundError:
+        raise UsageError(f"torchiso: --resume {args.resume!r}: the file does not exist") from None
     mine = settings_of(args, names)
     for name in names:
         if name not in ck.settings:

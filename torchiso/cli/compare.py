@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 
 from ..core.io import check_writable, write_json_atomic
+from ..core.optional import require
 from ..studies.comparison import (
     DEFAULT_ALGORITHMS,
     check_state,
@@ -24,6 +25,7 @@ from .common import (
     add_checkpoint_args,
     add_common,
     add_scenario_args,
+    check_pop,
     check_resumed_recording,
     checkpoint_target,
     csv_list,
@@ -65,11 +67,12 @@ def run(args: argparse.Namespace) -> int:
     for a in args.algorithms:
         validated("--algorithms", a, lambda name: expand_algorithms([name]))
     args.algorithms = expand_algorithms(args.algorithms)
+    check_pop("compare", args.pop, args.algorithms, " per UAV")
     for flag in ("out", "plot"):
         if getattr(args, flag):
             validated(f"--{flag}", getattr(args, flag), check_writable)
     if args.plot:
-        validated("--plot", args.plot, lambda _: __import__("matplotlib"))
+        validated("--plot", args.plot, lambda _: require("matplotlib", "drawing the figures", "plots"))
     if ck is not None:
         validated("--resume", args.resume, lambda _: check_state(
             sc, ck.state, args.algorithms, runs=args.runs, iters=args.iters, pop_size=args.pop,

@@ -27,6 +27,7 @@ from .common import (
     add_checkpoint_args,
     add_common,
     add_scenario_args,
+    check_pop,
     check_resumed_recording,
     checkpoint_target,
     load_scenario,
@@ -101,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
     ck = resume_from(args, SETTINGS)
     sc = load_scenario(args, ck)
     validated("--algorithm", args.algorithm, get_algorithm)
+    check_pop("plan", args.pop, [args.algorithm], " per UAV")
     if args.out:
         validated("--out", args.out, check_writable)
     if args.export:

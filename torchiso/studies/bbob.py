@@ -80,38 +80,54 @@ def parse_int_list(name: str, value: str | Sequence[int]) -> list[int]:
     return out
 
 
+class SettingError(ValueError):
+    """A bad setting of the study: ``name`` (the parameter) and ``reason``, in one line."""
+
+    def __init__(self, name: str, reason: str) -> None:
+        super().__init__(f"{name}: {reason}")
+        self.name, self.reason = name, reason
+
+
 def check_settings(algorithms: Sequence[str], dims: Sequence[int], instances: Sequence[int],
                    functions: Sequence[int], budget_multiplier: float, pop_size: int,
                    out: str | Path) -> list[str]:
-    """Validate every argument before any work (one-line errors); returns the algorithm names."""
-    names = [get_algorithm(a).name for a in algorithms]
+    """Validate every argument before any work (one-line :class:`SettingError`); returns the
+    algorithm names."""
+    try:
+        names = [get_algorithm(a).name for a in algorithms]
+    except ValueError as exc:
+        raise SettingError("algorithms", str(exc)) from None
     if len(set(names)) != len(names):
-        raise ValueError(f"algorithms must be distinct, got {list(algorithms)}")
+        raise SettingError("algorithms", f"must be distinct, got {list(algorithms)}")
     for d in dims:
         if d not in BBOB_DIMS:
-            raise ValueError(f"dims: {d} is not a bbob dimension ({', '.join(map(str, BBOB_DIMS))})")
+            raise SettingError("dims", f"{d} is not a bbob dimension ({', '.join(map(str, BBOB_DIMS))})")
     for f in functions:
         if f not in BBOB_FUNCTIONS:
-            raise ValueError(f"functions: {f} is not a bbob function (1-24)")
+            raise SettingError("functions", f"{f} is not a bbob function (1-24)")
     for i in instances:
         if not 1 <= i <= 100:
-            raise ValueError(f"instances: {i} is not a bbob instance (1-100)")
+            raise SettingError("instances", f"{i} is not a bbob instance (1-100)")
     for name, items in (("dims", dims), ("instances", instances), ("functions", functions)):
         if len(set(items)) != len(items):
-            raise ValueError(f"{name} must be distinct, got {list(items)}")
+            raise SettingError(name, f"must be distinct, got {list(items)}")
     if (isinstance(budget_multiplier, bool) or not isinstance(budget_multiplier, int | float)
             or not math.isfinite(budget_multiplier) or budget_multiplier <= 0):
-        raise ValueError(f"budget_multiplier must be a finite number > 0, got {budget_multiplier!r}")
+        raise SettingError("budget_multiplier", f"must be a finite number > 0, got {budget_multiplier!r}")
+    if dims and int(budget_multiplier * min(dims)) < 1:  # the budget of a run: int(this x D)
+        raise SettingError("budget_multiplier", f"{budget_multiplier:g} x D leaves no evaluation at "
+                                                f"D = {min(dims)}; give at least {1 / min(dims):g}")
     if isinstance(pop_size, bool) or not isinstance(pop_size, int) or pop_size < 4:
-        raise ValueError(f"pop_size must be an integer >= 4, got {pop_size!r}")
+        raise SettingError("pop_size", f"must be an integer >= 4, got {pop_size!r}")
     folder = Path(out)
     if re.search(r"\s", str(folder.resolve())):
-        raise ValueError(f"out must be a path without spaces (COCO's option syntax), got {str(out)!r}")
+        raise SettingError("out", f"must be a path without spaces (COCO's option syntax), got {str(out)!r}")
     if folder.exists() and not folder.is_dir():
-        raise ValueError(f"out {str(out)!r} is not a folder")
+        raise SettingError("out", f"{str(out)!r} is not a folder")
     for a in names:
         if (folder / a).exists():
-            raise ValueError(f"out {str(folder / a)!r} exists; COCO would write beside it, give a new folder")
+            raise SettingError("out", f"{str(folder / a)!r} exists; COCO would write beside it, give a "
+                                      "new folder")
     return names
 
 
