@@ -79,3 +79,19 @@ def has_footer():
         return True
 
     return check
+
+
+@pytest.fixture
+def rrd_verify():
+    """``rerun rrd verify PATH`` (footer checks on, as by default) with the CLI of the installed
+    Rerun SDK: ``rrd_verify(path)`` -> the finished process (``returncode`` 0: accepted)."""
+    pytest.importorskip("rerun_cli")
+
+    def run(path: Path) -> subprocess.CompletedProcess[str]:
+        # not ``python -m rerun_cli``: it exits 0 whatever the CLI returns
+        cli = "import sys; from rerun_cli.__main__ import main; sys.exit(main())"
+        return subprocess.run([sys.executable, "-c", cli, "rrd", "verify", str(path)],
+                              capture_output=True, text=True, timeout=120,
+                              env={**os.environ, "RUST_LOG": "error"})
+
+    return run

@@ -1,5 +1,5 @@
 """The ``torchiso`` command line: ``bench`` (Table 3), ``plan`` (Tables 6/8/10), ``compare`` (§3.3), ``bbob``,
-one module per command.
+``recover`` (a recording cut by a hard kill), one module per command.
 
 Bad arguments end with one line naming the argument and its value, and exit code 2, before any
 work starts.
@@ -15,11 +15,11 @@ from collections.abc import Sequence
 
 from .._version import __version__
 from ..workflows import distributed
-from . import bbob, bench, compare, plan
+from . import bbob, bench, compare, plan, recover
 from .common import Parser, UsageError, quiet_rank
 from .signals import Abort
 
-COMMANDS = {"bench": bench, "plan": plan, "compare": compare, "bbob": bbob}
+COMMANDS = {"bench": bench, "plan": plan, "compare": compare, "bbob": bbob, "recover": recover}
 
 
 def build_parser(*, defaults: bool = True) -> argparse.ArgumentParser:

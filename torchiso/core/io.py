@@ -40,6 +40,17 @@ def write_atomic(path: str | os.PathLike, write: Callable[[BinaryIO], None]) -> 
     """Write a file through ``write(fh)`` into a temporary file beside ``path``, flushed to disk,
     then renamed into place: ``path`` holds the old file or the whole new one, never a part,
     whatever stops the process (an exception, a signal, ``kill -9``, a power cut)."""
+    def by_path(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:
+            write(fh)
+
+    write_path_atomic(path, by_path)
+
+
+def write_path_atomic(path: str | os.PathLike, write: Callable[[Path], None]) -> None:
+    """:func:`write_atomic` for writers that take a file name (``write(tmp)`` writes the whole
+    file ``tmp``, beside ``path``, and may check it; an exception leaves ``path`` untouched and
+    removes ``tmp``)."""
     p = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
     try:
@@ -47,9 +58,9 @@ def write_atomic(path: str | os.PathLike, write: Callable[[BinaryIO], None]) -> 
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
+        os.close(fd)
+        write(Path(tmp))
+        with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, p)
     except BaseException:

@@ -1,4 +1,5 @@
-"""Reading Rerun recordings back: temporal rows, static values and recording properties.
+"""Reading Rerun recordings back: temporal rows, static values, recording properties and the values
+of a timeline (the generations a recording holds).
 
 Through Rerun's own reader (``rerun.chunk.RrdReader``), so what is checked is what a viewer reads;
 files with or without the RRD footer (a ``.partial`` left by a hard kill) are read alike.
@@ -77,3 +78,18 @@ def read_properties(path: str | os.PathLike[str]) -> dict[str, dict[str, Any]]:
             v = batch.column(name).to_pylist()[-1]
             fields[name] = v[0] if isinstance(v, list) and len(v) == 1 else v
     return props
+
+
+def timeline_values(path: str | os.PathLike[str], timeline: str = "generation") -> np.ndarray:
+    """The distinct values (sorted) of ``timeline`` over every temporal row of an ``.rrd`` file,
+    e.g. the generations a recording holds (durations in nanoseconds)."""
+    rr = rerun_module()
+    seen: list[np.ndarray] = []
+    for chunk in rr.chunk.RrdReader(str(path)).stream():
+        if chunk.is_static or timeline not in chunk.timeline_names:
+            continue
+        t = chunk.to_record_batch().column(timeline)
+        if str(t.type).startswith("duration"):
+            t = t.cast("int64")
+        seen.append(np.asarray(t.to_numpy(zero_copy_only=False), dtype=np.int64))
+    return np.unique(np.concatenate(seen)) if seen else np.zeros(0, dtype=np.int64)

@@ -16,7 +16,8 @@ multiplied by ``vertical_exaggeration`` (default 50): :meth:`RerunRecorder.to_di
 recording property ``display`` states the transform.
 
 Crash safety: see :mod:`.stream` (the file is streamed to ``<path>.partial`` and moved into
-place when the recorder closes, including on exceptions, Ctrl-C and interpreter exit).
+place when the recorder closes, including on exceptions, Ctrl-C and interpreter exit; after a
+hard kill :mod:`.recover` makes the ``.partial`` a whole recording).
 
 Usage::
 
@@ -45,6 +46,7 @@ from .stream import (
     check_recording_path,
     close_stream,
     color,
+    lock_partial,
     partial_path,
     property_value,
     rerun_module,
@@ -108,6 +110,8 @@ class RerunRecorder:
 
         rr = rerun_module()
         self.rr = rr
+        # taken on the probe check_recording_path wrote, before Rerun opens (and truncates) it
+        lock = lock_partial(self.partial)
         self.stream: rr.RecordingStream = rr.RecordingStream(application_id)
         self.stream.save(self.partial)
         self.kinds: set[str] = set()
@@ -119,7 +123,7 @@ class RerunRecorder:
             [1e-3, 1e-3, 1e-3 * self.vertical_exaggeration]))
         self._finalizer = weakref.finalize(
             self, close_stream, self.stream, self.partial, self.path, self._final_blueprint_ref(),
-            self.columns)
+            self.columns, lock)
         self._finalizer.atexit = False
         # Registered after ``import rerun`` registered its shutdown, so it runs before it at exit.
         atexit.register(self._finalizer)
@@ -156,7 +160,7 @@ class RerunRecorder:
 
     def flush(self) -> None:
         """Write everything logged so far to ``<path>.partial``."""
-        self._check_open()
+        self.check_open()
         self.columns.send()
         self.stream.flush()
 

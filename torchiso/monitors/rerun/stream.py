@@ -5,8 +5,14 @@ back and the layout, writes the RRD footer and renames the file to ``path``. It 
 the recorder's ``close``, from an ``atexit`` handler registered before Rerun's own, or when the
 recorder is garbage collected, so an exception or ``KeyboardInterrupt`` still leaves a complete
 recording (``rerun rrd verify`` accepts it) and ``path`` never holds a half-written file. Only a
-hard kill skips the rename: what was written is then in ``<path>.partial``, readable with
-``rerun.chunk.RrdReader(p).stream()`` (see :mod:`.read`).
+hard kill skips the rename: what was written is then in ``<path>.partial``, whole messages
+possibly followed by the first bytes of one more, without the footer; Rerun's reader reads it
+(:mod:`.read`) and :func:`~.recover.recover` makes it a whole recording.
+
+While the recording is open the recorder holds an exclusive ``flock`` on ``<path>.partial``
+(released by the kernel when the process dies, however it dies), so a ``.partial`` that is not
+locked is the remains of a killed run: a new recorder refuses to overwrite it, and recovery
+refuses to touch a file a live run is still writing.
 
 :class:`Columns` holds rows back and sends them as columns, one ``send_columns`` per entity, once a
 second: per-generation ``log`` calls (archetype conversion, one message per entity) would cost more
@@ -23,7 +29,12 @@ import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Protocol
+from typing import IO, Any, Protocol
+
+try:
+    import fcntl
+except ImportError:  # Windows: no advisory locks; the existence checks still hold
+    fcntl = None  # type: ignore[assignment]
 
 import numpy as np
 import torch
@@ -61,9 +72,18 @@ def color(i: int, alpha: int = 255) -> tuple[int, int, int, int]:
 def check_recording_path(path: str | os.PathLike[str]) -> Path:
     """``path`` as a ``Path`` if a recording can be written there, else a one-line error naming it:
     :func:`torchiso.core.io.check_writable` with a real write of the ``.partial`` file the stream
-    goes to."""
+    goes to. A ``.partial`` already there is never overwritten: it is being written by a running
+    recording, or it is all that is left of a killed one (recover it, or remove it)."""
     p = Path(path)
-    return check_output_path(p, "cannot record to", probe=partial_path(p))
+    partial = partial_path(p)
+    if partial.exists():
+        try:
+            release(lock_partial(partial))
+        except PartialInUse as exc:
+            raise PartialInUse(f"cannot record to {str(p)!r}: {exc}") from None
+        raise FileExistsError(f"cannot record to {str(p)!r}: {str(partial)!r} exists, left by a "
+                              f"killed run (torchiso recover {str(partial)!r}, or remove it)")
+    return check_output_path(p, "cannot record to", probe=partial)
 
 
 def partial_path(path: Path) -> Path:
@@ -71,10 +91,34 @@ def partial_path(path: Path) -> Path:
     return path.with_name(path.name + ".partial")
 
 
+class PartialInUse(ValueError):
+    """A ``.partial`` file that a live recorder holds (:func:`lock_partial`)."""
+
+
+def lock_partial(partial: Path) -> IO[bytes] | None:
+    """An exclusive, non-blocking ``flock`` on ``partial`` (which must exist), held until the
+    returned file is closed (:func:`release`) or the process ends, whatever ends it;
+    :class:`PartialInUse` if another holds it. ``None`` where the platform has no ``flock``."""
+    if fcntl is None:
+        return None
+    fh = open(partial, "rb")
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        fh.close()
+        raise PartialInUse(f"{str(partial)!r} is being written by a running recording") from None
+    return fh
+
+
+def release(lock: IO[bytes] | None) -> None:
+    if lock is not None:
+        lock.close()
+
+
 def close_stream(stream: Any, partial: Path, final: Path, final_blueprint: Callable[[], Any],
-                  columns: Columns | None = None) -> None:
-    """Send the held-back rows and the layout, flush, write the footer and move the file into
-    place (runs once)."""
+                  columns: Columns | None = None, lock: IO[bytes] | None = None) -> None:
+    """Send the held-back rows and the layout, flush, write the footer, move the file into place
+    and release ``lock`` (:func:`lock_partial`; runs once)."""
     try:
         if columns is not None:
             try:
@@ -88,8 +132,11 @@ def close_stream(stream: Any, partial: Path, final: Path, final_blueprint: Calla
         stream.flush()
     finally:
         stream.disconnect()
-        if partial.exists():
-            os.replace(partial, final)
+        try:
+            if partial.exists():
+                os.replace(partial, final)
+        finally:
+            release(lock)
 
 
 def property_value(v: Any) -> Any:
