@@ -1,4 +1,5 @@
-"""The compiled co-evolution fitness gives the values of the eager one."""
+"""The compiled co-evolution fitness gives the values of the eager one, at rounding level, and
+records what compiling it cost."""
 
 import warnings
 
@@ -28,6 +29,11 @@ def test_compiled_fleet_fitness_equals_eager(dtype, device):
         compiled = fn(x, reps)
     if any("running eagerly" in str(w.message) for w in caught):
         pytest.skip("torch.compile has no working backend here")
+    stats = fn.compile_stats  # one graph, timed; the cache may be cold or warm here
+    assert stats.graphs == 1 and stats.seconds > 0
+    assert stats.cache in ("cold", "warm", "partly warm", "off")
+    fn(x, reps)
+    assert stats.graphs == 1  # a later call with the same shapes compiles nothing
     tol = dict(rtol=1e-5, atol=1e-6) if dtype == torch.float32 else dict(rtol=1e-10, atol=1e-12)
     torch.testing.assert_close(compiled, eager, **tol)
     torch._dynamo.reset()

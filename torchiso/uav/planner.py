@@ -40,7 +40,7 @@ import torch
 from torch import Tensor
 
 from ..algorithms.registry import get_algorithm
-from ..core.compile import maybe_compile
+from ..core.compile import CompileStats, maybe_compile
 from ..core.hooks import Observable
 from ..core.optimizer import Optimizer
 from ..core.rows import gather_rows
@@ -210,6 +210,11 @@ class Planner(Observable):
         if self._last is None:
             raise RuntimeError("no generation has been evaluated yet")
         return self._last
+
+    @property
+    def compile_stats(self) -> CompileStats | None:
+        """What compiling the fitness cost so far (``compile=True``), else ``None``."""
+        return getattr(self._fleet_fitness, "compile_stats", None)
 
     @property
     def history(self) -> Tensor:
