@@ -6,12 +6,14 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import torch
 
+from ..core.compile import BREAK_EVEN_EVALUATIONS, CompileStats, repays_compile, use_persistent_cache
 from ..core.io import check_writable
 from ..monitors.rerun import RerunRecorder
 from ..monitors.rerun.stream import partial_path
@@ -87,11 +89,46 @@ def add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default=None, help="write results as JSON to this file")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     if p.prog.split()[-1] in ("plan", "compare"):
-        p.add_argument("--compile", action="store_true",
-                       help="run the fitness through torch.compile (eager fallback with a warning)")
+        p.add_argument("--compile", action="store_true", help=COMPILE_HELP)
         p.add_argument("--dist-timeout", type=positive_float, default=DEFAULT_TIMEOUT,
                        help="under torchrun: seconds after which a rank that does not answer stops "
                             f"every rank (default {DEFAULT_TIMEOUT:g})")
+
+
+COMPILE_HELP = (
+    "run the fitness through torch.compile (eager fallback with a warning). It costs a one-time "
+    "compilation in every process: 1-2 min with a cold cache, 5-20 s with a warm one, on a 2-core "
+    "CPU (the on-disk cache: $TORCHINDUCTOR_CACHE_DIR, default ~/.cache/torchiso/inductor); it "
+    f"repays that only from about {BREAK_EVEN_EVALUATIONS:,} evaluations (pop x iters x UAVs; plan "
+    "warns below). Its floats differ from eager's at rounding level, so the plan found may differ "
+    "from eager's")
+
+
+def compile_warning(evaluations: int) -> str | None:
+    """The one-line warning for a ``--compile`` run of ``evaluations`` candidate evaluations that
+    cannot repay its compilation (:func:`~torchiso.core.compile.repays_compile`), else ``None``."""
+    if repays_compile(evaluations):
+        return None
+    return (f"warning: --compile: {evaluations:,} evaluations (pop x iters x UAVs) are too few to "
+            f"repay the one-time compilation (break-even about {BREAK_EVEN_EVALUATIONS:,}); "
+            "this run will likely take longer than without --compile")
+
+
+def prepare_compile(args: argparse.Namespace, evaluations: int | None = None) -> None:
+    """With ``--compile``, before any work: the persistent compile cache, and on rank 0 the
+    warning of :func:`compile_warning` (stderr) when ``evaluations`` is given."""
+    if not getattr(args, "compile", False):
+        return
+    use_persistent_cache()
+    message = None if evaluations is None else compile_warning(evaluations)
+    if message is not None and is_main():
+        print(message, file=sys.stderr)
+
+
+def report_compile(stats: CompileStats | None) -> None:
+    """On rank 0, one line on stderr: what compiling the fitness cost and the cache's state."""
+    if stats is not None and stats.graphs and is_main():
+        print(stats.summary(), file=sys.stderr)
 
 
 def add_scenario_args(p: argparse.ArgumentParser, default_case: int | None = None) -> None:

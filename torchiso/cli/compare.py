@@ -30,6 +30,7 @@ from .common import (
     load_scenario,
     non_negative_int,
     positive_int,
+    prepare_compile,
     recorder,
     resume_from,
     settings_of,
@@ -77,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
     save = StudySaver(checkpoint_target(args, "generations"), "compare", settings_of(args, SETTINGS),
                       {"scenario": sc.to_dict()})
     check_resumed_recording(args)
+    prepare_compile(args)
     with stopping() as stop, recorder(args, f"compare {sc.name or args.scenario} seed {args.seed}",
                                       stop) as rec:
         study = run_comparison(

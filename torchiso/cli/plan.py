@@ -32,7 +32,9 @@ from .common import (
     load_scenario,
     non_negative_int,
     positive_int,
+    prepare_compile,
     recorder,
+    report_compile,
     resume_from,
     settings_of,
     validated,
@@ -107,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
         validated("--export", args.export, lambda d: _check_export(sc, d))
     target = checkpoint_target(args, "generations")
     check_resumed_recording(args)
+    prepare_compile(args, args.pop * args.iters * sc.n_uavs)
     planner = validated("--algorithm", args.algorithm, lambda a: Planner(
         sc, a, args.pop, args.iters, seed=args.seed, device=args.device,
         dtype=DTYPES[args.dtype], compile=args.compile, polish=args.polish))
@@ -144,6 +147,7 @@ def run(args: argparse.Namespace) -> int:
                 bar.close()
         if checkpointer is not None:
             checkpointer.save()
+    report_compile(planner.compile_stats)
     if checkpointer is not None and checkpointer.saved_at >= 0:
         print(f"wrote {checkpointer.path} (generation {checkpointer.saved_at}; continue with "
               f"--resume {checkpointer.path})")

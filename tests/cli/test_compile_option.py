@@ -1,0 +1,67 @@
+"""``--compile``: the warning when a run cannot repay its compilation (before any work), the
+persistent compile cache, and what ``--help`` says of its cost (no compilation here)."""
+
+import argparse
+import os
+
+import pytest
+
+from torchiso.cli import main
+from torchiso.cli import plan as plan_cli
+from torchiso.cli.common import compile_warning, prepare_compile
+from torchiso.cli.main import build_parser
+from torchiso.core.compile import BREAK_EVEN_EVALUATIONS
+
+
+def test_warning_below_the_break_even_only():
+    message = compile_warning(50 * 100 * 6)  # the default plan of case 3
+    assert message is not None and "\n" not in message
+    assert message.startswith("warning: --compile: 30,000 evaluations (pop x iters x UAVs)")
+    assert compile_warning(BREAK_EVEN_EVALUATIONS - 1) is not None
+    assert compile_warning(BREAK_EVEN_EVALUATIONS) is None
+
+
+@pytest.fixture
+def cache_home(monkeypatch, tmp_path):
+    monkeypatch.delenv("TORCHINDUCTOR_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    return tmp_path / "torchiso" / "inductor"
+
+
+def test_prepare_compile_sets_the_cache_and_warns(cache_home, capsys):
+    prepare_compile(argparse.Namespace(compile=True), 30_000)
+    assert os.environ["TORCHINDUCTOR_CACHE_DIR"] == str(cache_home)
+    err = capsys.readouterr().err
+    assert err == compile_warning(30_000) + "\n"
+    prepare_compile(argparse.Namespace(compile=True), BREAK_EVEN_EVALUATIONS)
+    prepare_compile(argparse.Namespace(compile=True))  # no estimate: no warning
+    assert capsys.readouterr().err == ""
+
+
+def test_prepare_compile_does_nothing_without_compile(cache_home, capsys):
+    prepare_compile(argparse.Namespace(compile=False), 30_000)
+    assert "TORCHINDUCTOR_CACHE_DIR" not in os.environ
+    assert capsys.readouterr().err == ""
+
+
+def test_plan_warns_before_any_work(cache_home, monkeypatch, capsys):
+    def no_planner(*args, **kwargs):  # the work would start here
+        raise ValueError("stopped before the planner")
+
+    monkeypatch.setattr(plan_cli, "Planner", no_planner)
+    assert main(["plan", "--case", "3", "--pop", "7", "--iters", "11", "--compile", "--quiet"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == compile_warning(7 * 11 * 6)
+    assert "stopped before the planner" in err[1]
+    capsys.readouterr()
+    assert main(["plan", "--case", "3", "--pop", "7", "--iters", "11", "--quiet"]) == 2
+    assert "warning" not in capsys.readouterr().err  # no --compile, no warning
+
+
+@pytest.mark.parametrize("command", ["plan", "compare"])
+def test_help_states_the_cost_and_the_float_differences(command):
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    text = " ".join(sub.choices[command].format_help().split())
+    assert "one-time compilation" in text
+    assert "warm" in text and "cold" in text and "~/.cache/torchiso/inductor" in text
+    assert "rounding level" in text and "may differ from eager" in text
