@@ -116,3 +116,27 @@ def test_a_closed_pipe_ends_the_command_quietly():
     out = subprocess.run(["bash", "-c", f"set -o pipefail; {cmd}"], capture_output=True, text=True,
                          timeout=120)
     assert out.stdout.startswith("paper case") and "Traceback" not in out.stderr
+
+
+@pytest.mark.parametrize("argv", [
+    ["bench", "--runs", "2", "--iters", "3", "--dim", "2", "--functions", "f1", "--algorithms", "gwo",
+     "--quiet"],
+    ["bbob", "--dims", "2", "--instances", "1", "--functions", "1", "--budget-multiplier", "5"],
+])
+def test_unsharded_commands_refuse_several_ranks(argv, monkeypatch, tmp_path, capsys):
+    # torchrun's environment: every rank would run the whole study and write the same files
+    monkeypatch.setenv("WORLD_SIZE", "2")
+    out = tmp_path / "out"
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"error: torchiso {argv[0]}: not sharded across processes (WORLD_SIZE=2); run it "
+                   "as one process, without torchrun")
+    assert not out.exists()
+
+
+def test_one_rank_is_one_process(monkeypatch, tmp_path):
+    monkeypatch.setenv("WORLD_SIZE", "1")  # torchrun --nproc_per_node 1: nothing to refuse
+    out = tmp_path / "b.json"
+    assert main(["bench", "--runs", "2", "--iters", "3", "--dim", "2", "--functions", "f1",
+                 "--algorithms", "gwo", "--quiet", "--out", str(out)]) == 0
+    assert len(json.loads(out.read_text())) == 1

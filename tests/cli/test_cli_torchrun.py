@@ -48,3 +48,18 @@ def test_torchrun_compare_equals_one_process(tmp_path):
         for r in study["algorithms"].values():
             r.pop("seconds")
     assert a == b
+
+
+def test_torchrun_bench_refuses_on_every_rank(tmp_path):
+    # bench is not sharded: run whole on each rank, both would print and write the same files
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
+    out = tmp_path / "b.json"
+    two = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2",
+                          "--master_addr", "127.0.0.1", "--master_port", str(free_port()),
+                          "-m", "torchiso", "bench", "--runs", "2", "--iters", "3", "--quiet",
+                          "--out", str(out)],
+                         env=env, capture_output=True, text=True, timeout=90)
+    assert two.returncode != 0
+    line = "error: torchiso bench: not sharded across processes (WORLD_SIZE=2); run it as one process"
+    assert two.stderr.count(line) == 2  # one line from each rank
+    assert not out.exists()

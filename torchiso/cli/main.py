@@ -1,8 +1,9 @@
-"""The ``torchiso`` command line: ``bench`` (Table 3), ``plan`` (Tables 6/8/10), ``compare`` (§3.3), ``bbob``,
-one module per command.
+"""The ``torchiso`` command line: ``plan`` (Tables 6/8/10), ``compare`` (§3.3), ``bench`` (Table 3), ``bbob``.
 
-Bad arguments end with one line naming the argument and its value, and exit code 2, before any
-work starts.
+One module per command. Bad arguments end with one line naming the argument and its value, and
+exit code 2, before any work starts. Under torchrun, ``plan`` and ``compare`` shard their
+evaluation (rank 0 alone prints and writes files); ``bench`` and ``bbob`` do not shard, and
+refuse to run as one of several ranks (exit 2) rather than run whole on each.
 """
 
 from __future__ import annotations
@@ -47,7 +48,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         args.given = given_options(argv)
-        if not hasattr(args, "dist_timeout"):
+        if not hasattr(args, "dist_timeout"):  # the commands that shard take --dist-timeout
+            _refuse_torchrun(args.command)
             return COMMANDS[args.command].run(args)
         return _run_sharded(args)
     except distributed.DistributedError as exc:
@@ -67,6 +69,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         # quietly, and keep Python from complaining again when it flushes stdout at exit
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+
+
+def _refuse_torchrun(command: str) -> None:
+    """A command that does not shard, started as one of several ranks, would run whole on every
+    rank, each printing and writing the same files: refuse before any work."""
+    if distributed.launched():
+        raise UsageError(f"torchiso {command}: not sharded across processes (WORLD_SIZE="
+                         f"{os.environ['WORLD_SIZE']}); run it as one process, without torchrun")
 
 
 def _run_sharded(args: argparse.Namespace) -> int:
