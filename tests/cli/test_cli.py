@@ -140,3 +140,16 @@ def test_one_rank_is_one_process(monkeypatch, tmp_path):
     assert main(["bench", "--runs", "2", "--iters", "3", "--dim", "2", "--functions", "f1",
                  "--algorithms", "gwo", "--quiet", "--out", str(out)]) == 0
     assert len(json.loads(out.read_text())) == 1
+
+
+def test_help_states_the_defaults(capsys):
+    for argv in (["plan", "--help"], ["bbob", "--help"]):
+        with pytest.raises(SystemExit) as done:
+            main(argv)
+        assert done.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--iters ITERS generations (default 100)" in text
+    assert "--polish K K gradient steps on the final plan (smooth cost; never worse) (default 0)" in text
+    assert "--seed SEED random seed (default 0) " in text  # stated once, not twice
+    assert "(default 1-24)" in text and "(default 2,5,10)" in text and "(default 1e4)" in text
+    assert "--quiet no progress bar --compile" in text  # a flag has no default to state

@@ -20,10 +20,13 @@ def _ints(flag: str):
 
 def add_parser(sub) -> None:
     b = sub.add_parser("bbob", help="algorithms on COCO's BBOB suite (needs torchiso[bbob])")
-    b.add_argument("--algorithms", type=csv_list, default=["iso", "cmaes"])
-    b.add_argument("--dims", type=_ints("--dims"), default=[2, 5, 10])
-    b.add_argument("--instances", type=_ints("--instances"), default=[1, 2, 3, 4, 5])
-    b.add_argument("--functions", type=_ints("--functions"), default=list(range(1, 25)))
+    b.add_argument("--algorithms", type=csv_list, default=["iso", "cmaes"], help="comma-separated names")
+    b.add_argument("--dims", type=_ints("--dims"), default=[2, 5, 10],
+                   help="dimensions D, of 2,3,5,10,20,40")
+    b.add_argument("--instances", type=_ints("--instances"), default=[1, 2, 3, 4, 5],
+                   help="instances, as 1-5 or 1,3")
+    b.add_argument("--functions", type=_ints("--functions"), default=list(range(1, 25)),
+                   help="functions of 1-24, as 1-5 or 1,3,20-24")
     b.add_argument("--budget-multiplier", type=positive_float, default=1e4,
                    help="evaluations per run = this x D (default 1e4)")
     b.add_argument("--pop", type=positive_int, default=50,

@@ -35,12 +35,14 @@ SETTINGS = ("algorithms", "functions", "runs", "pop", "iters", "dim", "shifted",
 
 def add_parser(sub) -> None:
     b = sub.add_parser("bench", help="benchmark study of paper Table 3 / Fig. 7")
-    b.add_argument("--algorithms", type=csv_list, default=["iso", "so", "gwo", "pso"])
-    b.add_argument("--functions", type=csv_list, default=["f1", "f2", "f3", "f4"])
-    b.add_argument("--runs", type=positive_int, default=30)
-    b.add_argument("--pop", type=positive_int, default=30)
-    b.add_argument("--iters", type=positive_int, default=500)
-    b.add_argument("--dim", type=positive_int, default=30)
+    b.add_argument("--algorithms", type=csv_list, default=["iso", "so", "gwo", "pso"],
+                   help="comma-separated names")
+    b.add_argument("--functions", type=csv_list, default=["f1", "f2", "f3", "f4"],
+                   help="comma-separated functions of Table 1")
+    b.add_argument("--runs", type=positive_int, default=30, help="independent runs per record")
+    b.add_argument("--pop", type=positive_int, default=30, help="population size")
+    b.add_argument("--iters", type=positive_int, default=500, help="generations")
+    b.add_argument("--dim", type=positive_int, default=30, help="dimension D")
     b.add_argument("--shifted", action="store_true",
                    help="move each optimum to a seeded random point (see README)")
     b.add_argument("--rrd", default=None, help="record the convergence curves to this .rrd file")

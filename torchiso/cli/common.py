@@ -30,7 +30,33 @@ class UsageError(Exception):
     """A bad argument: printed as one line, exit code 2."""
 
 
+def shown_default(value: Any) -> str:
+    """A default as it is typed: lists comma-separated, a run of integers as ``first-last``."""
+    if isinstance(value, list | tuple):
+        if len(value) > 2 and all(isinstance(v, int) for v in value) \
+                and list(value) == list(range(value[0], value[0] + len(value))):
+            return f"{value[0]}-{value[-1]}"
+        return ",".join(map(str, value))
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """``--help`` states every option's default (the README's Commands list states the same)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if (not action.option_strings or "default" in text
+                or any(action.default is v for v in (None, False, argparse.SUPPRESS))):
+            return text
+        shown = shown_default(action.default).replace("%", "%%")
+        return f"{text} (default {shown})" if text else f"default {shown}"
+
+
 class Parser(argparse.ArgumentParser):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str):  # one line, no usage dump
         raise UsageError(f"{self.prog}: {message}")
 
@@ -83,7 +109,7 @@ def device_arg(value: str) -> torch.device:
 def add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--device", type=device_arg, default=torch.device("cpu"), help="cpu, cuda, cuda:1")
-    p.add_argument("--dtype", choices=sorted(DTYPES), default="float32")
+    p.add_argument("--dtype", choices=sorted(DTYPES), default="float32", help="the floating-point type")
     p.add_argument("--out", default=None, help="write results as JSON to this file")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     if p.prog.split()[-1] in ("plan", "compare"):

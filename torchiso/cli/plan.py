@@ -51,7 +51,7 @@ def add_parser(sub) -> None:
                    help="the engine (default gwo: the measured choice for real plans, see the README; "
                         "iso is the paper's)")
     p.add_argument("--pop", type=positive_int, default=50, help="individuals per UAV sub-population")
-    p.add_argument("--iters", type=positive_int, default=100)
+    p.add_argument("--iters", type=positive_int, default=100, help="generations")
     p.add_argument("--rrd", default=None, help="record every generation to this .rrd file")
     p.add_argument("--rrd-every", type=positive_int, default=1, help="log every k-th generation")
     p.add_argument("--polish", type=non_negative_int, default=0, metavar="K",
