@@ -71,5 +71,6 @@ def test_tests_mirror_the_package():
                 if p.is_dir() and (p / "__init__.py").exists()}
     test_dirs = {p.name for p in (ROOT / "tests").iterdir() if p.is_dir() and p.name != "__pycache__"}
     assert packages <= test_dirs, f"packages without a test folder: {sorted(packages - test_dirs)}"
-    stray = [p.name for p in (ROOT / "tests").glob("test_*.py") if p.name != "test_architecture.py"]
+    whole = {"test_architecture.py", "test_readme.py"}  # of the project as a whole: layers, README
+    stray = [p.name for p in (ROOT / "tests").glob("test_*.py") if p.name not in whole]
     assert not stray, f"tests outside the mirrored folders: {stray}"
