@@ -18,6 +18,7 @@ import torch
 
 from torchiso import __version__
 from torchiso.core.io import write_json_atomic
+from torchiso.core.machine import fingerprint
 from torchiso.studies.comparison import format_comparison, plot_comparison, run_comparison
 from torchiso.uav import Scenario
 
@@ -76,6 +77,8 @@ def main() -> None:
     wall = time.perf_counter() - t
     study["case"] = args.case
     study["wall_seconds"] = wall
+    # what decides the float bits, so the bit-for-bit check knows where it applies
+    study["machine"] = fingerprint()
     write_json_atomic(out / "compare.json", study)
     plot_comparison(study, str(out / "compare.png"))
     table = format_comparison(study)

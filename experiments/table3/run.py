@@ -18,6 +18,7 @@ import torch
 
 from torchiso import __version__
 from torchiso.core.io import write_json_atomic
+from torchiso.core.machine import fingerprint
 from torchiso.problems.benchmarks import FUNCTIONS, shift_vector, shifted
 from torchiso.studies.table3 import format_table, run_study
 from torchiso.workflows.minimize import minimize
@@ -76,6 +77,8 @@ def main() -> None:
         results[variant] = run_study(runs=runs, iters=iters, shifted_optimum=shift,
                                      device=args.device, progress=True)
         seconds[variant] = time.perf_counter() - t
+    # what decides the float bits, so the bit-for-bit check knows where it applies
+    results["machine"] = fingerprint()
     write_json_atomic(Path(args.out).with_name("table3.json"), results)
     o, s = results["origin"], results["shifted"]
     gwo_check = "\n".join(
