@@ -35,8 +35,9 @@ TABLE3 = ROOT / "experiments" / "table3" / "table3.json"
 COMPARE = ROOT / "experiments" / "comparison" / "compare.json"
 ALL = os.environ.get("TORCHISO_REPRODUCE") == "all"
 # Runs of 30 against 30: a true difference of distribution of half a standard deviation gives
-# p ~ 0.05; p < 1e-4 needs about a full standard deviation. Same-distribution reruns on other
-# kernels gave p >= 0.2 (docs/MODEL.md, "Reproducibility across CPUs").
+# p ~ 0.05; p < 1e-4 needs about a full standard deviation. On torch's scalar kernels the default
+# subset gave p = 0.45 and 0.55 (Table 3 ISO), 0.29 and 0.70 (ISO, GWO on case 3), the other
+# records the same bits (docs/MODEL.md, "Reproducibility across CPUs").
 MIN_P = 1e-4
 
 
