@@ -338,3 +338,47 @@ def test_separable_converges_and_uses_linear_memory():
     assert s.B is None and s.C.shape == (big,)
     tensors = [getattr(s, f) for f in s.__dataclass_fields__ if isinstance(getattr(s, f), torch.Tensor)]
     assert max(t.numel() for t in tensors) <= 2 * big
+
+
+# -------------------------------------------------------------------------------- the named steps
+
+
+def test_public_names_of_the_module_path():
+    from torchiso.algorithms import registry
+    from torchiso.algorithms.strategies.cmaes import CMAES, CMAState, SepCMAES, SepCMAESParams
+
+    assert cm.__all__ == ["STOP_REASONS", "CMAESParams", "CMAESSample", "CMAESState", "ask", "init", "tell",
+                          "to_box"]
+    assert registry.ALGORITHMS["cmaes"] is CMAES and registry.ALGORITHMS["sep-cmaes"] is SepCMAES
+    assert CMAES.State is CMAState and SepCMAES.Params is SepCMAESParams and SepCMAESParams().separable
+    bits = list(cm.STOP_REASONS.values())
+    assert len(set(bits)) == len(bits) and all(b & (b - 1) == 0 for b in bits)
+
+
+def test_equations_conjugate_path_and_separable_terms():
+    from torchiso.algorithms.strategies.cmaes import equations as eq
+
+    g = torch.Generator().manual_seed(0)
+    dim, lam = 4, 6
+    a = torch.randn(dim, dim, generator=g, dtype=torch.float64)
+    C = a @ a.T + dim * torch.eye(dim, dtype=torch.float64)
+    ev, B = torch.linalg.eigh(C)
+    D = ev.sqrt()
+    z = torch.randn(lam, dim, generator=g, dtype=torch.float64)
+    y = eq.sample_y(z, B, D)
+    assert torch.allclose(y.T @ y / lam, B @ torch.diag(D) @ (z.T @ z / lam) @ torch.diag(D) @ B.T)
+    # eq. (43) uses B <z>_w for C^{-1/2} <y>_w
+    w = torch.tensor([0.5, 0.3, 0.2, 0.0, 0.0, 0.0], dtype=torch.float64)
+    inv_sqrt = B @ torch.diag(1 / D) @ B.T
+    cs, mueff = torch.tensor(0.3, dtype=torch.float64), torch.tensor(2.6, dtype=torch.float64)
+    ps = eq.path_sigma(torch.zeros(dim, dtype=torch.float64), B, eq.weighted_mean(w, z), cs, mueff)
+    expect = torch.sqrt(cs * (2 - cs) * mueff) * (inv_sqrt @ eq.weighted_mean(w, y))
+    assert torch.allclose(ps, expect)
+    # the separable rank-one and rank-mu terms are the diagonals of the full ones (eq. (46) included)
+    w_act = torch.tensor([0.5, 0.3, 0.2, 0.0, -0.4, -0.6], dtype=torch.float64)
+    full = eq.rank_mu(w_act, z, y, separable=False)
+    assert torch.allclose(eq.rank_mu(w_act, z, y, separable=True), torch.diagonal(full))
+    assert torch.allclose(full[0, 1], sum(w_act[k] * (dim / z[k].square().sum() if w_act[k] < 0 else 1)
+                                          * y[k, 0] * y[k, 1] for k in range(lam)))
+    p_c = torch.randn(dim, generator=g, dtype=torch.float64)
+    assert torch.equal(eq.rank_one(p_c, separable=True), torch.diagonal(eq.rank_one(p_c, separable=False)))
