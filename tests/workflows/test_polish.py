@@ -1,11 +1,12 @@
-"""polish: never worse under keep, improves smooth problems, stays in the box, any batch/dtype, NaN rows."""
+"""polish: never worse under keep, improves smooth problems, stays in the box, any batch/dtype, NaN rows;
+the feasibility guard keeps a passing row passing."""
 
 import math
 
 import pytest
 import torch
 
-from torchiso.workflows.polish import PolishResult, polish
+from torchiso.workflows.polish import CHECKPOINTS, PolishResult, _checkpoints, polish
 
 
 def sphere(shift: float = 0.3):
@@ -119,6 +120,80 @@ def test_every_schedule_improves(decay):
     x = starts(4, 3)
     r = polish(sphere(), x, -2.0, 2.0, steps=100, lr_decay=decay)
     assert r.improved.all()
+
+
+# the guard's toy: the objective pulls every row to 0.3, the criterion asks x_0 <= 0.1
+def below(p: torch.Tensor) -> torch.Tensor:
+    return p[:, 0] <= 0.1
+
+
+GUARD_X = torch.tensor([[-1.0, 0.0], [0.5, 0.0], [-0.5, 0.2]], dtype=torch.float64)
+
+
+def test_guard_truncates_a_row_that_polished_past_its_criterion():
+    plain = polish(sphere(), GUARD_X, -2.0, 2.0, steps=200, lr=0.005)
+    # without the guard, rows 0 and 2 start feasible and end infeasible
+    assert below(GUARD_X).tolist() == [True, False, True]
+    assert below(plain.x).tolist() == [False, False, False]
+    r = polish(sphere(), GUARD_X, -2.0, 2.0, steps=200, lr=0.005, feasible=below)
+    assert r.start_feasible.tolist() == [True, False, True]
+    assert r.truncated.tolist() == [True, False, True] and not r.refused.any()
+    assert r.feasible.tolist() == [True, False, True] and below(r.x).tolist() == [True, False, True]
+    assert r.improved.all() and (r.f < sphere()(GUARD_X)).all()
+    assert torch.equal(r.f, sphere()(r.x))
+    # the truncated rows stop within one checkpoint's travel of the boundary at 0.1
+    assert (r.x[[0, 2], 0] > -0.1).all(), r.x
+    # a row that started infeasible is polished as without the guard
+    assert torch.equal(r.x[1], plain.x[1]) and torch.equal(r.f[1], plain.f[1])
+
+
+def test_guard_refuses_when_no_visited_point_passes():
+    start = GUARD_X.clone()
+
+    def only_the_start(p):
+        return (p == start[:1]).all(-1) | (p == start[2:]).all(-1)
+
+    r = polish(sphere(), GUARD_X, -2.0, 2.0, steps=50, feasible=only_the_start)
+    assert r.refused.tolist() == [True, False, True] and not r.truncated.any()
+    assert torch.equal(r.x[[0, 2]], GUARD_X[[0, 2]])
+    assert torch.equal(r.f[[0, 2]], sphere()(GUARD_X)[[0, 2]])
+    assert r.improved.tolist() == [False, True, False]
+    assert r.feasible.tolist() == [True, False, True]
+
+
+def test_guard_that_every_point_passes_changes_no_bit_and_calls_once():
+    x = starts(2, 5, 3)
+    plain = polish(sphere(), x, -2.0, 2.0, steps=100)
+    calls = []
+
+    def anything(p):
+        calls.append(p.shape)
+        return torch.ones(p.shape[0], dtype=torch.bool)
+
+    r = polish(sphere(), x, -2.0, 2.0, steps=100, feasible=anything)
+    assert torch.equal(r.x, plain.x) and torch.equal(r.f, plain.f)
+    assert torch.equal(r.improved, plain.improved)
+    # one call: the 10 inputs and the 10 improved ends, nothing else
+    assert calls == [(20, 3)]
+    assert r.start_feasible.all() and r.feasible.all()
+    assert not r.truncated.any() and not r.refused.any()
+
+
+def test_checkpoints_split_the_schedule_evenly():
+    cosine = sorted(_checkpoints("cosine", 200))
+    constant = sorted(_checkpoints("constant", 200))
+    assert len(cosine) == len(constant) == CHECKPOINTS - 1
+    assert constant == [25, 50, 75, 100, 125, 150, 175]
+    # a decaying step moves furthest early, so the checkpoints crowd there
+    assert cosine[0] < constant[0] and cosine[-1] < constant[-1]
+    assert _checkpoints("cosine", 1) == set()
+
+
+def test_bad_criterion():
+    with pytest.raises(ValueError, match="feasible must be callable or None, got int"):
+        polish(sphere(), starts(2, 2), -2.0, 2.0, feasible=3)
+    with pytest.raises(ValueError, match=r"feasible must return shape \(4,\)"):
+        polish(sphere(), starts(2, 2), -2.0, 2.0, steps=5, feasible=lambda p: p.sum())
 
 
 @pytest.mark.parametrize(

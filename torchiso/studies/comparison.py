@@ -174,7 +174,10 @@ def _polished_record(problem: PlanningProblem, plain: dict[str, Any], result: An
             "worst": finals.max().item(), "median": finals.median().item(),
             "feasible_share": sum(feas) / runs, "seconds": plain["seconds"] + res.seconds,
             "polish": {"steps": steps, "seconds": res.seconds,
-                       "improved_share": res.improved.double().mean().item()}}
+                       "improved_share": res.improved.double().mean().item(),
+                       # the dense-check guard: runs polished only part way, or not at all
+                       "truncated_share": res.truncated.double().mean().item(),
+                       "refused_share": res.refused.double().mean().item()}}
 
 
 def _record(scenario: Scenario, planner: Planner, result: Any, runs: int) -> dict[str, Any]:

@@ -48,6 +48,7 @@ from ..monitors.progress import ProgressBar
 from ..workflows.distributed import evaluate
 from ..workflows.polish import PolishResult, polish
 from .cost import CostBreakdown
+from .feasibility import check_plan
 from .problem import PlanningProblem
 from .scenario import Scenario
 
@@ -389,11 +390,14 @@ class Planner(Observable):
             polished=self._polished)
 
 
-def polish_plan(problem: PlanningProblem, x: Tensor, steps: int = 200, **options: Any) -> PolishResult:
+def polish_plan(problem: PlanningProblem, x: Tensor, steps: int = 200, *, guard: bool = True,
+                **options: Any) -> PolishResult:
     """``steps`` of projected Adam (:func:`~torchiso.workflows.polish.polish`) on fleet plans
     ``x (*runs, U, D)``: on the smooth cost (``docs/MODEL.md``, "The smooth cost"), all UAVs'
     decision vectors at once so that the coupling term has its gradient; the shipped cost decides
-    what is kept, so a plan is never worse. Rows of the result are ``(*runs, 1, U * D)``."""
+    what is kept, so a plan is never worse. With ``guard`` (default) a plan that passes the dense
+    check (:func:`dense_check`) stays one that passes: ``polish``'s ``feasible`` criterion. Rows
+    of the result are ``(*runs, 1, U * D)``."""
     u, d = problem.n_uavs, problem.dim
     lower, upper = problem.bounds()
     fleet = x.detach().reshape(*x.shape[:-2], 1, u * d)
@@ -404,7 +408,20 @@ def polish_plan(problem: PlanningProblem, x: Tensor, steps: int = 200, **options
     with torch.enable_grad():
         return polish(lambda v: problem.objective(unflat(v), smooth=True), fleet, lower.reshape(-1),
                       upper.reshape(-1), steps=steps, keep=lambda v: problem.objective(unflat(v)),
-                      **options)
+                      feasible=dense_check(problem) if guard else None, **options)
+
+
+def dense_check(problem: PlanningProblem) -> Callable[[Tensor], Tensor]:
+    """The dense feasibility check of a plan's report (:func:`~torchiso.uav.feasibility.check_plan`
+    with its defaults) as a criterion of flat fleet plans: ``(K, U * D) -> bool (K,)``."""
+    u, d = problem.n_uavs, problem.dim
+
+    def passes(v: Tensor) -> Tensor:
+        paths = problem.decode(v.reshape(-1, u, d))
+        return torch.tensor([check_plan(problem.scenario, p)["feasible"] for p in paths],
+                            dtype=torch.bool, device=v.device)
+
+    return passes
 
 
 # Bytes of cost-evaluation intermediates per path point (float32; float64 counts double): the

@@ -10,6 +10,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from torch import Tensor
+
+from ..workflows.polish import PolishResult
 from .feasibility import check_plan
 from .planner import PlanResult
 
@@ -76,11 +79,38 @@ def plan_record(result: PlanResult, *, run: int | None = None, case: int | None 
             "uav_single": uav_history.double().cpu().T.tolist(),
         },
         "feasibility": feasibility,
-        **({} if result.polished is None else {"polish": {
-            "steps": result.polished.steps,
-            "improved": bool(_select(result.polished.improved.squeeze(-1), run).all()),
-            "seconds": result.polished.seconds}}),
+        **({} if result.polished is None else {"polish": _polish_info(result.polished, run)}),
     }
+
+
+#: what the feasibility guard of polishing did to a plan (``polish.guard`` of ``result.json``)
+GUARD_OUTCOMES = {
+    "accepted": "the unpolished plan passed the dense check and the polished plan does too",
+    "truncated": "the polished plan failed the dense check; an earlier polish iterate that passes "
+                 "it was kept",
+    "refused": "the polished plan failed the dense check and no polish iterate that passes it was "
+               "lower; the unpolished plan was kept",
+    "unguarded": "the unpolished plan failed the dense check; polishing lowered the cost unguarded",
+}
+
+
+def _polish_info(polished: PolishResult, run: int | None) -> dict[str, Any]:
+    info = {"steps": polished.steps,
+            "improved": bool(_select(polished.improved.squeeze(-1), run).all()),
+            "seconds": polished.seconds}
+    if polished.start_feasible is not None:
+        def flag(t: Tensor) -> bool:
+            return bool(_select(t.squeeze(-1), run).all())
+
+        if not flag(polished.start_feasible):
+            info["guard"] = "unguarded"
+        elif flag(polished.truncated):
+            info["guard"] = "truncated"
+        elif flag(polished.refused):
+            info["guard"] = "refused"
+        else:
+            info["guard"] = "accepted"
+    return info
 
 
 def format_plan(record: dict[str, Any]) -> str:
@@ -118,6 +148,9 @@ def format_plan(record: dict[str, Any]) -> str:
         cost = "cost of eqs. 8-10" if cones == len(warnings) else "a cost"
         lines.append(f"Threat exposure ({cost}, not a constraint): {', '.join(counts)}")
         lines.extend(f"  - {w}" for w in warnings)
+    guard = record.get("polish", {}).get("guard")
+    if guard in ("truncated", "refused"):
+        lines.append(f"Polish {guard}: {GUARD_OUTCOMES[guard]}")
     return "\n".join(lines)
 
 

@@ -17,7 +17,13 @@ finds good basins, then a few hundred gradient steps on a smooth objective finis
   drive the steps while the true objective decides what is returned. A returned row is never worse
   under ``keep`` than the row it was given: it is the given row, bit for bit, unless a visited point
   scored strictly lower;
-- NaN safety: a row whose value or gradient is not finite stops moving and keeps its best point.
+- NaN safety: a row whose value or gradient is not finite stops moving and keeps its best point;
+- a feasibility guard (``feasible``, optional): a criterion of each point alone, too costly for
+  every step (a dense check in Python, say), so it is asked at the end only. A row whose input
+  passes must return a point that passes: the best under ``keep`` if it does; else the lowest,
+  under ``keep``, of the candidates that pass among the best-so-far and the current iterate at
+  :data:`CHECKPOINTS` evenly spaced steps (``truncated``), checked in one call; else the input
+  row (``refused``). A row whose input fails is returned as without the guard.
 
 Rows are assumed independent (the objective scores each row on its own, as every population
 objective in torchiso does): the gradient of the summed values is then each row's own gradient.
@@ -35,6 +41,8 @@ import torch
 from ..core.box import Bound, Box
 
 Objective = Callable[[torch.Tensor], torch.Tensor]
+#: a feasibility criterion: points ``(K, D)`` -> bool ``(K,)``, each point judged on its own
+Criterion = Callable[[torch.Tensor], torch.Tensor]
 
 #: the step-size schedules :func:`polish` knows; each maps progress ``t/steps`` in [0, 1) to a factor
 LR_DECAYS = ("cosine", "exponential", "constant")
@@ -44,6 +52,10 @@ LR_DECAYS = ("cosine", "exponential", "constant")
 _BETA1, _BETA2, _EPS = 0.9, 0.999, 1e-8
 # the exponential schedule ends at this fraction of lr
 _EXP_FINAL = 1e-3
+#: steps at which the guard keeps fallback candidates (the best so far and the iterate): enough
+#: to fall back close to where a row turned infeasible, few enough that the one call of a costly
+#: criterion on them stays cheap (at most 2 x 7 points a failing row)
+CHECKPOINTS = 8
 
 
 @dataclass
@@ -54,6 +66,12 @@ class PolishResult:
     kept as evaluated), ``improved (*batch, M)`` whether a row changed (strictly lower under
     ``keep`` than the input row), ``steps`` gradient steps taken (fewer than asked if every row
     stopped), ``seconds`` wall time.
+
+    With a ``feasible`` criterion, bool ``(*batch, M)``: ``start_feasible`` whether the input row
+    passes (the rows the guard holds to it), ``feasible`` whether the returned row passes,
+    ``truncated`` whether the best visited point failed and an earlier, passing one was returned,
+    ``refused`` whether it failed and no passing visited point was lower, so the input row was
+    returned. All four are ``None`` without a criterion.
     """
 
     x: torch.Tensor
@@ -61,6 +79,10 @@ class PolishResult:
     improved: torch.Tensor
     steps: int
     seconds: float
+    start_feasible: torch.Tensor | None = None
+    feasible: torch.Tensor | None = None
+    truncated: torch.Tensor | None = None
+    refused: torch.Tensor | None = None
 
 
 def polish(
@@ -73,6 +95,7 @@ def polish(
     lr: float = 0.01,
     lr_decay: str = "cosine",
     keep: Objective | None = None,
+    feasible: Criterion | None = None,
 ) -> PolishResult:
     """Polish ``x (*batch, M, D)`` by projected Adam on ``objective: (*batch, M, D) -> (*batch, M)``.
 
@@ -82,8 +105,15 @@ def polish(
     box width; ``lr_decay`` one of ``"cosine"`` (default), ``"exponential"`` (to ``lr * 1e-3``) or
     ``"constant"``. Each step costs one evaluation of ``objective`` with its gradient, plus one of
     ``keep`` when given; one more evaluation scores the last iterate.
+
+    ``feasible`` (optional) maps points ``(K, D)`` to bool ``(K,)``, each point on its own; a row
+    whose input passes then returns a point that passes (see the module docstring). It is called
+    once on the input rows and the improved ends, and once more on the fallback candidates of the
+    rows whose end failed, if any.
     """
     _check_arguments(objective, x, steps, lr, lr_decay, keep)
+    if feasible is not None and not callable(feasible):
+        raise ValueError(f"feasible must be callable or None, got {type(feasible).__name__}")
     box = Box(lower, upper, dim=x.shape[-1], batch_shape=x.shape[:-2], device=x.device, dtype=x.dtype)
     if tuple(box.batch_shape) != tuple(x.shape[:-2]):
         raise ValueError(
@@ -101,7 +131,7 @@ def polish(
     best_x = x0.clone()
     best_key = None  # values under keep with NaN as +inf, (*batch, M)
     best_f = None
-    first_key = None
+    first_key = first_f = None
     m = torch.zeros_like(x0)
     v = torch.zeros_like(x0)
     active = torch.ones(x0.shape[:-1], dtype=torch.bool, device=x0.device)  # rows still moving
@@ -109,15 +139,18 @@ def polish(
     taken = 0
 
     def record(point: torch.Tensor, kf: torch.Tensor) -> None:
-        nonlocal best_x, best_key, best_f, first_key
+        nonlocal best_x, best_key, best_f, first_key, first_f
         key = torch.nan_to_num(kf, nan=math.inf)
         if best_key is None:
-            best_key, best_f, first_key = key, kf, key
+            best_key, best_f, first_key, first_f = key, kf, key, kf
             return
         better = key < best_key
         best_x = torch.where(better.unsqueeze(-1), point, best_x)
         best_f = torch.where(better, kf, best_f)
         best_key = torch.where(better, key, best_key)
+
+    marks = _checkpoints(lr_decay, steps) if feasible is not None else set()
+    candidates: list[tuple[torch.Tensor, torch.Tensor]] = []  # (points, keys) for the guard
 
     scored = False  # whether ``cur`` has been scored under keep since it last moved
     for t in range(steps):
@@ -135,6 +168,9 @@ def polish(
         # the first iterate is the input row itself, so the input's score is the baseline
         record(cur if t else x0, kf)
         scored = True
+        if t in marks:
+            candidates.append((best_x, best_key))
+            candidates.append((cur, torch.nan_to_num(kf, nan=math.inf)))
         # a row with a non-finite value or gradient stops here; it keeps its best point
         active = active & torch.isfinite(f) & torch.isfinite(grad).all(-1)
         if not active.any():
@@ -154,7 +190,79 @@ def polish(
         name = "objective" if keep is None else "keep"
         record(cur, _score(keep or objective, name, cur))
     improved = best_key < first_key
-    return PolishResult(best_x, best_f, improved, taken, time.perf_counter() - start)
+    if feasible is None:
+        return PolishResult(best_x, best_f, improved, taken, time.perf_counter() - start)
+    return _guarded(feasible, x0, first_f, first_key, best_x, best_f, best_key, candidates, taken,
+                    start)
+
+
+def _guarded(
+    feasible: Criterion, x0: torch.Tensor, first_f: torch.Tensor, first_key: torch.Tensor,
+    best_x: torch.Tensor, best_f: torch.Tensor, best_key: torch.Tensor,
+    candidates: list[tuple[torch.Tensor, torch.Tensor]], taken: int, start: float,
+) -> PolishResult:
+    """The guarded outcome (module docstring): the criterion on the input rows and the improved
+    ends in one call, then on the fallback candidates of the guarded rows whose end failed."""
+    improved = best_key < first_key
+    d = x0.shape[-1]
+    moved = improved.reshape(-1)
+    ok = _passes(feasible, torch.cat([x0.reshape(-1, d), best_x.reshape(-1, d)[moved]]))
+    ok0 = ok[: moved.numel()]
+    ok_end = ok0.clone()  # a row that did not move returns its input
+    ok_end[moved] = ok[moved.numel():]
+    ok0, ok_end = ok0.reshape(improved.shape), ok_end.reshape(improved.shape)
+    failing = ok0 & ~ok_end  # guarded rows whose best visited point fails
+    truncated = torch.zeros_like(failing)
+    x, f, key = best_x, best_f, best_key
+    if failing.any() and candidates:
+        cx = torch.stack([c[0] for c in candidates])  # (C, *batch, M, D)
+        ck = torch.stack([c[1] for c in candidates])  # (C, *batch, M)
+        # worth a check: lower than the input, not the failed end, not a repeat of the candidate
+        # before it (the best so far often stands still between checkpoints)
+        useful = failing & (ck < first_key) & (ck != best_key)
+        useful[1:] &= ck[1:] != ck[:-1]
+        passing = torch.full_like(ck, math.inf)
+        passing[useful] = torch.where(_passes(feasible, cx[useful]), ck[useful], math.inf)
+        low, pick = passing.min(0)
+        truncated = failing & torch.isfinite(low)
+        chosen = cx.gather(0, pick[None, ..., None].expand(1, *x0.shape)).squeeze(0)
+        # a candidate's key is keep's value itself: it is finite, so never a NaN kept as +inf
+        x = torch.where(truncated.unsqueeze(-1), chosen, x)
+        f = torch.where(truncated, low.to(f.dtype), f)
+        key = torch.where(truncated, low, key)
+    refused = failing & ~truncated
+    x = torch.where(refused.unsqueeze(-1), x0, x)
+    f = torch.where(refused, first_f, f)
+    key = torch.where(refused, first_key, key)
+    return PolishResult(x, f, key < first_key, taken, time.perf_counter() - start,
+                        start_feasible=ok0, feasible=ok_end | failing, truncated=truncated,
+                        refused=refused)
+
+
+def _passes(feasible: Criterion, points: torch.Tensor) -> torch.Tensor:
+    """The criterion on ``points (K, D)`` as bool ``(K,)`` on their device (K = 0: no call)."""
+    if not points.shape[0]:
+        return torch.zeros(0, dtype=torch.bool, device=points.device)
+    ok = feasible(points)
+    ok = torch.as_tensor(ok, device=points.device)
+    if tuple(ok.shape) != (points.shape[0],):
+        raise ValueError(f"feasible must return shape ({points.shape[0]},) (one bool a point), "
+                         f"got {tuple(ok.shape)}")
+    return ok.to(torch.bool)
+
+
+def _checkpoints(kind: str, steps: int) -> set[int]:
+    """The steps (in ``1..steps-1``) that split the schedule's summed step sizes into
+    :data:`CHECKPOINTS` equal parts: where the guard keeps its candidates."""
+    total, cum, marks = sum(_schedule(kind, t, steps) for t in range(steps)), 0.0, set()
+    k = 1
+    for t in range(steps):
+        while k < CHECKPOINTS and cum >= k * total / CHECKPOINTS:
+            marks.add(t)
+            k += 1
+        cum += _schedule(kind, t, steps)
+    marks.discard(0)
+    return marks
 
 
 def _schedule(kind: str, t: int, steps: int) -> float:
