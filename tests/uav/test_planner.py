@@ -7,8 +7,8 @@ import torch
 
 import torchiso
 from torchiso.cli import main
-from torchiso.uav import PlanningProblem, Scenario
-from torchiso.uav.planner import Planner, plan
+from torchiso.uav import PlanningProblem, Scenario, check_plan
+from torchiso.uav.planner import Planner, plan, polish_plan
 from torchiso.uav.report import format_plan, plan_record
 
 
@@ -239,3 +239,47 @@ def test_threat_exposure_counts_cones_and_sites_apart(case1):
     assert "Threat exposure (a cost, not a constraint): 1 cone entries, 1 threat-site entries" in text
     rec["feasibility"]["warnings"] = rec["feasibility"]["warnings"][:1]
     assert "Threat exposure (cost of eqs. 8-10, not a constraint): 1 cone entries" in format_plan(rec)
+
+
+def head_on() -> Scenario:
+    """Two UAVs head-on on lines 50 m apart at one safe altitude. The cost has no separation
+    term, so polishing straightens both paths towards each other, into a separation fault."""
+    return Scenario.make([(1000.0, 50000.0, 0.0), (99000.0, 50050.0, 0.0)],
+                         [(99000.0, 50000.0, 70.0), (1000.0, 50050.0, 70.0)],
+                         safe_altitudes=[200.0, 200.0], name="head-on")
+
+
+def feasible_runs(sc: Scenario, paths: torch.Tensor) -> list[bool]:
+    return [check_plan(sc, p)["feasible"] for p in paths]
+
+
+def test_polish_keeps_feasible_plans_feasible():
+    sc = head_on()
+    planner = Planner(sc, "gwo", 20, 5, runs=8, seed=0)
+    base = planner.run()
+    x0, total0 = base.best_x.clone(), base.cost.total.clone()
+    before = feasible_runs(sc, base.paths)
+    unguarded = polish_plan(planner.problem, x0, 100, guard=False)
+    loose = feasible_runs(sc, planner.problem.decode(unguarded.x.squeeze(-2).reshape(x0.shape)))
+    # without the guard, polishing turns feasible run 6 into a separation fault (16 m < 100 m)
+    broken = [k for k in range(8) if before[k] and not loose[k]]
+    assert broken == [6], (before, loose)
+
+    out = planner.polish(100)
+    result = planner.result()
+    after = feasible_runs(sc, result.paths)
+    assert all(a for a, b in zip(after, before, strict=True) if b), (before, after)
+    assert out.feasible.squeeze(-1).tolist() == after  # the guard's verdict is the report's
+    assert out.start_feasible.squeeze(-1).tolist() == before
+    held = (out.truncated | out.refused).squeeze(-1)
+    assert held.nonzero().flatten().tolist() == broken
+    # the runs the guard let through are the unguarded polish's, bit for bit; none got costlier
+    assert torch.equal(out.x[~held], unguarded.x[~held])
+    assert (result.cost.total <= total0).all()
+    assert result.cost.total[6] > unguarded.f[6, 0]  # run 6 gave up some cost to stay feasible
+
+    record = plan_record(result, run=6)
+    assert record["feasibility"]["feasible"]
+    assert record["polish"]["guard"] in ("truncated", "refused")
+    assert f"Polish {record['polish']['guard']}: " in format_plan(record)
+    assert plan_record(result, run=0)["polish"]["guard"] == "accepted"

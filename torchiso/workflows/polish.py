@@ -22,8 +22,11 @@ finds good basins, then a few hundred gradient steps on a smooth objective finis
   every step (a dense check in Python, say), so it is asked at the end only. A row whose input
   passes must return a point that passes: the best under ``keep`` if it does; else the lowest,
   under ``keep``, of the candidates that pass among the best-so-far and the current iterate at
-  :data:`CHECKPOINTS` evenly spaced steps (``truncated``), checked in one call; else the input
-  row (``refused``). A row whose input fails is returned as without the guard.
+  the checkpoints (``truncated``), checked in one call; else the input row (``refused``). The
+  checkpoints split the summed step sizes of the schedule into :data:`CHECKPOINTS` equal parts,
+  so they lie about evenly along the distance a row can travel (denser early under a decay). A row whose
+  input fails is returned as without the guard; a row the guard lets through is returned bit for
+  bit as without it.
 
 Rows are assumed independent (the objective scores each row on its own, as every population
 objective in torchiso does): the gradient of the summed values is then each row's own gradient.
@@ -52,9 +55,10 @@ LR_DECAYS = ("cosine", "exponential", "constant")
 _BETA1, _BETA2, _EPS = 0.9, 0.999, 1e-8
 # the exponential schedule ends at this fraction of lr
 _EXP_FINAL = 1e-3
-#: steps at which the guard keeps fallback candidates (the best so far and the iterate): enough
-#: to fall back close to where a row turned infeasible, few enough that the one call of a costly
-#: criterion on them stays cheap (at most 2 x 7 points a failing row)
+#: equal parts of the schedule whose ends are the guard's checkpoints, where it keeps fallback
+#: candidates (the best so far and the iterate): enough to fall back close to where a row turned
+#: infeasible, few enough that the one call of a costly criterion on them stays cheap (at most
+#: 2 x 7 points a failing row)
 CHECKPOINTS = 8
 
 
