@@ -1,5 +1,6 @@
 """Multi-population co-evolution planner and the plan command."""
 
+import dataclasses
 import json
 
 import pytest
@@ -9,7 +10,7 @@ import torchiso
 from torchiso.cli import main
 from torchiso.uav import PlanningProblem, Scenario, check_plan
 from torchiso.uav.planner import Planner, plan, polish_plan
-from torchiso.uav.report import format_plan, plan_record
+from torchiso.uav.report import GUARD_OUTCOMES, format_plan, plan_record
 
 
 @pytest.fixture(scope="module")
@@ -270,7 +271,6 @@ def test_polish_keeps_feasible_plans_feasible():
     after = feasible_runs(sc, result.paths)
     assert all(a for a, b in zip(after, before, strict=True) if b), (before, after)
     assert out.feasible.squeeze(-1).tolist() == after  # the guard's verdict is the report's
-    assert out.start_feasible.squeeze(-1).tolist() == before
     held = (out.truncated | out.refused).squeeze(-1)
     assert held.nonzero().flatten().tolist() == broken
     # the runs the guard let through are the unguarded polish's, bit for bit; none got costlier
@@ -283,3 +283,23 @@ def test_polish_keeps_feasible_plans_feasible():
     assert record["polish"]["guard"] in ("truncated", "refused")
     assert f"Polish {record['polish']['guard']}: " in format_plan(record)
     assert plan_record(result, run=0)["polish"]["guard"] == "accepted"
+
+
+@pytest.mark.parametrize(("feasible", "truncated", "refused", "guard"), [
+    (True, False, False, "accepted"), (True, True, False, "truncated"),
+    (True, False, True, "refused"), (False, False, False, "unguarded")])
+def test_record_says_what_the_polish_guard_did(case1, feasible, truncated, refused, guard):
+    r = plan(case1, "iso", 8, 2, seed=0, polish=2)
+    assert plan_record(r)["polish"]["guard"] in ("accepted", "unguarded", "truncated", "refused")
+    flags = {k: torch.tensor([[v]]) for k, v in
+             (("feasible", feasible), ("truncated", truncated), ("refused", refused))}
+    r = dataclasses.replace(r, polished=dataclasses.replace(r.polished, **flags))
+    record = plan_record(r)
+    assert record["polish"]["guard"] == guard
+    assert set(record["polish"]) == {"steps", "improved", "seconds", "guard"}
+    said = [line for line in format_plan(record).splitlines() if line.startswith("Polish")]
+    assert said == ([f"Polish {guard}: {GUARD_OUTCOMES[guard]}"]
+                    if guard in ("truncated", "refused") else [])
+    # an unguarded polish adds no key
+    r = dataclasses.replace(r, polished=dataclasses.replace(r.polished, feasible=None))
+    assert set(plan_record(r)["polish"]) == {"steps", "improved", "seconds"}

@@ -135,8 +135,15 @@ def test_guard_truncates_a_row_that_polished_past_its_criterion():
     # without the guard, rows 0 and 2 start feasible and end infeasible
     assert below(GUARD_X).tolist() == [True, False, True]
     assert below(plain.x).tolist() == [False, False, False]
-    r = polish(sphere(), GUARD_X, -2.0, 2.0, steps=200, lr=0.005, feasible=below)
-    assert r.start_feasible.tolist() == [True, False, True]
+    calls = []
+
+    def counted(p):
+        calls.append(p.shape[0])
+        return below(p)
+
+    r = polish(sphere(), GUARD_X, -2.0, 2.0, steps=200, lr=0.005, feasible=counted)
+    # the three ends, the three inputs (every end failed), then rows 0 and 2's candidates
+    assert calls[:2] == [3, 3] and len(calls) == 3 and 2 <= calls[2] <= 2 * (CHECKPOINTS - 1) * 2
     assert r.truncated.tolist() == [True, False, True] and not r.refused.any()
     assert r.feasible.tolist() == [True, False, True] and below(r.x).tolist() == [True, False, True]
     assert r.improved.all() and (r.f < sphere()(GUARD_X)).all()
@@ -173,9 +180,9 @@ def test_guard_that_every_point_passes_changes_no_bit_and_calls_once():
     r = polish(sphere(), x, -2.0, 2.0, steps=100, feasible=anything)
     assert torch.equal(r.x, plain.x) and torch.equal(r.f, plain.f)
     assert torch.equal(r.improved, plain.improved)
-    # one call: the 10 inputs and the 10 improved ends, nothing else
-    assert calls == [(20, 3)]
-    assert r.start_feasible.all() and r.feasible.all()
+    # one call: the 10 ends, nothing else
+    assert calls == [(10, 3)]
+    assert r.feasible.all()
     assert not r.truncated.any() and not r.refused.any()
 
 
@@ -192,7 +199,7 @@ def test_checkpoints_split_the_schedule_evenly():
 def test_bad_criterion():
     with pytest.raises(ValueError, match="feasible must be callable or None, got int"):
         polish(sphere(), starts(2, 2), -2.0, 2.0, feasible=3)
-    with pytest.raises(ValueError, match=r"feasible must return shape \(4,\)"):
+    with pytest.raises(ValueError, match=r"feasible must return shape \(2,\)"):
         polish(sphere(), starts(2, 2), -2.0, 2.0, steps=5, feasible=lambda p: p.sum())
 
 

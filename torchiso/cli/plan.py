@@ -55,7 +55,8 @@ def add_parser(sub) -> None:
     p.add_argument("--rrd", default=None, help="record every generation to this .rrd file")
     p.add_argument("--rrd-every", type=positive_int, default=1, help="log every k-th generation")
     p.add_argument("--polish", type=non_negative_int, default=0, metavar="K",
-                   help="K gradient steps on the final plan (smooth cost; never worse)")
+                   help="K gradient steps on the final plan (smooth cost; never worse, and a plan "
+                        "that passes the dense feasibility check still passes it)")
     add_checkpoint_args(p, "generations")
     p.add_argument("--export", default=None, metavar="DIR",
                    help="write each UAV's mission (QGC .plan and .waypoints) and fleet.geojson to DIR "

@@ -85,12 +85,13 @@ def plan_record(result: PlanResult, *, run: int | None = None, case: int | None 
 
 #: what the feasibility guard of polishing did to a plan (``polish.guard`` of ``result.json``)
 GUARD_OUTCOMES = {
-    "accepted": "the unpolished plan passed the dense check and the polished plan does too",
-    "truncated": "the polished plan failed the dense check; an earlier polish iterate that passes "
-                 "it was kept",
-    "refused": "the polished plan failed the dense check and no polish iterate that passes it was "
-               "lower; the unpolished plan was kept",
-    "unguarded": "the unpolished plan failed the dense check; polishing lowered the cost unguarded",
+    "accepted": "the polished plan passes the dense check",
+    "truncated": "the polished plan failed the dense check, which the unpolished plan passed; an "
+                 "earlier polish iterate that passes it was kept",
+    "refused": "the polished plan failed the dense check, which the unpolished plan passed, and no "
+               "polish iterate that passes it was lower; the unpolished plan was kept",
+    "unguarded": "the polished plan fails the dense check, as the unpolished plan did; polishing "
+                 "lowered the cost unguarded",
 }
 
 
@@ -98,18 +99,18 @@ def _polish_info(polished: PolishResult, run: int | None) -> dict[str, Any]:
     info = {"steps": polished.steps,
             "improved": bool(_select(polished.improved.squeeze(-1), run).all()),
             "seconds": polished.seconds}
-    if polished.start_feasible is not None:
+    if polished.feasible is not None:
         def flag(t: Tensor) -> bool:
             return bool(_select(t.squeeze(-1), run).all())
 
-        if not flag(polished.start_feasible):
-            info["guard"] = "unguarded"
-        elif flag(polished.truncated):
+        if flag(polished.truncated):
             info["guard"] = "truncated"
         elif flag(polished.refused):
             info["guard"] = "refused"
-        else:
+        elif flag(polished.feasible):
             info["guard"] = "accepted"
+        else:
+            info["guard"] = "unguarded"
     return info
 
 

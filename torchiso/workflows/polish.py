@@ -19,7 +19,8 @@ finds good basins, then a few hundred gradient steps on a smooth objective finis
   scored strictly lower;
 - NaN safety: a row whose value or gradient is not finite stops moving and keeps its best point;
 - a feasibility guard (``feasible``, optional): a criterion of each point alone, too costly for
-  every step (a dense check in Python, say), so it is asked at the end only. A row whose input
+  every step (a dense check in Python, say), so it is asked at the end only, in at most three
+  calls. A row whose input
   passes must return a point that passes: the best under ``keep`` if it does; else the lowest,
   under ``keep``, of the candidates that pass among the best-so-far and the current iterate at
   the checkpoints (``truncated``), checked in one call; else the input row (``refused``). The
@@ -71,11 +72,11 @@ class PolishResult:
     ``keep`` than the input row), ``steps`` gradient steps taken (fewer than asked if every row
     stopped), ``seconds`` wall time.
 
-    With a ``feasible`` criterion, bool ``(*batch, M)``: ``start_feasible`` whether the input row
-    passes (the rows the guard holds to it), ``feasible`` whether the returned row passes,
-    ``truncated`` whether the best visited point failed and an earlier, passing one was returned,
-    ``refused`` whether it failed and no passing visited point was lower, so the input row was
-    returned. All four are ``None`` without a criterion.
+    With a ``feasible`` criterion, bool ``(*batch, M)``: ``feasible`` whether the returned row
+    passes (where it fails, so did the input row), ``truncated`` whether the input row passed, the
+    best visited point failed and an earlier, passing one was returned, ``refused`` whether the
+    input row passed, the best visited point failed and no passing one was lower, so the input row
+    was returned. All three are ``None`` without a criterion.
     """
 
     x: torch.Tensor
@@ -83,7 +84,6 @@ class PolishResult:
     improved: torch.Tensor
     steps: int
     seconds: float
-    start_feasible: torch.Tensor | None = None
     feasible: torch.Tensor | None = None
     truncated: torch.Tensor | None = None
     refused: torch.Tensor | None = None
@@ -112,8 +112,8 @@ def polish(
 
     ``feasible`` (optional) maps points ``(K, D)`` to bool ``(K,)``, each point on its own; a row
     whose input passes then returns a point that passes (see the module docstring). It is called
-    once on the input rows and the improved ends, and once more on the fallback candidates of the
-    rows whose end failed, if any.
+    once on the rows' ends; where an end fails, once more on their inputs and once on the
+    fallback candidates of those whose input passes.
     """
     _check_arguments(objective, x, steps, lr, lr_decay, keep)
     if feasible is not None and not callable(feasible):
@@ -205,17 +205,14 @@ def _guarded(
     best_x: torch.Tensor, best_f: torch.Tensor, best_key: torch.Tensor,
     candidates: list[tuple[torch.Tensor, torch.Tensor]], taken: int, start: float,
 ) -> PolishResult:
-    """The guarded outcome (module docstring): the criterion on the input rows and the improved
-    ends in one call, then on the fallback candidates of the guarded rows whose end failed."""
-    improved = best_key < first_key
-    d = x0.shape[-1]
-    moved = improved.reshape(-1)
-    ok = _passes(feasible, torch.cat([x0.reshape(-1, d), best_x.reshape(-1, d)[moved]]))
-    ok0 = ok[: moved.numel()]
-    ok_end = ok0.clone()  # a row that did not move returns its input
-    ok_end[moved] = ok[moved.numel():]
-    ok0, ok_end = ok0.reshape(improved.shape), ok_end.reshape(improved.shape)
-    failing = ok0 & ~ok_end  # guarded rows whose best visited point fails
+    """The guarded outcome (module docstring). The criterion is asked of every row's end; of the
+    input only where an improved end fails (elsewhere the input's verdict changes nothing); of the
+    candidates only where the input passes and the end fails: one call each, at most three."""
+    ok_end = _passes(feasible, best_x.reshape(-1, best_x.shape[-1])).reshape(best_key.shape)
+    ok0 = ok_end.clone()
+    ask = ~ok_end & (best_key < first_key)  # a row that did not move returns its input
+    ok0[ask] = _passes(feasible, x0[ask])
+    failing = ok0 & ~ok_end  # rows whose input passes and whose best visited point fails
     truncated = torch.zeros_like(failing)
     x, f, key = best_x, best_f, best_key
     if failing.any() and candidates:
@@ -239,8 +236,7 @@ def _guarded(
     f = torch.where(refused, first_f, f)
     key = torch.where(refused, first_key, key)
     return PolishResult(x, f, key < first_key, taken, time.perf_counter() - start,
-                        start_feasible=ok0, feasible=ok_end | failing, truncated=truncated,
-                        refused=refused)
+                        feasible=ok_end | failing, truncated=truncated, refused=refused)
 
 
 def _passes(feasible: Criterion, points: torch.Tensor) -> torch.Tensor:
