@@ -149,7 +149,8 @@ def test_help_states_the_defaults(capsys):
         assert done.value.code == 0
     text = " ".join(capsys.readouterr().out.split())
     assert "--iters ITERS generations (default 100)" in text
-    assert "--polish K K gradient steps on the final plan (smooth cost; never worse) (default 0)" in text
-    assert "--seed SEED random seed (default 0) " in text  # stated once, not twice
+    assert ("--polish K K gradient steps on the final plan (smooth cost; never worse, and a plan that "
+            "passes the dense feasibility check still passes it) (default 0)") in text
+    assert "--seed SEED random seed, 0 to 2^63 - 1 (default 0) " in text  # stated once, not twice
     assert "(default 1-24)" in text and "(default 2,5,10)" in text and "(default 1e4)" in text
     assert "--quiet no progress bar --compile" in text  # a flag has no default to state

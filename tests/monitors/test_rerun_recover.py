@@ -5,6 +5,7 @@ and holds the rows up to the cut. Refusals leave every file as it was. The real 
 
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
 
 import pytest
@@ -18,7 +19,8 @@ from torchiso.monitors.rerun import (  # noqa: E402
     read_rows,
     read_static,
 )
-from torchiso.monitors.rerun import recover as recover_module  # noqa: E402
+
+recover_module = importlib.import_module("torchiso.monitors.rerun.recover")  # the module, not the function
 from torchiso.monitors.rerun.recover import RecoveryError, recover  # noqa: E402
 
 SCALARS = "Scalars:scalars"
