@@ -311,3 +311,18 @@ def test_terrain_window_inside_bounds(tmp_path):
         RasterTerrain.load("array", path=p, georef=GEOREF, bounds_m=(0.0, 0.0, 2000.0, 2000.0),
                            window_m=(500.0, 500.0, 2500.0, 1500.0))
     assert "is not inside bounds_m x [0.0, 2000.0] y [0.0, 2000.0] m" in _one_line(err, p)
+
+
+@pytest.mark.parametrize("dx", [0.3, 0.7, 30.9, 92.6])
+def test_a_space_ending_at_the_last_cell_is_covered(tmp_path, dx):
+    """The file's east edge is ``west + cols * dx`` in floats; a space given as the same number
+    written by hand (``3 * 0.7 = 2.1``) must not be refused by the rounding of that product."""
+    cols = 3
+    p = tmp_path / "edge.npy"
+    np.save(p, np.arange(cols * cols, dtype=np.float64).reshape(cols, cols))
+    east = float(f"{cols * dx:.6g}")
+    g = load_array(p, {"west_m": 0.0, "south_m": 0.0, "dx_m": dx}, window_m=(0.0, 0.0, east, east))
+    assert g.heights.shape == (cols, cols)
+    assert g.covers(0.0, 0.0, east, east)
+    with pytest.raises(RasterError, match="covers only part"):
+        load_array(p, {"west_m": 0.0, "south_m": 0.0, "dx_m": dx}, window_m=(0.0, 0.0, east + dx, east))

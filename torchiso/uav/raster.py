@@ -71,6 +71,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from ..core.messages import plain
 from ..core.optional import require
 from .geo import GeoOrigin
 
@@ -119,15 +120,24 @@ def _check_shape(name: str, shape: tuple[int, ...]) -> None:
         raise RasterError(f"{name}: heights must be a 2-D array of at least 2 x 2 cells, got shape {shape}")
 
 
+def _within(box: tuple[float, ...], bounds: tuple[float, ...]) -> bool:
+    """``box`` (west, south, east, north) lies within ``bounds``, allowing the rounding of an edge
+    computed as ``west + cols * dx``: a space that ends at the file's last cell is covered."""
+    tol = 1e-9 * max(1.0, *(abs(float(v)) for v in bounds))
+    w, s, e, n = (float(v) for v in box)
+    return (bounds[0] - tol <= w and bounds[1] - tol <= s and e <= bounds[2] + tol
+            and n <= bounds[3] + tol)
+
+
 def _check_georef(name: str, west_m: Any, south_m: Any, dx_m: Any, dy_m: Any) -> None:
     """The outer edges and cell sizes of a regular local grid: finite numbers, sizes > 0."""
     for key, v in (("west_m", west_m), ("south_m", south_m), ("dx_m", dx_m), ("dy_m", dy_m)):
         if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-            raise RasterError(f"{name}: {key} must be a number, got {v!r}")
+            raise RasterError(f"{name}: {key} must be a number, got {plain(v)}")
         if not math.isfinite(float(v)):
-            raise RasterError(f"{name}: {key} must be finite, got {v!r}")
+            raise RasterError(f"{name}: {key} must be finite, got {plain(v)}")
     if dx_m <= 0 or dy_m <= 0:
-        raise RasterError(f"{name}: cell sizes must be > 0 m, got dx_m={dx_m!r}, dy_m={dy_m!r}")
+        raise RasterError(f"{name}: cell sizes must be > 0 m, got dx_m={plain(dx_m)}, dy_m={plain(dy_m)}")
 
 
 def _require_finite(name: str, values: np.ndarray, r0: int = 0, c0: int = 0, where: str = "") -> None:
@@ -164,7 +174,7 @@ class PixelMap:
         if len(self.col_coeffs) != n or len(self.row_coeffs) != n:
             raise RasterError(f"pixel map: degree {self.degree} needs {n} coefficients per axis")
         if not (self.scale_m > 0 and math.isfinite(self.scale_m)):
-            raise RasterError(f"pixel map: scale_m must be > 0, got {self.scale_m!r}")
+            raise RasterError(f"pixel map: scale_m must be > 0, got {plain(self.scale_m)}")
 
     @classmethod
     def affine(cls, west_m: float, north_m: float, dx_m: float, dy_m: float) -> PixelMap:
@@ -272,7 +282,7 @@ class ElevationGrid:
         b = tuple(float(v) for v in self.bounds_m)
         if len(b) != 4 or not all(math.isfinite(v) for v in b) or not (b[0] < b[2] and b[1] < b[3]):
             raise RasterError(
-                f"{name}: bounds_m must be finite (west, south, east, north), got {self.bounds_m!r}"
+                f"{name}: bounds_m must be finite (west, south, east, north), got {plain(self.bounds_m)}"
             )
         h.setflags(write=False)
         object.__setattr__(self, "heights", h)
@@ -309,9 +319,8 @@ class ElevationGrid:
         return int(self.heights.shape[1])
 
     def covers(self, x_min_m: float, y_min_m: float, x_max_m: float, y_max_m: float) -> bool:
-        """The rectangle lies within :attr:`bounds_m`."""
-        w, s, e, n = self.bounds_m
-        return w <= x_min_m and s <= y_min_m and x_max_m <= e and y_max_m <= n
+        """The rectangle lies within :attr:`bounds_m` (to float rounding of the edges)."""
+        return _within((x_min_m, y_min_m, x_max_m, y_max_m), self.bounds_m)
 
     def require_covers(self, x_min_m: float, y_min_m: float, x_max_m: float, y_max_m: float) -> None:
         """Raise :class:`RasterError` unless the rectangle (e.g. the planning space
@@ -491,7 +500,7 @@ def _nodata_to_nan(name: str, h: np.ndarray, nodata: Any) -> np.ndarray:
     h = _real_heights(name, h)
     if nodata is not None:
         if isinstance(nodata, bool) or not isinstance(nodata, (int, float, np.floating, np.integer)):
-            raise RasterError(f"{name}: nodata must be a number, got {nodata!r}")
+            raise RasterError(f"{name}: nodata must be a number, got {plain(nodata)}")
         h[h == float(nodata)] = np.nan
     return h
 
@@ -571,7 +580,7 @@ def load_array(
     _check_shape(name, h.shape)
     first_row = georef.get("first_row", "north")
     if first_row not in ("north", "south"):
-        raise RasterError(f"{name}: first_row must be 'north' or 'south', got {first_row!r}")
+        raise RasterError(f"{name}: first_row must be 'north' or 'south', got {plain(first_row)}")
     if first_row == "south":
         h = h[::-1]
     west, south, dx = georef["west_m"], georef["south_m"], georef["dx_m"]
@@ -584,7 +593,7 @@ def load_array(
     rows, cols = h.shape
     data = (float(west), float(south), float(west) + cols * float(dx), float(south) + rows * float(dy))
     w, s, e, n = (float(v) for v in window_m)
-    if not (data[0] <= w and data[1] <= s and e <= data[2] and n <= data[3]):
+    if not _within((w, s, e, n), data):
         partial = w < data[2] and data[0] < e and s < data[3] and data[1] < n
         raise _not_covered(name, partial, _box_text((w, s, e, n)), _box_text(data))
     pm = PixelMap.affine(data[0], data[3], float(dx), float(dy))
@@ -647,7 +656,8 @@ def _geographic_grid(
         area = tuple(float(v) for v in given)  # type: ignore[assignment]
         w, s, e, n = area
         if not (w < e and s < n):
-            raise RasterError(f"{name}: the planning area needs west < east and south < north, got {area!r}")
+            raise RasterError(
+                f"{name}: the planning area needs west < east and south < north, got {plain(area)}")
         bx, by = _boundary(area)
         col, row = exact(bx, by)
         tol = 1e-3  # pixels: the footprint's edge is the outer cells' outer edge, at -1/2 and R - 1/2
@@ -910,7 +920,7 @@ class RasterTerrain:
         ``bounds_m`` when both are given; only the cells it needs are read and kept (default:
         ``bounds_m``, else the whole data). It is not stored: a scenario file keeps its space."""
         if source not in TERRAIN_SOURCES:
-            raise RasterError(f"source: must be one of {', '.join(TERRAIN_SOURCES)}, got {source!r}")
+            raise RasterError(f"source: must be one of {', '.join(TERRAIN_SOURCES)}, got {plain(source)}")
         if bounds_m is not None:
             bounds_m = tuple(float(v) for v in bounds_m)  # type: ignore[assignment]
         if window_m is not None:
