@@ -87,10 +87,10 @@ def rrd_verify():
     Rerun SDK: ``rrd_verify(path)`` -> the finished process (``returncode`` 0: accepted)."""
     pytest.importorskip("rerun_cli")
 
+    from torchiso.monitors.rerun.recover import RERUN_CLI  # not ``python -m rerun_cli``: exits 0
+
     def run(path: Path) -> subprocess.CompletedProcess[str]:
-        # not ``python -m rerun_cli``: it exits 0 whatever the CLI returns
-        cli = "import sys; from rerun_cli.__main__ import main; sys.exit(main())"
-        return subprocess.run([sys.executable, "-c", cli, "rrd", "verify", str(path)],
+        return subprocess.run([sys.executable, "-c", RERUN_CLI, "rrd", "verify", str(path)],
                               capture_output=True, text=True, timeout=120,
                               env={**os.environ, "RUST_LOG": "error"})
 

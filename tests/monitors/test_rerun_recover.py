@@ -105,6 +105,8 @@ def test_refusals_leave_every_file_as_it_was(killed, tmp_path):
     assert out.read_text() == "a user's file" and killed.read_bytes() == data
     with pytest.raises(ValueError, match="does not end with '.partial': name the output"):
         recover(out)
+    with pytest.raises(ValueError, match="is the file to recover"):
+        recover(killed, killed)
     with pytest.raises(FileNotFoundError, match="'.*none.rrd.partial': no such file"):
         recover(tmp_path / "none.rrd.partial")
     (tmp_path / "text.rrd.partial").write_text("not a recording")

@@ -68,7 +68,7 @@ def test_the_base_scenario_loads():
 
 # -- 1. latitudes and longitudes, wherever they are read ---------------------------------------
 @pytest.mark.parametrize(("change", "message"), [
-    # the case: lon 200 used to be taken as -160, 23 800 km away
+    # lon 200 used to be taken as -160, 23 800 km away
     (lambda d: d["threats"][0]["center_geo"].update(lon_deg=200.0),
      "threats[0].center_geo.lon_deg: must lie in [-180, 180] degrees, got 200.0"),
     (lambda d: d["no_fly"].append({"center_geo": {"lat_deg": 36.6, "lon_deg": -200.0}, "radius_m": 9.0}),

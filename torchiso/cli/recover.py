@@ -33,8 +33,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         done = recover(args.partial, args.out, keep_partial=args.keep_partial)
     except ImportError as exc:
-        raise UsageError(f"torchiso recover: needs rerun-sdk (pip install 'torchiso[rerun]'): "
-                         f"{exc}") from None
+        raise UsageError(f"torchiso recover: needs rerun-sdk, a dependency of torchiso "
+                         f"(pip install rerun-sdk): {exc}") from None
     except (ValueError, OSError) as exc:
         raise UsageError(f"torchiso recover: {exc}") from None
     except RecoveryError as exc:

@@ -86,10 +86,10 @@ def recover(partial: str | os.PathLike[str], out: str | os.PathLike[str] | None 
     if not src.is_file():
         raise FileNotFoundError(f"{str(src)!r}: no such file" if not src.exists()
                                 else f"{str(src)!r} is not a file")
-    if dst.exists() or dst.is_symlink():
-        raise FileExistsError(f"{str(dst)!r} exists: it is never overwritten (name another output)")
     if dst.resolve() == src.resolve():
         raise ValueError(f"the output {str(dst)!r} is the file to recover")
+    if dst.exists() or dst.is_symlink():
+        raise FileExistsError(f"{str(dst)!r} exists: it is never overwritten (name another output)")
     parent = dst.parent if str(dst.parent) else Path(".")
     if not parent.is_dir() or not os.access(parent, os.W_OK):
         raise PermissionError(f"{str(dst)!r}: directory {str(parent)!r} is not a writable directory")
@@ -139,8 +139,11 @@ def _rows(chunks: Any) -> Counter[tuple[str, bool]]:
 
 def _rewrite(src: Path, store: Any, rows: Counter[tuple[str, bool]], tmp: Path) -> None:
     """Write ``src``'s recording to ``tmp`` with its footer and check it (module docstring)."""
-    _read(src).stream(store=store).write_rrd(
-        tmp, application_id=store.application_id, recording_id=store.recording_id)
+    try:
+        _read(src).stream(store=store).write_rrd(
+            tmp, application_id=store.application_id, recording_id=store.recording_id)
+    except Exception as exc:  # Rerun's writer raises its own errors (a full disk among them)
+        raise RecoveryError(f"recovering {str(src)!r}: writing the new file failed: {exc}") from None
     try:
         reader = _read(tmp)
         reader.store()  # loads the footer's manifest; raises without one
