@@ -357,3 +357,21 @@ def test_the_jacksboro_example_passes_the_rules():
     # both radars and the settlement lie inside the area, the settlement's ring is simple
     assert [distance_to_box_m(z, (x0, y0, x1, y1)) for z in sc.zones] == [0.0, 0.0, 0.0]
     assert ring_problem(sc.no_fly_zones[0].rings_m) is None
+
+
+def test_a_target_walled_off_in_a_hole_of_a_no_fly_zone():
+    """A target inside a hole of a zone that spans every altitude, its start outside: every path
+    crosses the zone. A ceiling below the space's leaves a way over it, and is accepted."""
+    outer = [[3000.0, 3000.0], [5000.0, 3000.0], [5000.0, 5000.0], [3000.0, 5000.0]]
+    hole = [[3800.0, 3800.0], [4200.0, 3800.0], [4200.0, 4200.0], [3800.0, 4200.0]]
+    walled = {"polygon": outer, "holes": [hole], "name": "ring"}
+    msg = refused(lambda d: d["no_fly"].append(walled))
+    assert msg.startswith("uavs[0].target: lies in hole 0 of no-fly zone 'ring', which walls off every "
+                          "altitude up to the space's ceiling, and its start lies outside that hole")
+    top = base()["space"][2]
+    d = base()
+    d["no_fly"].append({**walled, "ceiling_m": top - 50.0})
+    Scenario.from_dict(d)
+    d = base()
+    d["no_fly"].append({**walled, "floor_m": 50.0, "altitude_ref": "agl"})
+    Scenario.from_dict(d)

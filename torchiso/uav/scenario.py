@@ -378,6 +378,7 @@ class Scenario:
             if problem is not None:
                 raise ScenarioError(f"zones[{k}] ({z.kind} {plain(z.name)}): {problem}")
         self._validate_endpoints_clear()
+        self._validate_ends_not_walled_apart(high[2])
         if self.origin is not None:
             corners = [(x, y) for x in (low[0], high[0]) for y in (low[1], high[1])]
             far = max(math.hypot(x, y) for x, y in corners)
@@ -416,6 +417,26 @@ class Scenario:
                            f"through {zone}")
             raise _fail(f"uavs[{u}].{which}", f"{problem}; no plan can avoid it",
                         list(getattr(self.uavs[u], which)))
+
+    def _validate_ends_not_walled_apart(self, top_m: float) -> None:
+        """No start or target lies in a hole of a no-fly polygon that walls off every altitude
+        (from the ground, or no floor, up to at least the space's ceiling ``top_m``) while the
+        other end lies outside that hole: every path between them would cross the zone."""
+        walls = [z for z in self.no_fly_zones if isinstance(z, PolygonZone) and len(z.rings_m) > 1
+                 and (z.floor_m is None or (z.altitude_ref == "agl" and z.floor_m <= 0.0))
+                 and (z.ceiling_m is None or (z.altitude_ref == "amsl" and z.ceiling_m >= top_m))]
+        if not walls:
+            return
+        ends = torch.tensor([[u.start[:2], u.target[:2]] for u in self.uavs], dtype=torch.float64)
+        for zone in walls:
+            holes = ZoneSet([PolygonZone((h,)) for h in zone.rings_m[1:]], "cpu", torch.float64)
+            inside = (holes.horizontal_depth(ends.reshape(-1, 2)) > 0).reshape(len(self.uavs), 2, -1)
+            for u, h in torch.nonzero(inside[:, 0] != inside[:, 1]).tolist():
+                which, other = ("target", "start") if inside[u, 1, h] else ("start", "target")
+                raise _fail(f"uavs[{u}].{which}",
+                            f"lies in hole {h} of no-fly zone {plain(zone.name)}, which walls off every "
+                            f"altitude up to the space's ceiling, and its {other} lies outside that hole; "
+                            "no plan can link them", list(getattr(self.uavs[u], which)))
 
     def _validate_raster(self, low: tuple[float, ...], high: tuple[float, ...]) -> None:
         """The elevation data covers the planning space and lies below its ceiling."""
