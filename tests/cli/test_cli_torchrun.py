@@ -50,7 +50,7 @@ def test_torchrun_compare_equals_one_process(tmp_path):
     assert a == b
 
 
-def test_torchrun_bench_refuses_on_every_rank(tmp_path):
+def test_torchrun_bench_refuses(tmp_path):
     # bench is not sharded: run whole on each rank, both would print and write the same files
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
     out = tmp_path / "b.json"
@@ -61,5 +61,8 @@ def test_torchrun_bench_refuses_on_every_rank(tmp_path):
                          env=env, capture_output=True, text=True, timeout=90)
     assert two.returncode != 0
     line = "error: torchiso bench: not sharded across processes (WORLD_SIZE=2); run it as one process"
-    assert two.stderr.count(line) == 2  # one line from each rank
+    # each rank refuses before any work; torchrun may end the second rank once the first has
+    # failed, so its line is not always there
+    assert 1 <= two.stderr.count(line) <= 2
+    assert f'File "{ROOT / "torchiso"}' not in two.stderr  # no traceback of ours (torchrun has its own)
     assert not out.exists()
