@@ -452,13 +452,18 @@ def _require_within(
         )
 
 
+def _sides(w: float, s: float, e: float, n: float, k: int = 65) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``(x, y)``, ``k`` points each, along the W, S, E and N sides of the box ``w, s, e, n``."""
+    t = np.linspace(0.0, 1.0, k)
+    x = w + t * (e - w)
+    y = s + t * (n - s)
+    return [(np.full(k, w), y), (x, np.full(k, s)), (np.full(k, e), y), (x, np.full(k, n))]
+
+
 def _boundary(box_m: tuple[float, float, float, float], k: int = 65) -> tuple[np.ndarray, np.ndarray]:
     """``k`` points along each of the W, S, E and N sides of a local box."""
-    w, s, e, n = box_m
-    t = np.linspace(0.0, 1.0, k)
-    bx = np.concatenate([np.full(k, w), w + t * (e - w), np.full(k, e), w + t * (e - w)])
-    by = np.concatenate([s + t * (n - s), np.full(k, s), s + t * (n - s), np.full(k, n)])
-    return bx, by
+    sides = _sides(*box_m, k)
+    return np.concatenate([x for x, _ in sides]), np.concatenate([y for _, y in sides])
 
 
 def _windowed_grid(
@@ -681,15 +686,7 @@ def _geographic_grid(
 
 def _edges(south: float, north: float, west: float, east: float, k: int = 65) -> tuple[np.ndarray, ...]:
     """``(lat, lon)`` samples along the W, S, E, N edges of a lon/lat rectangle."""
-    t = np.linspace(0.0, 1.0, k)
-    lat = south + t * (north - south)
-    lon = west + t * (east - west)
-    return (
-        np.stack([lat, np.full(k, west)]),
-        np.stack([np.full(k, south), lon]),
-        np.stack([lat, np.full(k, east)]),
-        np.stack([np.full(k, north), lon]),
-    )
+    return tuple(np.stack([lat, lon]) for lon, lat in _sides(west, south, east, north, k))
 
 
 def jacksboro_dem_path() -> str:
@@ -854,15 +851,7 @@ def _footprint(
     bounds: Any, crs: Any, warp_transform: Callable[..., Any], k: int = 65
 ) -> tuple[np.ndarray, ...]:
     """``(lat, lon)`` samples along the W, S, E, N edges of a raster's ``bounds`` in ``crs``."""
-    t = np.linspace(0.0, 1.0, k)
-    bx = bounds.left + t * (bounds.right - bounds.left)
-    by = bounds.bottom + t * (bounds.top - bounds.bottom)
-    sides = [
-        (np.full(k, bounds.left), by),
-        (bx, np.full(k, bounds.bottom)),
-        (np.full(k, bounds.right), by),
-        (bx, np.full(k, bounds.top)),
-    ]
+    sides = _sides(bounds.left, bounds.bottom, bounds.right, bounds.top, k)
     edges = []
     for sx, sy in sides:
         if _is_wgs84(crs):
