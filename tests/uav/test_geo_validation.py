@@ -290,10 +290,11 @@ def test_a_target_inside_a_no_fly_polygon():
     sq = [[3500.0, 3500.0], [4500.0, 3500.0], [4500.0, 4500.0], [3500.0, 4500.0]]
     msg = refused(lambda d: d["no_fly"].append({"polygon": sq}))
     assert msg.startswith("uavs[0].target: lies inside no-fly zone 'no_fly[2]'; no plan can avoid it")
-    # the same over the target's hole is clear
+    # the same over the target's hole is clear, where a path can pass over the zone (below the
+    # space's ceiling of 1000 m); a zone up to it walls the target off
     d = base()
     d["no_fly"].append({"polygon": [[3000.0, 3000.0], [4900.0, 3000.0], [4900.0, 4900.0], [3000.0, 4900.0]],
-                        "holes": [sq]})
+                        "holes": [sq], "ceiling_m": 900.0})
     Scenario.from_dict(d)
 
 
