@@ -1,8 +1,10 @@
-"""Old module paths of the flat layout (0.1), kept importable for one release with a warning.
+"""Old module paths, kept importable for one release with a ``DeprecationWarning``.
 
-``import torchiso.iso`` (and the rest of :data:`MOVED`) loads the module's new home and registers it
-under the old name too, after a ``DeprecationWarning`` that names the new path. No code lives here:
-the old names are aliases of the new modules, so they cannot drift apart.
+``import torchiso.iso`` (and the rest of :data:`MOVED`, the flat 0.1 layout) loads the module's new
+home and registers it under the old name too. A 0.2 module that was split into several
+(:data:`SPLIT`) becomes a stand-in module whose names are looked up in its new homes, in order.
+The warning names the new path. No code lives here: the old names are aliases of the new
+objects, so they cannot drift apart.
 """
 
 from __future__ import annotations
@@ -40,13 +42,61 @@ MOVED: dict[str, str] = {
 }
 
 
+#: 0.2 module -> the modules its names moved to, searched in order (removed in 0.4). One block
+#: per room, so that each room's rows stay together.
+SPLIT: dict[str, tuple[str, ...]] = {}
+
+# the ground (torchiso.uav.ground)
+SPLIT.update({
+})
+
+# the scenario record, its files and the paper's cases (torchiso.uav.scenario)
+SPLIT.update({
+})
+
+# the cost terms (torchiso.uav.cost)
+SPLIT.update({
+})
+
+# mission formats (torchiso.uav.mission)
+SPLIT.update({
+})
+
+# the co-evolution workflow and the planner
+SPLIT.update({
+})
+
+# the recording rows
+SPLIT.update({
+})
+
+
+def _split_module(name: str) -> ModuleType:
+    homes = SPLIT[name]
+    module = ModuleType(name, f"Moved to {', '.join(homes)}.")
+
+    def forward(attr: str) -> object:
+        for home in homes:
+            found = importlib.import_module(home)
+            if hasattr(found, attr):
+                return getattr(found, attr)
+        raise AttributeError(f"module {name!r} has no attribute {attr!r} (moved to {', '.join(homes)})")
+
+    module.__getattr__ = forward  # type: ignore[method-assign]
+    return module
+
+
 class _Alias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
     def find_spec(self, fullname: str, path: object, target: object = None):  # noqa: ANN201
-        if fullname not in MOVED:
+        if fullname not in MOVED and fullname not in SPLIT:
             return None
         return importlib.machinery.ModuleSpec(fullname, self)
 
     def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType:
+        if spec.name in SPLIT:
+            warnings.warn(f"{spec.name} moved to {', '.join(SPLIT[spec.name])}; the old path goes "
+                          f"in torchiso 0.4", DeprecationWarning, stacklevel=2)
+            return _split_module(spec.name)
         new = MOVED[spec.name]
         warnings.warn(f"{spec.name} moved to {new}; the old path goes in torchiso 0.3",
                       DeprecationWarning, stacklevel=2)
