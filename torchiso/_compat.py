@@ -60,6 +60,8 @@ SPLIT.update({
 
 # mission formats (torchiso.uav.mission)
 SPLIT.update({
+    "torchiso.uav.export": ("torchiso.uav.mission.export", "torchiso.uav.mission.items",
+                            "torchiso.uav.mission.write"),
 })
 
 # the co-evolution workflow and the planner

@@ -10,8 +10,8 @@ import torch
 
 pytest.importorskip("pymap3d")
 
-from torchiso.uav.export import ExportError, export_mission  # noqa: E402
 from torchiso.uav.geo import GeoOrigin  # noqa: E402
+from torchiso.uav.mission import ExportError, export_mission  # noqa: E402
 from torchiso.uav.raster import ElevationGrid  # noqa: E402
 from torchiso.uav.zones import CircleZone, PolygonZone, zones_from_geojson  # noqa: E402
 

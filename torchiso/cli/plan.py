@@ -17,8 +17,8 @@ from typing import Any
 from ..algorithms.registry import get_algorithm
 from ..core.io import check_writable, write_json_atomic
 from ..monitors.progress import ProgressBar
-from ..uav.export import check_export_dir, export_plan
 from ..uav.geo import require_pymap3d
+from ..uav.mission import check_export_dir, export_plan
 from ..uav.planner import Planner
 from ..uav.report import format_plan, plan_record
 from ..workflows.checkpoint import save_checkpoint

@@ -8,7 +8,7 @@ Modules (one concept each, lower rows first): :mod:`.geo` (the WGS 84 origin of 
 :mod:`.feasibility` (dense check of a final plan), :mod:`.problem` (a scenario on a device:
 surface, cost parameters, encoding, the co-evolution fitness), :mod:`.recording` (the scene and
 plan rows of a Rerun recording), :mod:`.planner` (co-evolution, §2.3), :mod:`.report` (Tables
-6/8/10 and ``result.json``), :mod:`.export` (missions for QGroundControl, PX4, ArduPilot). Metres,
+6/8/10 and ``result.json``), :mod:`.mission` (missions for QGroundControl, PX4, ArduPilot). Metres,
 seconds and radians throughout.
 """
 

@@ -24,7 +24,7 @@ the east/north of a latitude/longitude it finds the ellipsoidal height at which 
 on the plane (``up = 0``) by a few fixed-point steps, since ``geodetic2enu`` at any other height
 gives a slightly different east/north. A point goes to latitude/longitude and back to within
 1e-6 m up to 300 km from the origin, 0.02 m at 1000 km, 0.7 m at 1500 km and hundreds of metres
-beyond, where three steps no longer converge (:mod:`torchiso.uav.export` checks every point it
+beyond, where three steps no longer converge (:mod:`torchiso.uav.mission.items` checks every point it
 writes).
 
 Latitudes and longitudes are checked wherever they are read (:func:`latitude`,
