@@ -60,8 +60,7 @@ SPLIT.update({
 
 # mission formats (torchiso.uav.mission)
 SPLIT.update({
-    "torchiso.uav.export": ("torchiso.uav.mission.export", "torchiso.uav.mission.items",
-                            "torchiso.uav.mission.write"),
+    "torchiso.uav.export": ("torchiso.uav.mission",),
 })
 
 # the co-evolution workflow and the planner

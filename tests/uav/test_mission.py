@@ -151,10 +151,12 @@ def test_the_0_2_path_warns_and_gives_the_same_objects(monkeypatch):
     import torchiso.uav.mission as mission
 
     monkeypatch.delitem(sys.modules, "torchiso.uav.export", raising=False)
-    with pytest.warns(DeprecationWarning, match=r"^torchiso.uav.export moved to torchiso.uav.mission.export"):
+    with pytest.warns(DeprecationWarning, match=r"^torchiso.uav.export moved to torchiso.uav.mission;"):
         old = importlib.import_module("torchiso.uav.export")
-    for name in ("export_mission", "export_plan", "check_export_dir", "ExportError", "mission_items",
-                 "FIRMWARE", "VEHICLE", "ROUND_TRIP_TOLERANCE_M"):
+    names_0_2 = ["ExportError", "check_export_dir", "export_mission", "export_plan", "mission_items",
+                 "FIRMWARE", "ROUND_TRIP_TOLERANCE_M", "VEHICLE"]
+    assert set(names_0_2) <= set(old.__all__)  # what "from torchiso.uav.export import *" gave
+    for name in names_0_2:
         assert getattr(old, name) is getattr(mission, name), name
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):
         old.nothing  # noqa: B018
