@@ -88,23 +88,25 @@ def export_plan(
     frame: Literal["amsl", "relative"] = "amsl",
     firmware: Literal["px4", "ardupilot"] = "px4",
     vehicle: Literal["multirotor", "fixed_wing"] = "multirotor",
+    formats: Sequence[str | Format] | None = None,
 ) -> list[Path]:
     """:func:`export_mission` of a plan ``paths (U, n+2, 3)`` for ``scenario`` (a
     :class:`~torchiso.uav.scenario.Scenario` with an ``origin``): its declared zones, its terrain
     for the ground at launch and landing, files ``uav1``, ``uav2``, ... and, by default, the
     common arrival time :func:`~torchiso.uav.feasibility.check_plan` uses (the middle of the
     intersection of the time windows), so that each UAV's ``DO_CHANGE_SPEED`` brings the fleet
-    to its targets together."""
+    to its targets together. ``formats`` as for :func:`export_mission`."""
     if scenario.origin is None:
         raise ExportError(
             "origin: the scenario has no [origin] (lat_deg, lon_deg); its plan is in a local frame "
             "and cannot be exported"
         )
+    chosen = resolve(formats)  # before the dense check, which takes a while
     if arrival_time_s is None:
         arrival_time_s = check_plan(scenario, torch.as_tensor(paths))["arrival_time_s"]
     surface = scenario.terrain.surface("cpu", torch.float64)
     return export_mission(
         paths, directory, origin=scenario.origin, arrival_time_s=float(arrival_time_s),
         zones=scenario.zones, frame=frame, firmware=firmware, vehicle=vehicle, terrain=surface,
-        names=[f"uav{u + 1}" for u in range(scenario.n_uavs)],
+        names=[f"uav{u + 1}" for u in range(scenario.n_uavs)], formats=chosen,
     )
