@@ -3,8 +3,9 @@
 ``import torchiso.iso`` (and the rest of :data:`MOVED`, the flat 0.1 layout) loads the module's new
 home and registers it under the old name too. A 0.2 module that was split into several
 (:data:`SPLIT`) becomes a stand-in module whose names are looked up in its new homes, in order.
-The warning names the new path. No code lives here: the old names are aliases of the new
-objects, so they cannot drift apart.
+The warning names the new path. The old names are aliases of the new objects, so they cannot
+drift apart; the one exception is the 0.1 recorder (:func:`recorder_01`), whose planning methods
+forward to their new homes.
 """
 
 from __future__ import annotations
@@ -14,7 +15,10 @@ import importlib.abc
 import importlib.machinery
 import sys
 import warnings
+from collections.abc import Callable
+from functools import cache
 from types import ModuleType
+from typing import Any
 
 #: old module -> its new home (removed in 0.3).
 MOVED: dict[str, str] = {
@@ -39,6 +43,38 @@ MOVED: dict[str, str] = {
     "torchiso.compare": "torchiso.studies.comparison",
     "torchiso.stats": "torchiso.studies.stats",
     "torchiso.recording": "torchiso.uav.recording",
+}
+
+
+@cache
+def recorder_01() -> dict[str, object]:
+    """``torchiso.recording.RerunRecorder`` (also ``PlanRecorder``) of 0.1: the recorder with the
+    planning methods it had, now ``scene(recorder).log_scene``, ``scene(recorder).log_plan_generation``
+    and ``recorder.attach(planner, rows=PlanRows)`` (:mod:`torchiso.uav.recording`). Made when
+    the old module is first imported, as the package is then whole."""
+    from .monitors.rerun import RerunRecorder
+    from .uav.planner import Planner
+    from .uav.recording import PlanRows, scene
+
+    class OldRecorder(RerunRecorder):
+        def log_scene(self, *args: Any, **kwargs: Any) -> None:
+            scene(self).log_scene(*args, **kwargs)
+
+        def log_plan_generation(self, *args: Any, **kwargs: Any) -> bool:
+            return scene(self).log_plan_generation(*args, **kwargs)
+
+        def attach_planner(self, planner: Planner, *, run: int = 0) -> Any:
+            return self.attach(planner, rows=PlanRows, run=run)
+
+    OldRecorder.__name__ = OldRecorder.__qualname__ = "RerunRecorder"
+    return {"RerunRecorder": OldRecorder, "PlanRecorder": OldRecorder}
+
+
+#: a 0.1 module of :data:`MOVED` that is not one new module -> the names that are not aliases
+#: (made on its first import) and the modules its other names are looked up in, in order.
+STAND_INS: dict[str, tuple[Callable[[], dict[str, object]], tuple[str, ...]]] = {
+    "torchiso.recording": (recorder_01, ("torchiso.uav.recording", "torchiso.monitors.rerun",
+                                         "torchiso.monitors.rerun.stream")),
 }
 
 
@@ -71,11 +107,13 @@ SPLIT.update({
 })
 
 
-def _split_module(name: str) -> ModuleType:
-    homes = SPLIT[name]
+def _split_module(name: str, homes: tuple[str, ...], own: dict[str, object] | None = None) -> ModuleType:
+    """A module whose names are ``own``, then those of ``homes`` in order."""
     module = ModuleType(name, f"Moved to {', '.join(homes)}.")
 
     def forward(attr: str) -> object:
+        if own and attr in own:
+            return own[attr]
         for home in homes:
             found = importlib.import_module(home)
             if hasattr(found, attr):
@@ -96,10 +134,13 @@ class _Alias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         if spec.name in SPLIT:
             warnings.warn(f"{spec.name} moved to {', '.join(SPLIT[spec.name])}; the old path goes "
                           f"in torchiso 0.4", DeprecationWarning, stacklevel=2)
-            return _split_module(spec.name)
+            return _split_module(spec.name, SPLIT[spec.name])
         new = MOVED[spec.name]
         warnings.warn(f"{spec.name} moved to {new}; the old path goes in torchiso 0.3",
                       DeprecationWarning, stacklevel=2)
+        if spec.name in STAND_INS:
+            own, homes = STAND_INS[spec.name]
+            return _split_module(spec.name, homes, own())
         return importlib.import_module(new)
 
     def exec_module(self, module: ModuleType) -> None:

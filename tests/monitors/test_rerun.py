@@ -116,6 +116,36 @@ def test_attach_is_through_the_recorder(tmp_path):
     assert params[-1] == pytest.approx([float(v) for v in opt.dynamic_params().values()])
 
 
+def test_rows_registered_for_a_class_serve_its_subclasses(tmp_path):
+    from torchiso.monitors.rerun.optimizer import OptimizerRows
+    from torchiso.monitors.rerun.rows import register_rows, registered_rows
+
+    class Tagged(ISO):
+        pass
+
+    class Child(Tagged):
+        pass
+
+    made = []
+
+    def rows(recorder, optimizer, /, **options):
+        made.append((type(optimizer).__name__, options))
+        return OptimizerRows(recorder, "tagged", None)
+
+    assert registered_rows(Child) is registered_rows(ISO)  # the optimizers' rows
+    register_rows(Tagged, rows)
+    assert registered_rows(Child) is rows and registered_rows(ISO) is not rows
+    path = tmp_path / "tagged.rrd"
+    with RerunRecorder(path) as rec:
+        rec.attach(Child(-1.0, 1.0, 6, iters=2, dim=2, seed=0), note=1)
+        rec.attach(ISO(-1.0, 1.0, 6, iters=2, dim=2, seed=0), prefix="plain")
+    assert made == [("Child", {"note": 1})]
+    with pytest.raises(TypeError, match="run_type must be a class, got 3"):
+        register_rows(3, rows)
+    with pytest.raises(TypeError, match="rows must be a row maker"):
+        register_rows(Tagged, None)
+
+
 def test_close_is_idempotent_and_final(tmp_path):
     path = tmp_path / "c.rrd"
     rec = RerunRecorder(path)

@@ -20,6 +20,7 @@ import torch
 
 rr = pytest.importorskip("rerun")
 
+from torchiso.core.hooks import Observable  # noqa: E402
 from torchiso.monitors.rerun import (  # noqa: E402
     RerunRecorder,
     partial_path,
@@ -29,7 +30,7 @@ from torchiso.monitors.rerun import (  # noqa: E402
 )
 from torchiso.uav import Scenario  # noqa: E402
 from torchiso.uav.planner import Planner  # noqa: E402
-from torchiso.uav.recording import scene  # noqa: E402
+from torchiso.uav.recording import PlanRows, scene  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 SCALARS = "Scalars:scalars"
@@ -237,6 +238,91 @@ def test_planner_recording_of_one_run_of_a_batch(tmp_path):
     np.testing.assert_allclose(np.array(strips[-1]), expected, rtol=1e-6)
 
 
+class NamedRowsPlanner(Planner):
+    """A planner that offers rows under the attribute name the recorder once looked up."""
+
+    def rerun_rows(self, recorder, **options):
+        raise AssertionError("the recorder asked the planner for its rows by name")
+
+
+def test_planner_rows_are_chosen_by_class_not_by_name(tmp_path):
+    assert not hasattr(Planner, "rerun_rows")
+    planner = NamedRowsPlanner(Scenario.paper_case(1), pop_size=6, iters=2, seed=2)
+    path = tmp_path / "named.rrd"
+    with RerunRecorder(path, population_sample=0) as rec:
+        rec.attach(planner)  # a Planner: the rows registered for the class, not rerun_rows
+        planner.run()
+    gens, rows = read_rows(path, "cost/uav", SCALARS)
+    assert gens.tolist() == [1, 2]
+    np.testing.assert_allclose(np.array(rows)[:, -1], planner.history.double().numpy(), rtol=1e-6)
+
+    class Run(Observable):  # a run with a rerun_rows attribute, no rows registered
+        rerun_rows = NamedRowsPlanner.rerun_rows
+
+    with RerunRecorder(tmp_path / "none.rrd") as rec:
+        with pytest.raises(TypeError, match=r"no rows are registered for a Run: name them, "
+                                            r"recorder.attach\(run, rows=...\)"):
+            rec.attach(Run())
+
+
+def test_named_rows_are_made_with_the_options(tmp_path):
+    planner = Planner(Scenario.paper_case(1), pop_size=6, iters=3, runs=2, seed=5)
+    made = []
+
+    def rows(recorder, run_, /, **options):
+        made.append((recorder, run_, options))
+        return PlanRows(recorder, run_, **options)
+
+    path = tmp_path / "named.rrd"
+    with RerunRecorder(path, population_sample=0) as rec:
+        handle = rec.attach(planner, rows=rows, run=1)
+        planner.step()
+        handle.remove()  # detached: the rest of the run is not recorded
+        planner.run()
+    assert made == [(rec, planner, {"run": 1})]
+    gens, rows_ = read_rows(path, "cost/uav", SCALARS)
+    assert gens.tolist() == [1]
+    assert rows_[0][-1] == pytest.approx(planner.history[0, 1].item(), rel=1e-6)
+
+
+def test_plan_rows_refuse_a_run_the_planner_does_not_have(tmp_path):
+    single = Planner(Scenario.paper_case(1), pop_size=6, iters=2, seed=2)
+    batch = Planner(Scenario.paper_case(1), pop_size=6, iters=2, runs=2, seed=2)
+    with RerunRecorder(tmp_path / "r.rrd") as rec:
+        with pytest.raises(ValueError, match=r"run must be an index of the planner's 2 run\(s\), "
+                                             r"0 to 1, got 2"):
+            rec.attach(batch, run=2)
+        with pytest.raises(ValueError, match=r"planner's 1 run\(s\), 0 to 0, got 1"):
+            rec.attach(single, rows=PlanRows, run=1)
+        with pytest.raises(ValueError, match="made for another planner"):
+            batch.attach(PlanRows(rec, single))
+
+
+class EvenGenerations(RerunRecorder):
+    """A recorder whose rule logs the even generations and the last one only."""
+
+    def should_log(self, generation: int, last: bool) -> bool:
+        return last or generation % 2 == 0
+
+
+def test_planner_rows_follow_the_recorders_every_rule(tmp_path):
+    path = tmp_path / "even.rrd"
+    planner = Planner(Scenario.paper_case(1), pop_size=6, iters=5, seed=4)
+    with EvenGenerations(path, population_sample=2) as rec:
+        rec.attach(planner)
+        planner.run()
+    for entity, component in (("cost/uav", SCALARS), ("cost/terms", SCALARS),
+                              ("world/paths/best", "LineStrips3D:strips"),
+                              ("world/paths/population", "LineStrips3D:strips")):
+        assert read_rows(path, entity, component)[0].tolist() == [2, 4, 5], entity
+    _, rows = read_rows(path, "cost/uav", SCALARS)
+    np.testing.assert_allclose(np.array(rows)[:, -1], planner.history.double().numpy()[[1, 3, 4]],
+                               rtol=1e-6)
+    # events are of every generation: the first is always a new fleet best
+    gens, events = read_rows(path, "events", "TextLog:text")
+    assert gens[0] == 1 and events[0][0].startswith("generation 1: new fleet best")
+
+
 PLAN_KILLED = """
     import os, sys
     from torchiso.monitors.rerun import RerunRecorder
@@ -345,8 +431,12 @@ COMPAT = """
         print("warned:", w)
     warnings.simplefilter("ignore", DeprecationWarning)
     import torchiso.recording
+    import torchiso.monitors.rerun
     import torchiso.uav.recording
-    print(torchiso.recording is torchiso.uav.recording)
+    old, new, rec = torchiso.recording, torchiso.uav.recording, torchiso.monitors.rerun
+    print(old.scene is new.scene, old.PlanRows is new.PlanRows, old.read_rows is rec.read_rows,
+          old.to_numpy is rec.to_numpy, old.PlanRecorder is old.RerunRecorder,
+          issubclass(old.RerunRecorder, rec.RerunRecorder), old.RerunRecorder is not rec.RerunRecorder)
 """
 
 
@@ -356,7 +446,7 @@ def test_old_recording_path_warns_and_still_records(tmp_path, run_script):
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     assert lines[0].startswith("warned: torchiso.recording moved to torchiso.uav.recording")
-    assert lines[-1] == "True"
+    assert lines[-1].split() == ["True"] * 7
     # and in this process, with the old name removed from sys.modules
     saved = sys.modules.pop("torchiso.recording", None)
     try:

@@ -20,6 +20,7 @@ from ..monitors.progress import ProgressBar
 from ..uav.export import check_export_dir, export_plan
 from ..uav.geo import require_pymap3d
 from ..uav.planner import Planner
+from ..uav.recording import PlanRows
 from ..uav.report import format_plan, plan_record
 from ..workflows.checkpoint import save_checkpoint
 from .common import (
@@ -126,7 +127,8 @@ def run(args: argparse.Namespace) -> int:
     with stopping() as stop, recorder(args, f"plan {label} {planner.algorithm} seed {args.seed}",
                                       stop) as rec:
         if rec is not None:
-            rec.attach(planner)  # its timeline continues at the generation a checkpoint holds
+            # its timeline continues at the generation a checkpoint holds
+            rec.attach(planner, rows=PlanRows)
         bar = None
         if not args.quiet:
             bar = ProgressBar(f"plan {planner.algorithm}", lambda p: f"best={p.cost.total.item():.4g}")

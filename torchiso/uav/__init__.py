@@ -6,12 +6,14 @@ Modules (one concept each, lower rows first): :mod:`.geo` (the WGS 84 origin of 
 :mod:`.scenario` (planning space, fleet, parameters; Tables 4, 5, 7, 9: data only),
 :mod:`.encoding` (decision vectors -> paths), :mod:`.cost` (eqs. 4-12 on explicit parameters),
 :mod:`.feasibility` (dense check of a final plan), :mod:`.problem` (a scenario on a device:
-surface, cost parameters, encoding, the co-evolution fitness), :mod:`.recording` (the scene and
-plan rows of a Rerun recording), :mod:`.planner` (co-evolution, §2.3), :mod:`.report` (Tables
-6/8/10 and ``result.json``), :mod:`.export` (missions for QGroundControl, PX4, ArduPilot). Metres,
-seconds and radians throughout.
+surface, cost parameters, encoding, the co-evolution fitness), :mod:`.planner` (co-evolution,
+§2.3), :mod:`.recording` (the scene and the planner's rows in a Rerun recording), :mod:`.report`
+(Tables 6/8/10 and ``result.json``), :mod:`.export` (missions for QGroundControl, PX4, ArduPilot).
+Metres, seconds and radians throughout.
 """
 
+# registers the planner's rows with the recorder: ``RerunRecorder.attach(planner)``
+from . import recording  # noqa: F401
 from .cost import CostBreakdown, CostParams, PathTerms, evaluate, fleet_totals, path_terms
 from .encoding import FreeEncoding, PlaneEncoding
 from .feasibility import check_plan

@@ -362,13 +362,6 @@ class Planner(Observable):
             **{k: v.to(device).clone() for k, v in last.items()})
         self.seconds = float(state_dict["seconds"])
 
-    def rerun_rows(self, recorder: Any, **options: Any) -> Any:
-        """The Rerun monitor of this planner (the scene, the plans, the costs): what
-        ``RerunRecorder.attach(planner)`` uses (:func:`torchiso.uav.recording.plan_rows`)."""
-        from .recording import plan_rows
-
-        return plan_rows(recorder, self, **options)
-
     def run(self) -> PlanResult:
         """Run to ``iters`` generations (from where a loaded state left off). Ctrl-C stops early
         and returns what was found, marked ``interrupted``."""

@@ -5,8 +5,9 @@ since the start of the run). What is logged comes from row producers attached to
 
 - **any optimizer** (:meth:`RerunRecorder.attach`, or ``callback=recorder.hook()`` for
   :func:`torchiso.minimize`): :class:`~torchiso.monitors.rerun.optimizer.OptimizerRows`;
-- **a run with rows of its own**: the co-evolution planner's scene, plans and costs
-  (:mod:`torchiso.uav.recording`), attached the same way, ``recorder.attach(planner)``;
+- **a run with rows of its own**, named by ``recorder.attach(run, rows=maker)`` or registered
+  for its class (:mod:`.rows`): the co-evolution planner's scene, plans and costs
+  (:class:`torchiso.uav.recording.PlanRows`);
 - **studies** (:meth:`RerunRecorder.log_curves`): mean convergence curves per algorithm (and
   optionally every run) under ``/curves/<name>``.
 
@@ -40,7 +41,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..._version import __version__
+from ...core.optimizer import Optimizer
 from .optimizer import OptimizerRows, ParamsFn
+from .rows import RowMaker, register_rows, registered_rows
 from .stream import (
     Columns,
     check_recording_path,
@@ -57,7 +60,7 @@ if TYPE_CHECKING:
     import rerun as rr
     import rerun.blueprint as rrb
 
-    from ...core.optimizer import Optimizer
+    from ...core.hooks import Handle, Monitor
 
 
 class RerunRecorder:
@@ -198,6 +201,8 @@ class RerunRecorder:
         self.stream.set_time("elapsed", duration=float(elapsed_s))
 
     def should_log(self, generation: int, last: bool) -> bool:
+        """Whether ``generation`` is logged: every ``every``-th, the first and the ``last``
+        (the rule every row producer follows)."""
         return last or generation == 1 or generation % self.every == 0
 
     def event(self, text: str, level: str = "INFO") -> None:
@@ -212,13 +217,14 @@ class RerunRecorder:
             self._extensions[name] = factory(self)
         return self._extensions[name]
 
-    def attach(self, run: Any, /, *, prefix: str | None = None, params_fn: ParamsFn | None = None,
-               **options: Any) -> Any:
-        """Record ``run`` after every ``every``-th generation; returns the hook's handle.
+    def attach(self, run: Any, /, *, rows: RowMaker[Any] | None = None, **options: Any) -> Handle:
+        """Record ``run`` after every ``every``-th generation (:meth:`should_log`); returns the
+        handle of its monitor (``remove()`` detaches it).
 
-        A run that makes its own rows (a method ``rerun_rows(recorder, **options)``, as the
-        co-evolution planner has: the scene, the plans, the cost terms) is recorded by them;
-        any optimizer by :class:`~torchiso.monitors.rerun.optimizer.OptimizerRows`:
+        ``rows`` makes the monitor, ``rows(recorder, run, **options)`` (:mod:`.rows`), e.g.
+        :class:`torchiso.uav.recording.PlanRows` for the co-evolution planner (option ``run``:
+        which run of a batch). Without it, the maker registered for the run's class is used; for
+        an optimizer :class:`~torchiso.monitors.rerun.optimizer.OptimizerRows`:
         ``/fitness/<prefix>`` the best fitness of each batch entry, ``/params/<prefix>`` the
         parameters the algorithm publishes (``dynamic_params()``, the values the next move uses)
         and ``params_fn(optimizer)``, ``/events`` a line when the overall best improves,
@@ -226,12 +232,12 @@ class RerunRecorder:
         algorithm's name (numbered when several optimizers are attached).
         """
         self.check_open()
-        rows = getattr(run, "rerun_rows", None)
-        if rows is not None:
-            return run.attach(rows(self, **options))
-        if options:
-            raise TypeError(f"unexpected options for an optimizer: {', '.join(options)}")
-        return run.attach(self._optimizer_rows(run.name, prefix, params_fn))
+        if rows is None:
+            rows = registered_rows(type(run))
+            if rows is None:
+                raise TypeError(f"no rows are registered for a {type(run).__name__}: name them, "
+                                f"recorder.attach(run, rows=...)")
+        return run.attach(rows(self, run, **options))
 
     def _optimizer_rows(self, name: str, prefix: str | None, params_fn: ParamsFn | None,
                         start: float | None = None) -> OptimizerRows:
@@ -340,3 +346,14 @@ class RerunRecorder:
     def __repr__(self) -> str:
         state = "closed" if self.closed else "open"
         return f"RerunRecorder({str(self.path)!r}, every={self.every}, {state})"
+
+
+def optimizer_rows(recorder: RerunRecorder, optimizer: Optimizer, /, *, prefix: str | None = None,
+                   params_fn: ParamsFn | None = None, **unexpected: Any) -> Monitor:
+    """The rows of any optimizer (see :meth:`RerunRecorder.attach`)."""
+    if unexpected:
+        raise TypeError(f"unexpected options for an optimizer: {', '.join(unexpected)}")
+    return recorder._optimizer_rows(optimizer.name, prefix, params_fn)
+
+
+register_rows(Optimizer, optimizer_rows)
