@@ -9,7 +9,7 @@ Also the time of one ``scene(recorder).log_plan_generation`` call
 
 Path planning: the default plan of paper case 3 (6 UAVs, population 50 per UAV, 100
 generations, ``Planner(Scenario.paper_case(3)).run()``) with and without a recorder attached
-(``recorder.attach(planner)``, default ``every=1``, ``population_sample=16``), the median of
+(``recorder.attach(planner, rows=PlanRows)``, default ``every=1``, ``population_sample=16``), the median of
 ``--plan-repeats`` interleaved runs each; the recorder's times include opening the file, logging
 the scene and closing. Target: at most 5 % slower. Measured on a shared 2-core CPU (1 thread):
 0.88 s without, 0.92 s with a recorder, ratio 1.04 (1.30 when every generation was logged with
@@ -32,7 +32,7 @@ import torch
 import torchiso
 from torchiso.monitors.rerun import RerunRecorder
 from torchiso.problems.benchmarks import sphere
-from torchiso.uav.recording import scene
+from torchiso.uav.recording import PlanRows, scene
 
 
 def run(batch: tuple[int, ...], recorder_kwargs: dict | None, directory: Path, i: int) -> float:
@@ -70,7 +70,7 @@ def plan_run(recorded: bool, directory: Path, i: int) -> tuple[float, float]:
     start = time.perf_counter()
     if recorded:
         with RerunRecorder(path) as rec:
-            rec.attach(planner)
+            rec.attach(planner, rows=PlanRows)
             planner.run()
     else:
         planner.run()

@@ -99,6 +99,7 @@ def main() -> int:
         from torchiso.monitors.rerun import RerunRecorder
         from torchiso.uav import Scenario
         from torchiso.uav.planner import Planner
+        from torchiso.uav.recording import PlanRows
 
         sc = Scenario.from_file(args.scenario)
         eye = eye_over(*sc.space_box)
@@ -106,7 +107,7 @@ def main() -> int:
             planner = Planner(sc, "gwo", 50, 100, seed=0)
             with RerunRecorder(rrd, recording_name=sc.name,
                                vertical_exaggeration=args.exaggeration) as rec:
-                rec.attach(planner)
+                rec.attach(planner, rows=PlanRows)
                 planner.run()
     elif not rrd.exists():
         code = cli(["plan", "--case", "3", "--rrd", str(rrd), "--quiet"])
