@@ -25,7 +25,8 @@ def check_ground(terrain: Any, low: tuple[float, ...], high: tuple[float, ...], 
     """Refuse a ground that cannot serve the planning space ``[low, high]`` (metres): elevation
     data that does not cover it or reaches within ``clearance_m`` of its ceiling, or an analytic
     terrain with a coefficient that is not a number or a peak that is not positive."""
-    # ground protocol: terrain.validate(low, high)
+    # ground protocol: terrain.validate(low, high), after isinstance(terrain, Ground) for the
+    # type message; the ceiling test needs clearance_m (an argument, or the highest ground)
     if isinstance(terrain, RasterTerrain):
         grid = terrain.grid
         if not grid.covers(low[0], low[1], high[0], high[1]):
