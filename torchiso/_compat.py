@@ -48,6 +48,8 @@ SPLIT: dict[str, tuple[str, ...]] = {}
 
 # the ground (torchiso.uav.ground)
 SPLIT.update({
+    "torchiso.uav.terrain": ("torchiso.uav.ground",),
+    "torchiso.uav.raster": ("torchiso.uav.ground",),
 })
 
 # the scenario record, its files and the paper's cases (torchiso.uav.scenario)

@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 from torchiso.core.box import Box
 from torchiso.uav import PlanningProblem, Scenario
 from torchiso.uav import cost as C
+from torchiso.uav.ground import Peak, Terrain
 from torchiso.uav.scenario import UAV
-from torchiso.uav.terrain import Peak, Terrain
 
 FLAT = Terrain(a=0.0, b=0.0, c=0.0, d=0.0, e=0.0, f=0.0, g=0.0, peaks=())  # z = max(sin(y_km), 0)
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from torchiso.uav.raster import RasterError, RasterTerrain, load_array
+from torchiso.uav.ground import RasterError, RasterTerrain, load_array
 
 GEOREF = {"west_m": 0.0, "south_m": 0.0, "dx_m": 100.0}
 
@@ -170,7 +170,7 @@ def _cell_xy(origin, r, c):
 
 
 def test_large_geotiff_reads_only_the_window(tmp_path, origin):
-    from torchiso.uav.raster import load_geotiff
+    from torchiso.uav.ground import load_geotiff
 
     r, c = np.mgrid[0:512, 0:512]
     p = _tif(tmp_path / "big.tif", (300 + r + 2 * c).astype(np.int16), shape=(20_000, 20_000), nodata=-32768)
@@ -198,7 +198,7 @@ def test_large_geotiff_reads_only_the_window(tmp_path, origin):
 
 def test_geotiff_window_matches_the_full_read(tmp_path, origin):
     rasterio = pytest.importorskip("rasterio")
-    from torchiso.uav.raster import load_geotiff
+    from torchiso.uav.ground import load_geotiff
 
     data = np.random.default_rng(2).uniform(250.0, 700.0, (500, 600)).astype(np.float32)
     p = _tif(tmp_path / "dem.tif", data)
@@ -230,7 +230,7 @@ def test_geotiff_window_matches_the_full_read(tmp_path, origin):
 
 
 def test_geotiff_nodata_in_the_window(tmp_path, origin):
-    from torchiso.uav.raster import load_geotiff
+    from torchiso.uav.ground import load_geotiff
 
     data = np.full((300, 300), 400, dtype=np.int16)
     data[130, 110] = data[131, 110] = -32768
@@ -244,7 +244,7 @@ def test_geotiff_nodata_in_the_window(tmp_path, origin):
 
 
 def test_complex_geotiff_is_refused(tmp_path, origin):
-    from torchiso.uav.raster import load_geotiff
+    from torchiso.uav.ground import load_geotiff
 
     p = _tif(tmp_path / "complex.tif", np.full((50, 50), 300 + 1j, dtype=np.complex64))
     with pytest.raises(RasterError) as err:
@@ -253,7 +253,7 @@ def test_complex_geotiff_is_refused(tmp_path, origin):
 
 
 def test_geotiff_coverage_messages(tmp_path, origin):
-    from torchiso.uav.raster import load_geotiff
+    from torchiso.uav.ground import load_geotiff
 
     data = np.full((360, 360), 500.0, dtype=np.float32)  # 0.1 deg square
     far = _tif(tmp_path / "far.tif", data, west=10.0, north=50.0)

@@ -12,7 +12,7 @@ pytest.importorskip("pymap3d")
 
 from torchiso.uav.export import ExportError, export_mission  # noqa: E402
 from torchiso.uav.geo import GeoOrigin  # noqa: E402
-from torchiso.uav.raster import ElevationGrid  # noqa: E402
+from torchiso.uav.ground import ElevationGrid  # noqa: E402
 from torchiso.uav.zones import CircleZone, PolygonZone, zones_from_geojson  # noqa: E402
 
 ORIGIN = GeoOrigin(36.6, -84.25, 0.0)

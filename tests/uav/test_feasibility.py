@@ -7,7 +7,7 @@ import torch
 
 from torchiso.uav import Scenario, check_plan
 from torchiso.uav.feasibility import densify
-from torchiso.uav.terrain import Terrain
+from torchiso.uav.ground import Terrain
 
 
 def level_plan(sc: Scenario, z: float) -> torch.Tensor:

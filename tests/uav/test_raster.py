@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from torchiso.uav.raster import ElevationGrid, RasterError, load_array
+from torchiso.uav.ground import ElevationGrid, RasterError, load_array
 
 H = np.array([[10.0, 20.0, 40.0], [0.0, 30.0, 50.0]])  # row 0 north
 # west edge 100 m, south edge 200 m, 10 m x 20 m cells: centres x = 105, 115, 125; y = 230 (row 0), 210
@@ -94,7 +94,7 @@ def test_load_array_south_first(tmp_path):
 def test_jacksboro_dem():
     pytest.importorskip("pymap3d")
     pytest.importorskip("matplotlib")
-    from torchiso.uav.raster import jacksboro_dem_path, load_jacksboro_dem
+    from torchiso.uav.ground import jacksboro_dem_path, load_jacksboro_dem
 
     grid, origin = load_jacksboro_dem()
     assert grid.heights.shape == (344, 403)
@@ -146,7 +146,7 @@ def test_geotiff_geographic_and_utm(tmp_path):
     from rasterio.warp import transform as warp
 
     from torchiso.uav.geo import GeoOrigin
-    from torchiso.uav.raster import load_geotiff
+    from torchiso.uav.ground import load_geotiff
 
     origin = GeoOrigin(36.6, -84.25, 0.0)
     # a plane in lon/lat is reproduced exactly by bilinear sampling: any error is georeferencing
@@ -192,7 +192,7 @@ def test_geotiff_errors(tmp_path):
     from rasterio.transform import from_origin
 
     from torchiso.uav.geo import GeoOrigin
-    from torchiso.uav.raster import load_geotiff
+    from torchiso.uav.ground import load_geotiff
 
     origin = GeoOrigin(36.6, -84.25)
     data = np.full((20, 20), 400.0, dtype=np.float32)

@@ -14,7 +14,7 @@ pytest.importorskip("pymap3d")
 
 from torchiso.uav import PlanningProblem, Scenario, ScenarioError, check_plan  # noqa: E402
 from torchiso.uav.geo import GeoOrigin  # noqa: E402
-from torchiso.uav.raster import RasterTerrain  # noqa: E402
+from torchiso.uav.ground import RasterTerrain  # noqa: E402
 from torchiso.uav.zones import CircleZone, PolygonZone  # noqa: E402
 
 ORIGIN = GeoOrigin(36.6, -84.25, 400.0)

@@ -8,7 +8,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from torchiso.uav.terrain import PAPER_PEAKS, AnalyticSurface, Peak, Terrain
+from torchiso.uav.ground import PAPER_PEAKS, AnalyticSurface, Peak, Terrain
 
 A, B, C, D, E, F, G = 0.1, 0.01, 1.0, 0.1, 0.2, 0.4, 0.02
 TABLE4 = [  # height m, centre km, slope km

@@ -11,7 +11,7 @@ import torch
 pytest.importorskip("pymap3d")
 
 from torchiso.uav.geo import GeoOrigin  # noqa: E402
-from torchiso.uav.raster import ElevationGrid  # noqa: E402
+from torchiso.uav.ground import ElevationGrid  # noqa: E402
 from torchiso.uav.zones import CircleZone, PolygonZone, ZoneError, ZoneSet, load_zones, zones_from_geojson  # noqa: E402
 
 ORIGIN = GeoOrigin(36.6, -84.25)

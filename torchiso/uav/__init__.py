@@ -1,8 +1,8 @@
 """Cooperative multi-UAV path planning model of the paper (§1, §2.3, §3.2).
 
 Modules (one concept each, lower rows first): :mod:`.geo` (the WGS 84 origin of the local frame),
-:mod:`.terrain` (eqs. 1-3: the terrain as data and as a surface on a device), :mod:`.raster`
-(elevation grids and their surface), :mod:`.zones` (declared threat sites and no-fly zones),
+:mod:`.ground` (the ground: one protocol for eqs. 1-3 and elevation grids, and the loaders of
+elevation data), :mod:`.zones` (declared threat sites and no-fly zones),
 :mod:`.scenario` (planning space, fleet, parameters; Tables 4, 5, 7, 9: data only),
 :mod:`.encoding` (decision vectors -> paths), :mod:`.cost` (eqs. 4-12 on explicit parameters),
 :mod:`.feasibility` (dense check of a final plan), :mod:`.problem` (a scenario on a device:
@@ -15,9 +15,9 @@ seconds and radians throughout.
 from .cost import CostBreakdown, CostParams, PathTerms, evaluate, fleet_totals, path_terms
 from .encoding import FreeEncoding, PlaneEncoding
 from .feasibility import check_plan
+from .ground import AnalyticSurface, Peak, Terrain
 from .problem import PlanningProblem
 from .scenario import UAV, Scenario, ScenarioError, default_safe_altitudes
-from .terrain import AnalyticSurface, Peak, Terrain
 
 __all__ = [
     "UAV",

@@ -55,10 +55,11 @@ and combines sums and window extrema over the other UAVs (``O(U^2)`` per batch e
 ``U x N x U`` path tensor). The threat term, the only large intermediate (``m (n+1) K``
 values per path), is computed in chunks of paths.
 
-Terrain from elevation data. The ground may be a :class:`~torchiso.uav.raster.RasterSurface`
-(bilinear on a grid) instead of the analytic surface; the samples then read the ground from it.
-The shared-distance trick above belongs to eqs. (2) and (10) standing on the same peaks, so it
-runs for the analytic terrain only; over elevation data there are no cones of eq. (10).
+Terrain from elevation data. The ground is any :class:`~torchiso.uav.ground.Surface`, e.g. a
+:class:`~torchiso.uav.ground.RasterSurface` (bilinear on a grid); the samples read the ground
+from it. The shared-distance trick above belongs to eqs. (2) and (10) standing on the same peaks:
+the cost hands the cones' offsets to the surface (``share_cone_offsets``), which the analytic
+terrain uses and a grid, with no cones, ignores.
 
 Declared zones (not in the paper; :mod:`torchiso.uav.zones`). At the same ``m`` samples per
 segment: a **threat site**'s penetration depth (metres, the distance to the zone's boundary
@@ -70,8 +71,7 @@ of them can cut into a zone's edge) is ``J_no_fly``, a constraint by penalty lik
 too (in one zone evaluation with the samples).
 
 Parameters. Every function takes its parameters explicitly: numbers, tensors, the terrain
-surface (:class:`~torchiso.uav.terrain.AnalyticSurface` or
-:class:`~torchiso.uav.raster.RasterSurface`) and, for the scenario-level terms,
+surface (a :class:`~torchiso.uav.ground.Surface`) and, for the scenario-level terms,
 :class:`CostParams`. None takes a scenario: :class:`~torchiso.uav.problem.PlanningProblem` builds
 the parameters from one.
 """
@@ -86,12 +86,8 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
-from .raster import RasterSurface, RasterTerrain
-from .terrain import AnalyticSurface, Terrain, wants_grad
+from .ground import Ground, Surface, wants_grad
 from .zones import ZoneSet
-
-#: What the cost reads the ground from.
-Surface = AnalyticSurface | RasterSurface
 
 __all__ = [
     "CostBreakdown",
@@ -216,11 +212,11 @@ def normalisation(
     return out
 
 
-def _surface(terrain: Terrain | RasterTerrain | Surface, like: Tensor) -> Surface:
+def _surface(terrain: Ground | Surface, like: Tensor) -> Surface:
     """A terrain given as data is bound to ``like``'s device and dtype (one-off callers)."""
-    if isinstance(terrain, (Terrain, RasterTerrain)):
-        return terrain.surface(like.device, like.dtype)
-    return terrain
+    if isinstance(terrain, Surface):
+        return terrain
+    return terrain.surface(like.device, like.dtype)
 
 
 # -- raw terms (pure functions of paths (*batch, P, 3)) --------------------------------------
@@ -245,7 +241,7 @@ def angle_cost(paths: Tensor) -> Tensor:
     return climb_angles(paths).sum(-1)
 
 
-def height_cost(paths: Tensor, terrain: Terrain | RasterTerrain | Surface,
+def height_cost(paths: Tensor, terrain: Ground | Surface,
                 safe_alt: Tensor | float) -> Tensor:
     """Eq. (7): ``sum_{i=1..n} |h_i - safth|`` over interior points, ``h`` above terrain.
 
@@ -257,7 +253,7 @@ def height_cost(paths: Tensor, terrain: Terrain | RasterTerrain | Surface,
     return (agl - safe_alt).abs().sum(-1)
 
 
-def waypoint_clearance(paths: Tensor, terrain: Terrain | RasterTerrain | Surface,
+def waypoint_clearance(paths: Tensor, terrain: Ground | Surface,
                        ground: Tensor | None = None) -> Tensor:
     """Height above terrain of the free waypoints ``P_1..P_n``, ``(*batch, n)`` metres
     (``ground``: the terrain height under them, if the caller has it)."""
@@ -306,9 +302,9 @@ def _sample_terms(
     (``cones = (H (K,), centres (K, 2), cot(theta), d_Tmin)``) with the threat sites' penetration,
     with ``terrain`` the depth below ``margin`` metres above the ground, and the no-fly depth
     (at the samples and at the free waypoints);
-    ``(3, b)`` (a missing term is 0). With cones and an analytic terrain, the cones must stand on
-    the terrain's peaks, whose offsets (for isotropic peaks: squared distances) then serve eqs.
-    (2) and (10) alike."""
+    ``(3, b)`` (a missing term is 0). With cones and a terrain, the cones must stand on the
+    terrain's ``cone_peaks``, whose offsets then serve eqs. (2) and (10) alike
+    (``terrain.share_cone_offsets``)."""
     a = p[:, :-1, :]
     d = p[:, 1:, :] - a
     # (b, S, m) sample coordinates; then (K, b, S, m) against peaks, the peak axis first so that
@@ -320,8 +316,7 @@ def _sample_terms(
         return _sample_terms_differentiable(x, y, z, cones, terrain, margin, zones, p[:, 1:-1])
     col = (-1, 1, 1, 1)
     zero = p.new_zeros(p.shape[0])
-    analytic = isinstance(terrain, AnalyticSurface)
-    threat, dx, dy, z2 = zero, None, None, None
+    threat, z2 = zero, None
     if cones is not None and cones[0].numel() > 0:
         peak_h, peak_xy, cot, d_min = cones
         dx = x.unsqueeze(0) - peak_xy[:, 0].view(col)
@@ -331,13 +326,9 @@ def _sample_terms(
         if not compiling:
             # -inf above the summit: one pass for the mask, where a multiplication takes two
             below = torch.nn.functional.threshold_(below, 0.0, -math.inf)
-        if analytic and terrain.isotropic:
-            # isotropic peaks of eq. (2) take the cones' squared distances
-            d2 = dx.mul_(dx).addcmul_(dy, dy)
-            z2 = terrain.peaks_from_squared_distance(d2)
-            dist, dx = d2.sqrt_(), None
-        else:
-            dist = dx.square().addcmul_(dy, dy).sqrt_()  # dx and dy stay for eq. (2)
+        # a ground standing on the same peaks computes its part of them from the same offsets
+        d2, z2 = (None, None) if terrain is None else terrain.share_cone_offsets(dx, dy)
+        dist = (dx.square().addcmul_(dy, dy) if d2 is None else d2).sqrt_()
         # t = R_T(h) + d_Tmin - d_T
         t = torch.rsub(dist, d_min).add_(below, alpha=cot).clamp_(min=0.0)
         if compiling:
@@ -347,12 +338,7 @@ def _sample_terms(
     threat, no_fly = _zone_terms(x, y, z, p[:, 1:-1], zones, terrain, threat, zero)
     if terrain is None:
         return torch.stack([threat, zero, no_fly])
-    if analytic:
-        if z2 is None:
-            z2 = terrain.peaks_height(x, y) if dx is None else terrain.peaks_from_offsets(dx, dy)
-        ground = torch.maximum(terrain.base(x, y), z2)
-    else:
-        ground = terrain.height(x, y)
+    ground = terrain.sample_height(x, y, z2)
     underground = ground.add_(margin).sub_(z).relu_().sum((1, 2))
     return torch.stack([threat, underground, no_fly])
 
@@ -436,7 +422,7 @@ def threat_cost(
 
 def threat_and_collision(
     paths: Tensor,
-    terrain: Terrain | RasterTerrain | Surface,
+    terrain: Ground | Surface,
     tan_theta: float,
     d_t_min: float,
     m: int,
@@ -447,13 +433,12 @@ def threat_and_collision(
     one pass over the same samples: ``(2, *batch)`` metres (threat, depth). Elevation data has no
     cones (threat 0)."""
     surface = _surface(terrain, paths)
-    cones = None
-    if isinstance(surface, AnalyticSurface):
-        cones = (surface.peak_h, surface.peak_xy, 1.0 / tan_theta, float(d_t_min))
+    peak_h, peak_xy = surface.cone_peaks
+    cones = (peak_h, peak_xy, 1.0 / tan_theta, float(d_t_min))
     return _sampled(paths, m, chunk, cones, surface, margin)[:2]
 
 
-def collision_cost(paths: Tensor, terrain: Terrain | RasterTerrain | Surface, m: int,
+def collision_cost(paths: Tensor, terrain: Ground | Surface, m: int,
                    margin: float = 0.0) -> Tensor:
     """Depth below the terrain ``sum_samples max(0, z_terrain(x, y) + margin - z)`` (metres)
     over the ``m`` samples per segment of eq. (8), ``(*batch,)``. Not a term of the paper's

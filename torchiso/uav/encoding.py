@@ -30,9 +30,8 @@ from typing import Literal
 import torch
 from torch import Tensor
 
-from .raster import RasterSurface
+from .ground import Surface
 from .scenario import Scenario
-from .terrain import AnalyticSurface
 
 __all__ = ["PlaneEncoding", "FreeEncoding"]
 
@@ -49,7 +48,7 @@ class _Encoding:
         # tensors of the geometry and the terrain per (device, dtype), built on first use
         self._cache: dict = {}
 
-    def surface(self, device: torch.device, dtype: torch.dtype) -> AnalyticSurface | RasterSurface:
+    def surface(self, device: torch.device, dtype: torch.dtype) -> Surface:
         """The scenario's terrain on ``device``/``dtype`` (built once): eqs. (1)-(3), or the
         elevation grid, whose heights the above-terrain altitudes are measured from."""
         key = ("surface", device, dtype)

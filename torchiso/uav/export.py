@@ -26,7 +26,7 @@ the DEM's datum; independent of where the vehicle arms. ``frame="relative"``:
 ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` (3), each UAV's altitudes minus its own home altitude (the
 ground at its start), so each UAV needs its own file (it gets one anyway); ``LAND`` is then the
 target's ground minus the start's ground, not 0. Ground heights come from ``terrain`` (anything
-with ``height(x_m, y_m)``, e.g. a :class:`~torchiso.uav.raster.RasterSurface`); without it the
+with ``height(x_m, y_m)``, e.g. a :class:`~torchiso.uav.ground.RasterSurface`); without it the
 path's end points are taken to be on the ground. ``plannedHomePosition`` and the WPL home line
 are always above sea level (QGC and Mission Planner store home that way).
 

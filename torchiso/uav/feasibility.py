@@ -143,7 +143,7 @@ def check_plan(
     violations: list[str] = []
     warnings: list[str] = []
     if endpoint_radius is None:
-        endpoint_radius = 0.0 if sc.raster else 1000.0
+        endpoint_radius = 0.0 if sc.terrain.ends_above_ground else 1000.0
     surface = sc.terrain.surface("cpu", torch.float64)
     peaks = sc.cone_peaks
     heights = torch.tensor([p.height for p in peaks], dtype=torch.float64)

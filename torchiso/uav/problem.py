@@ -1,7 +1,7 @@
 """The planning problem: a :class:`~torchiso.uav.scenario.Scenario` evaluated on one device and dtype.
 
 :class:`PlanningProblem` is built from a scenario (data) and holds everything that evaluates it:
-the terrain surface (eqs. 1-3, or a :class:`~torchiso.uav.raster.RasterSurface` over elevation
+the terrain surface (eqs. 1-3, or a :class:`~torchiso.uav.ground.RasterSurface` over elevation
 data), the cost parameters of eq. (4) (the normalisation ``k_i``, the
 weights, the threat cones of eqs. 8-10, the speed range of eqs. 11-12), the decision-vector
 encoding (§1.1), and the functions the planner, the recorder and a user call:
@@ -32,7 +32,6 @@ from .cost import (
 )
 from .encoding import FreeEncoding, PlaneEncoding
 from .scenario import Scenario
-from .terrain import AnalyticSurface
 from .zones import CircleZone, Zone, ZoneSet
 
 Encoding = PlaneEncoding | FreeEncoding
@@ -64,11 +63,7 @@ def cost_params(scenario: Scenario, device: torch.device, dtype: torch.dtype,
     scales = normalisation([u.start for u in sc.uavs], [u.target for u in sc.uavs],
                            n_waypoints=sc.n_waypoints, samples=sc.samples_per_segment,
                            z_max_m=sc.space[2], cone_reach_m=reach)
-    if isinstance(surface, AnalyticSurface):
-        peak_h, peak_xy = surface.peak_h, surface.peak_xy
-    else:
-        peak_h = torch.zeros(0, dtype=dtype, device=device)
-        peak_xy = torch.zeros(0, 2, dtype=dtype, device=device)
+    peak_h, peak_xy = surface.cone_peaks
     return CostParams(
         safe_alt=torch.tensor([u.safe_altitude for u in sc.uavs], dtype=dtype, device=device),
         scale=torch.tensor(scales, dtype=dtype, device=device),

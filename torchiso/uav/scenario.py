@@ -2,7 +2,7 @@
 
 A :class:`Scenario` fixes everything the cost of eq. (4) depends on:
 
-* the terrain of eqs. (1)-(3) (:class:`~torchiso.uav.terrain.Terrain`);
+* the terrain of eqs. (1)-(3) (:class:`~torchiso.uav.ground.Terrain`);
 * the planning space ``[0, X] x [0, Y] x [0, Z]`` in metres (paper: 100 km x 100 km x 500 m);
 * the UAVs: start ``S`` and target ``E`` in metres, and a per-UAV safe altitude
   ``safth_u`` (eq. 7) in metres **above the terrain**;
@@ -12,7 +12,7 @@ A :class:`Scenario` fixes everything the cost of eq. (4) depends on:
 * the threat cone slope ``theta`` (eq. 10) and the minimum distance ``d_Tmin`` (eq. 9);
 * the clearance ``clearance_m`` the cost asks of every waypoint and threat sample above the
   terrain (10 m; not in the paper, see ``docs/MODEL.md``, "Terrain collision");
-* beyond the paper: a terrain from elevation data (:class:`~torchiso.uav.raster.RasterTerrain`)
+* beyond the paper: a terrain from elevation data (:class:`~torchiso.uav.ground.RasterTerrain`)
   instead of eqs. (1)-(3), declared threat sites and no-fly zones (:mod:`torchiso.uav.zones`),
   and a geographic ``origin`` (:class:`~torchiso.uav.geo.GeoOrigin`) that ties the local frame to
   WGS 84 so that starts, targets and zones can be given in latitude/longitude.
@@ -37,7 +37,7 @@ of :mod:`torchiso.uav.geo` and ``z`` the altitude above sea level; a planning sp
 more than 20 km from the origin warns (the flat map plane shortens distances there).
 
 Elevation data. A raster terrain's grid is loaded once, when the scenario is built (the data
-stays frozen: :class:`~torchiso.uav.raster.RasterTerrain` keeps the source, which is what the
+stays frozen: :class:`~torchiso.uav.ground.RasterTerrain` keeps the source, which is what the
 file stores, and a read-only array); with ``space`` only the cells of the space are read. Without
 ``space`` the planning area is the grid's area and the ceiling ``Z`` the highest ground rounded
 up to 100 m plus 500 m (the paper's space height); a given ``space`` must lie inside the data.
@@ -72,8 +72,7 @@ import torch
 
 from ..core.messages import plain, prefixed
 from .geo import WARN_DISTANCE_M, GeoError, GeoOrigin, latitude, longitude
-from .raster import RasterError, RasterTerrain
-from .terrain import PAPER_COEFFICIENTS, PAPER_PEAKS, Peak, Terrain
+from .ground import PAPER_COEFFICIENTS, PAPER_PEAKS, Peak, RasterError, RasterTerrain, Terrain
 from .zones import CircleZone, PolygonZone, Zone, ZoneError, ZoneSet, distance_to_box_m, load_zones
 
 __all__ = [
@@ -248,7 +247,7 @@ class Scenario:
 
     Attributes:
         uavs: the fleet, ``U >= 1``.
-        terrain: eqs. (1)-(3), or elevation data (:class:`~torchiso.uav.raster.RasterTerrain`).
+        terrain: eqs. (1)-(3), or elevation data (:class:`~torchiso.uav.ground.RasterTerrain`).
         space: ``(X, Y, Z)`` metres; the planning space is ``[x0, x0 + X] x [y0, y0 + Y] x
             [0, Z]`` with ``(x0, y0) = space_min``.
         v_min, v_max: speed range, m/s.

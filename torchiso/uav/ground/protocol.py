@@ -2,6 +2,10 @@
 surface on a device (:class:`Surface`), which the cost, the encoding, the checks and the export
 evaluate. The paper's analytic terrain (eqs. 1-3) and elevation grids both implement them; code
 outside this package asks these members, never the terrain's kind.
+
+The fused threat pass of the cost (``docs/MODEL.md``, "Cost, eqs. (4)-(12)") computes the
+offsets of its samples to the cones' peaks once; a surface whose eq. (2) stands on the same peaks
+takes them (:meth:`Surface.share_cone_offsets`), any other ignores them.
 """
 
 from __future__ import annotations
@@ -10,6 +14,17 @@ from typing import Any, Protocol, runtime_checkable
 
 import torch
 from torch import Tensor
+
+__all__ = ["Ground", "GroundError", "RasterError", "Surface"]
+
+
+class GroundError(ValueError):
+    """A ground that cannot serve a planning space, or invalid ground data; one line naming the
+    field (or the file) and the value."""
+
+
+class RasterError(GroundError):
+    """Invalid elevation data; the message is one line naming the file and the problem."""
 
 
 @runtime_checkable
@@ -27,6 +42,18 @@ class Surface(Protocol):
         ``(K, 2)`` in metres; ``K = 0`` where the ground has none (elevation data)."""
         ...
 
+    def share_cone_offsets(self, dx_m: Tensor, dy_m: Tensor) -> tuple[Tensor | None, Tensor | None]:
+        """Given the offsets ``(K, ...)`` of points to :attr:`cone_peaks`' centres, what this
+        ground computes from them for the cones and for itself: ``(squared horizontal distances
+        (K, ...) m^2, its peak part at the points (...) m)``, each None where it has none. The
+        offsets may be overwritten."""
+        ...
+
+    def sample_height(self, x_m: Tensor, y_m: Tensor, peaks_m: Tensor | None) -> Tensor:
+        """:meth:`height`, reusing the peak part ``peaks_m`` from :meth:`share_cone_offsets`
+        (None: computed here). May run in place on temporaries (not on ``x_m``, ``y_m``)."""
+        ...
+
 
 @runtime_checkable
 class Ground(Protocol):
@@ -37,6 +64,10 @@ class Ground(Protocol):
 
     def height(self, x_m: Tensor, y_m: Tensor) -> Tensor:
         """Heights on the inputs' device and dtype (one-off use)."""
+        ...
+
+    def height_at(self, x_m: float, y_m: float) -> float:
+        """The height at one point, in float64 on the host (checks and their messages)."""
         ...
 
     @property
@@ -50,9 +81,22 @@ class Ground(Protocol):
         """The local ``(west, south, east, north)`` the ground covers; ``None``: everywhere."""
         ...
 
-    def validate(self, low_m: tuple[float, ...], high_m: tuple[float, ...]) -> None:
-        """Raise a one-line ``ValueError`` naming the ``terrain.`` field when this ground cannot
-        serve the planning space ``[low_m, high_m]``."""
+    @property
+    def highest_m(self) -> float | None:
+        """The highest ground in metres where it is known from data; ``None`` for a formula."""
+        ...
+
+    @property
+    def ends_above_ground(self) -> bool:
+        """Starts and targets must lie ``clearance_m`` above this ground (elevation data); False
+        where they may stand on it (the paper's cases start at ``z = 0`` on eq. (1)'s ripple)."""
+        ...
+
+    def validate(self, low_m: tuple[float, ...], high_m: tuple[float, ...], *,
+                 clearance_m: float = 0.0) -> None:
+        """Raise a one-line :class:`GroundError` naming the ``terrain.`` field (or ``space``) when
+        this ground cannot serve the planning space ``[low_m, high_m]`` with ``clearance_m``
+        below its ceiling."""
         ...
 
     def to_dict(self) -> dict[str, Any]:

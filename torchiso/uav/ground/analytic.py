@@ -1,56 +1,32 @@
-"""Mountain terrain model, eqs. (1)-(3) of the paper.
+"""The paper's mountain terrain, eqs. (1)-(3): base ripple, Gaussian peaks, their maximum::
 
-Base terrain, eq. (1)::
-
-    z1(x, y) = sin(y + a) + b sin(x) + c cos(d sqrt(x^2 + y^2)) + e cos(y)
-               + f sin(f sqrt(x^2 + y^2)) + g cos(y)
-
-Threat-equivalent terrain (peaks), eq. (2)::
-
+    z1(x, y) = sin(y + a) + b sin(x) + c cos(d r) + e cos(y) + f sin(f r) + g cos(y),  r = |(x, y)|
     z2(x, y) = sum_i h(i) exp(-((x - x0_i) / xs_i)^2 - ((y - y0_i) / ys_i)^2)
+    z(x, y)  = max(z1, z2)
 
-Final terrain, eq. (3)::
-
-    z(x, y) = max(z1(x, y), z2(x, y))
-
-Units. The paper's formulas take the horizontal coordinates ``x, y`` in **kilometres**
-(Table 4 gives peak centres in km and slope parameters ``xs, ys`` that only make sense in
-km) and produce heights in **metres** (Table 4 peak altitudes are in m). The API of this
-module takes and returns **metres** everywhere; the conversion to km happens inside
-:meth:`AnalyticSurface.height`. Peak centres are stored in metres, slope parameters in km (as
-written in eq. (2) and Table 4).
-
-Note that with the §3.2 coefficients the base terrain ``z1`` is of order 1 m (it lies in
-about [-2.4, 2.4] m) while the peaks are 100-300 m high: the "base terrain" is a ripple.
-That is what the paper specifies and it is kept as is.
-
-Gradients. Every evaluation here runs in place on its temporaries (it runs at every threat sample
-of every path), which autograd cannot differentiate; when a gradient is asked for (grad mode on
-and an input that requires grad), the same formulas run out of place instead
-(:func:`wants_grad`), to rounding the same values.
-
-Data and evaluation. :class:`Terrain` is data (plain numbers, frozen, part of a scenario);
-:class:`AnalyticSurface` is that terrain on one device and dtype, with its tensors built once
-(``Terrain.surface(device, dtype)``): what the cost, the encoding and the planner evaluate.
-``Terrain.height`` builds a surface for the query and is meant for one-off use (checks, plots).
+:class:`Terrain` is the data (coefficients ``a..g`` and the :class:`Peak` s of Table 4, frozen,
+part of a scenario); :class:`AnalyticSurface` is that terrain on one device and dtype, its tensors
+built once: what the cost, the encoding and the planner evaluate. Both implement the protocols of
+:mod:`.protocol`; the threat cones of eqs. (9)-(10) stand on the peaks, and the fused cost shares
+their offsets with eq. (2). The API takes metres; the formulas run in km inside (units, the
+metre-sized ripple, and the in-place kernels with their autograd twins: ``docs/MODEL.md``,
+"The ground (``torchiso/uav/ground/``)").
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 from torch import Tensor
 
-__all__ = ["AnalyticSurface", "Peak", "Terrain", "PAPER_COEFFICIENTS", "PAPER_PEAKS", "wants_grad"]
+from ...core.messages import fail, number, vector
+from .inplace import wants_grad
+from .protocol import GroundError
 
-
-def wants_grad(*tensors: Tensor | None) -> bool:
-    """Whether autograd will differentiate through an evaluation of ``tensors``: grad mode is on
-    and one of them requires grad (the kernels then run out of place)."""
-    return torch.is_grad_enabled() and any(
-        isinstance(t, Tensor) and t.requires_grad for t in tensors)
+__all__ = ["AnalyticSurface", "Peak", "Terrain", "PAPER_COEFFICIENTS", "PAPER_PEAKS"]
 
 #: Coefficients a..g of eq. (1) used in §3.2.
 PAPER_COEFFICIENTS: dict[str, float] = {
@@ -141,6 +117,53 @@ class Terrain:
         """Eq. (3) at ``(x_m, y_m)`` metres on the inputs' device and dtype (one-off use)."""
         x_m = torch.as_tensor(x_m)
         return self.surface(x_m.device, x_m.dtype).height(x_m, y_m)
+
+    def height_at(self, x_m: float, y_m: float) -> float:
+        f64 = torch.float64
+        return float(self.height(torch.tensor(x_m, dtype=f64), torch.tensor(y_m, dtype=f64)))
+
+    # -- the ground protocol -------------------------------------------------------------
+    @property
+    def cone_peaks(self) -> tuple[Peak, ...]:
+        """The cones of eqs. (9)-(10) stand on the peaks of eq. (2)."""
+        return self.peaks
+
+    @property
+    def area_m(self) -> None:
+        """Eqs. (1)-(3) are defined everywhere."""
+        return None
+
+    @property
+    def highest_m(self) -> None:
+        return None
+
+    @property
+    def ends_above_ground(self) -> bool:
+        """The paper's starts stand on the ground (``z = 0``, the ripple up to 2.4 m above it)."""
+        return False
+
+    def validate(self, low_m: tuple[float, ...], high_m: tuple[float, ...], *,
+                 clearance_m: float = 0.0) -> None:
+        """The coefficients are finite numbers, each peak's height and slopes ``> 0``, its centre
+        two numbers (any planning space: the formulas hold everywhere)."""
+        for c in PAPER_COEFFICIENTS:
+            number(f"terrain.{c}", getattr(self, c), GroundError)
+        for k, p in enumerate(self.peaks):
+            name = f"terrain.peaks[{k}]"
+            if number(f"{name}.height", p.height, GroundError) <= 0:
+                raise fail(GroundError, f"{name}.height", "must be > 0", p.height)
+            vector(f"{name}.center", p.center, 2, GroundError)
+            for j, s in enumerate(vector(f"{name}.slope_km", p.slope_km, 2, GroundError)):
+                if s <= 0:
+                    raise fail(GroundError, f"{name}.slope_km[{j}]", "must be > 0", s)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario file's ``[terrain]`` table: the coefficients and the peaks."""
+        return {
+            **{c: getattr(self, c) for c in PAPER_COEFFICIENTS},
+            "peaks": [{"height": p.height, "center": list(p.center), "slope_km": list(p.slope_km)}
+                      for p in self.peaks],
+        }
 
 
 class AnalyticSurface:
@@ -249,6 +272,26 @@ class AnalyticSurface:
         # of them would land in the float32 subnormal range, which the CPU computes very slowly
         e = q.addcmul_(v, v).clamp_(max=80.0).neg_().exp_()
         return self._weighted_sum(e)
+
+    @property
+    def cone_peaks(self) -> tuple[Tensor, Tensor]:
+        return self.peak_h, self.peak_xy
+
+    def share_cone_offsets(self, dx_m: Tensor, dy_m: Tensor) -> tuple[Tensor, Tensor]:
+        """The cones stand on the peaks of eq. (2): one pass over the offsets ``(K, ...)`` gives
+        both the squared distances the cones need and ``z2`` (isotropic peaks take the squared
+        distances, others the offsets). ``dx_m``, ``dy_m`` are overwritten."""
+        if self.isotropic:
+            d2 = dx_m.mul_(dx_m).addcmul_(dy_m, dy_m)
+            return d2, self.peaks_from_squared_distance(d2)
+        d2 = dx_m.square().addcmul_(dy_m, dy_m)
+        return d2, self.peaks_from_offsets(dx_m, dy_m)
+
+    def sample_height(self, x_m: Tensor, y_m: Tensor, peaks_m: Tensor | None) -> Tensor:
+        """Eq. (3) with ``z2 = peaks_m`` where the cones' offsets gave it."""
+        if peaks_m is None:
+            peaks_m = self.peaks_height(x_m, y_m)
+        return torch.maximum(self.base(x_m, y_m), peaks_m)
 
     def height(self, x_m: Tensor, y_m: Tensor) -> Tensor:
         """Eq. (3): terrain height ``z = max(z1, z2)`` in metres.
