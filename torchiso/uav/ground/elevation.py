@@ -70,7 +70,7 @@ class RasterTerrain:
         source: ``"jacksboro"``, ``"geotiff"``, ``"array"``, or None for a grid made in memory
             (which a scenario file cannot store).
         path: the file (None: matplotlib's copy of the Jacksboro DEM).
-        georef: an array's georeference as sorted ``(key, value)`` pairs (see :func:`load_array`).
+        georef: an array's georeference as sorted ``(key, value)`` pairs (see :func:`~.loaders.load_array`).
         bounds_m: the local ``(west, south, east, north)`` asked for, or None for the data's.
         band: the GeoTIFF band.
     """

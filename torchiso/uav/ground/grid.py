@@ -76,7 +76,7 @@ class ElevationGrid:
         crs: str | None = None,
     ) -> ElevationGrid:
         """A regular grid of the local frame: outer ``west_m``/``south_m`` edges and cell sizes
-        ``dx_m``/``dy_m`` (metres), row 0 north (see the module docstring)."""
+        ``dx_m``/``dy_m`` (metres), row 0 north (``docs/MODEL.md``, "Elevation grids")."""
         check_georef(label(source), west_m, south_m, dx_m, dy_m)
         shape = np.shape(heights)
         rows, cols = (shape + (1, 1))[:2] if len(shape) < 2 else shape[:2]
