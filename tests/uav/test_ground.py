@@ -54,6 +54,7 @@ def test_both_grounds_implement_the_protocols():
     assert analytic.cone_peaks == PAPER_PEAKS and grid.cone_peaks == ()
     assert analytic.area_m is None and grid.area_m == (0.0, 0.0, 10_000.0, 8_000.0)
     assert analytic.highest_m is None and grid.highest_m == 220.0
+    assert analytic.surface().lowest_m == 0.0 and grid.surface().lowest_m == 100.0
     assert not analytic.ends_above_ground and grid.ends_above_ground
     h, xy = grid.surface("cpu", torch.float64).cone_peaks
     assert h.shape == (0,) and xy.shape == (0, 2) and h.dtype == torch.float64

@@ -498,7 +498,7 @@ class PlanRows:
             height, starts=starts, targets=targets, extent_m=(x0, x1, y0, y1),
             peaks=np.array([[*p.center, p.height] for p in peaks]) if peaks else None)
         if sc.zones:
-            bottom = float(surface.min_height_m) if hasattr(surface, "min_height_m") else 0.0
+            bottom = float(surface.lowest_m)
             sc_scene.log_zones(sc.zones, bottom, z1)
         if sc.origin is not None:
             sc_scene.log_geo_scene(sc.origin, starts=starts, targets=targets, zones=sc.zones)

@@ -189,6 +189,7 @@ class AnalyticSurface:
         self.peak_slope_m = torch.tensor(
             [[1000.0 * s for s in p.slope_km] for p in peaks], dtype=dtype, device=dev).reshape(k, 2)
         self.isotropic = terrain.isotropic
+        self.lowest_m = 0.0
         # -1 / xs^2 per peak (1/m^2, isotropic peaks): in Python floats, then rounded once to
         # dtype (no float64 needed on the device)
         self.exponent_scale = torch.tensor(

@@ -173,6 +173,7 @@ class RasterSurface:
         self.pixel_map = grid.pixel_map
         self.min_height_m = float(grid.heights.min())
         self.max_height_m = float(grid.heights.max())
+        self.lowest_m = self.min_height_m
         self._no_peaks = (torch.zeros(0, dtype=dtype, device=self.device),
                           torch.zeros(0, 2, dtype=dtype, device=self.device))
 

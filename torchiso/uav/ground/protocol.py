@@ -33,6 +33,9 @@ class Surface(Protocol):
 
     device: torch.device
     dtype: torch.dtype
+    #: The lowest ground, metres: a grid's lowest height; 0 (the datum) for the analytic terrain,
+    #: whose ripple dips at most 2.4 m below it. Where the drawings of zones start.
+    lowest_m: float
 
     def height(self, x_m: Tensor, y_m: Tensor) -> Tensor: ...
 
