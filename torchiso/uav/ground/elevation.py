@@ -20,15 +20,13 @@ from torch import Tensor
 from ...core.messages import fail, plain
 from ..geo import GeoOrigin
 from .grid import ElevationGrid, RasterSurface
-from .loaders import LOADERS, Request
+from .loaders import LOADERS, Box, Request
 from .protocol import GroundError, RasterError
 
 __all__ = ["TERRAIN_SOURCES", "RasterTerrain", "load_terrain"]
 
 #: The loaders a scenario can name (``[terrain] source``).
 TERRAIN_SOURCES = tuple(LOADERS)
-
-Box = tuple[float, float, float, float]
 
 
 def load_terrain(

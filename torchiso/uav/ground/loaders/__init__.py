@@ -8,7 +8,7 @@ the window of the planning area and refuses bad data with a one-line
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from ...geo import GeoOrigin
@@ -19,7 +19,8 @@ from .geotiff import load_geotiff
 from .jacksboro import jacksboro_dem_path, load_jacksboro_dem
 from .window import require_within
 
-__all__ = ["LOADERS", "Request", "jacksboro_dem_path", "load_array", "load_geotiff", "load_jacksboro_dem"]
+__all__ = ["LOADERS", "Box", "Request", "jacksboro_dem_path", "load_array", "load_geotiff",
+           "load_jacksboro_dem"]
 
 Box = tuple[float, float, float, float]
 
@@ -33,7 +34,7 @@ class Request:
     source: str
     origin: GeoOrigin | None = None
     path: str | None = None
-    georef: Mapping[str, Any] | None = field(default=None, compare=False)
+    georef: Mapping[str, Any] | None = None
     bounds_m: Box | None = None
     band: int = 1
     window_m: Box | None = None
