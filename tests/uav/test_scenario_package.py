@@ -1,5 +1,5 @@
-"""The scenario package: the record reads no file, the file format is attached to it, and only
-``terrain_kind`` asks which kind of ground a scenario holds."""
+"""The scenario package: the record reads no file, the file format is attached to it, and no
+module outside the ground asks which kind of ground it holds."""
 
 import ast
 import dataclasses
@@ -11,7 +11,7 @@ import pytest
 
 import torchiso.uav.scenario as scenario_pkg
 from torchiso.uav import Scenario as FaceScenario
-from torchiso.uav.raster import RasterTerrain
+from torchiso.uav.ground import RasterTerrain
 from torchiso.uav.scenario import UAV, Scenario, files, record
 from torchiso.uav.zones import CircleZone
 
@@ -90,19 +90,24 @@ def test_the_face_keeps_its_names_and_methods():
     assert files.from_dict(Scenario, case.to_dict()) == case
 
 
-def _kind_tests(module: Path) -> list[str]:
-    """The ``isinstance`` calls of ``module`` naming a terrain class."""
+GROUND_KINDS = {"Terrain", "RasterTerrain", "AnalyticSurface", "RasterSurface", "ElevationGrid"}
+
+
+def _kind_tests(source: str, name: str) -> list[str]:
+    """``isinstance`` calls on a ground's class in ``source``."""
     found = []
-    for node in ast.walk(ast.parse(module.read_text())):
+    for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "isinstance":
             names = {n.id for n in ast.walk(node.args[1]) if isinstance(n, ast.Name)}
-            if names & {"Terrain", "RasterTerrain"}:
-                found.append(f"{module.name}:{node.lineno}")
+            if names & GROUND_KINDS:
+                found.append(f"{name}:{node.lineno}")
     return found
 
 
-def test_only_terrain_kind_asks_the_terrain_kind():
-    modules = sorted(p for p in PACKAGE.glob("*.py") if p.name != "terrain_kind.py")
-    assert len(modules) >= 5
-    assert [hit for m in modules for hit in _kind_tests(m)] == []
-    assert _kind_tests(PACKAGE / "terrain_kind.py")  # the check can find one
+def test_no_module_outside_the_ground_asks_its_kind():
+    root = PACKAGE.parents[1]  # torchiso/
+    modules = sorted(p for p in root.rglob("*.py") if "ground" not in p.relative_to(root).parts)
+    assert len(modules) > 100
+    assert [hit for m in modules for hit in _kind_tests(m.read_text(), str(m.relative_to(root)))] == []
+    # the check can find one
+    assert _kind_tests("isinstance(t, (Terrain, RasterTerrain))", "probe") == ["probe:1"]

@@ -4,7 +4,6 @@
   no file read;
 * :mod:`.files`: TOML/JSON scenario files, read into a record and written back;
 * :mod:`.cases`: the paper's cases (Tables 5, 7, 9), space, weights and safe altitudes;
-* :mod:`.terrain_kind`: the only place that asks which kind of ground a scenario holds;
 * :mod:`.checks`, :mod:`.migration`: the one-line field checks, and the 0.1 methods' new homes.
 
 Here the file functions become the record's methods (``Scenario.from_dict``,

@@ -1,7 +1,7 @@
 """The paper's cases (§3.2): the planning space, the weights of eq. (4), the starts and targets of
 Tables 5, 7 and 9, and the default safe altitudes of eq. (7).
 
-Table 4 (the peaks) belongs to the ground (:meth:`~torchiso.uav.terrain.Terrain.paper`). The
+Table 4 (the peaks) belongs to the ground (:meth:`~torchiso.uav.ground.Terrain.paper`). The
 tables give ``(x, y)`` in km and ``z`` in m; everything here is returned in metres. The choice of
 the safe-altitude layers, which the paper does not give: ``docs/MODEL.md``, "Scenario" (Safe
 altitudes).

@@ -22,13 +22,21 @@ import torch
 
 from ...core.messages import prefixed
 from ..geo import GeoError, GeoOrigin, latitude, longitude
-from ..raster import RasterError, RasterTerrain
-from ..terrain import PAPER_COEFFICIENTS, PAPER_PEAKS, Peak, Terrain
+from ..ground import (
+    PAPER_COEFFICIENTS,
+    PAPER_PEAKS,
+    Ground,
+    GroundError,
+    Peak,
+    RasterError,
+    RasterTerrain,
+    Terrain,
+    load_terrain,
+)
 from ..zones import CircleZone, PolygonZone, Zone, ZoneError, load_zones
 from .cases import PAPER_SPACE, default_safe_altitudes
 from .checks import ScenarioError, fail, integer, number, table, vector
 from .record import UAV, Scenario, reach_problem, zone_margin_m
-from .terrain_kind import GroundData, highest_ground_m, is_elevation_data, terrain_table
 
 #: Height of the planning space above the highest ground of a raster terrain when ``space`` is
 #: not given (the paper's 500 m space height).
@@ -94,11 +102,11 @@ def from_dict(cls: type[Scenario], data: Mapping[str, Any], *,
         if not isinstance(data["name"], str):
             raise fail("name", "must be a string", data["name"])
         kw["name"] = data["name"]
-    terrain: GroundData = Terrain.paper()
+    terrain: Ground = Terrain.paper()
     if "terrain" in data:
         terrain = _terrain_from_dict(data["terrain"], origin, base_dir, _planning_window(kw))
         kw["terrain"] = terrain
-    if is_elevation_data(terrain):
+    if terrain.area_m is not None:
         _raster_space(terrain, kw)  # type: ignore[arg-type]
     kw["zones"] = _zones_from_dict(data, origin, base_dir, _reach_check(kw))
     raw_uavs = data["uavs"]
@@ -152,7 +160,10 @@ def from_file(cls: type[Scenario], path: str | Path) -> Scenario:
 def to_dict(scenario: Scenario) -> dict[str, Any]:
     """Inverse of :meth:`from_dict` (JSON/TOML-ready plain data; points in metres, file
     paths as stored)."""
-    terrain = terrain_table(scenario.terrain)
+    try:
+        terrain = scenario.terrain.to_dict()
+    except GroundError as err:
+        raise ScenarioError(str(err)) from None
     out: dict[str, Any] = {
         "name": scenario.name,
         "space": list(scenario.space),
@@ -183,7 +194,7 @@ def to_dict(scenario: Scenario) -> dict[str, Any]:
 
 
 def _terrain_from_dict(raw: Any, origin: GeoOrigin | None, base_dir: str | Path | None,
-                       window_m: tuple[float, float, float, float] | None = None) -> GroundData:
+                       window_m: tuple[float, float, float, float] | None = None) -> Ground:
     if isinstance(raw, Mapping) and raw.get("source", "paper") != "paper":
         return _raster_from_dict(raw, origin, base_dir, window_m)
     raw = table("terrain", raw, _TERRAIN_KEYS)
@@ -251,7 +262,7 @@ def _raster_from_dict(raw: Mapping[str, Any], origin: GeoOrigin | None, base_dir
     if "band" in raw:
         kw["band"] = integer("terrain.band", raw["band"], 1)
     try:
-        return RasterTerrain.load(source, **kw)
+        return load_terrain(source, **kw)
     except (RasterError, GeoError) as err:
         raise ScenarioError(f"terrain: {err}") from None
     except ImportError as err:
@@ -266,12 +277,12 @@ def _raster_space(terrain: RasterTerrain, kw: dict[str, Any]) -> None:
         kw["space_min"] = (w, s)
     if "space" not in kw:
         x0, y0 = kw["space_min"]
-        top = math.ceil(highest_ground_m(terrain) / 100.0) * 100.0 + DEM_HEADROOM_M
+        top = math.ceil(terrain.highest_m / 100.0) * 100.0 + DEM_HEADROOM_M
         kw["space"] = (e - x0, n - y0, top)
 
 
 def _geo_point(name: str, raw: Any, origin: GeoOrigin | None,
-               terrain: GroundData) -> tuple[float, float, float]:
+               terrain: Ground) -> tuple[float, float, float]:
     """``{lat_deg, lon_deg, alt_m | agl_m}`` (WGS 84, metres above sea level or above the
     ground) -> local metres."""
     raw = table(name, raw, _GEO_POINT_KEYS)

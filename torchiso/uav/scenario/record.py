@@ -22,12 +22,11 @@ import torch
 
 from ...core.messages import plain
 from ..geo import WARN_DISTANCE_M, GeoOrigin
-from ..terrain import Peak, Terrain
+from ..ground import Ground, GroundError, Peak, Terrain
 from ..zones import CircleZone, PolygonZone, Zone, ZoneSet, distance_to_box_m
 from .cases import PAPER_SPACE, PAPER_WEIGHTS, default_safe_altitudes, paper_ends
 from .checks import ScenarioError, fail, integer, number, vector
 from .migration import missing_attribute
-from .terrain_kind import GroundData, check_ground, cone_peaks, end_ground_m, is_elevation_data
 
 #: A zone must reach within ``max(ZONE_MARGIN_MIN_M, ZONE_MARGIN_FRACTION * max(X, Y))`` of the
 #: planning area (:func:`zone_margin_m`; ``docs/MODEL.md``, "Zones and the planning area").
@@ -67,7 +66,7 @@ class Scenario:
 
     Attributes:
         uavs: the fleet, ``U >= 1``.
-        terrain: eqs. (1)-(3), or elevation data (:class:`~torchiso.uav.raster.RasterTerrain`).
+        terrain: eqs. (1)-(3), or elevation data (:class:`~torchiso.uav.ground.RasterTerrain`).
         space: ``(X, Y, Z)`` metres; the planning space is ``[x0, x0 + X] x [y0, y0 + Y] x
             [0, Z]`` with ``(x0, y0) = space_min``.
         v_min, v_max: speed range, m/s.
@@ -84,7 +83,7 @@ class Scenario:
     """
 
     uavs: tuple[UAV, ...]
-    terrain: GroundData = field(default_factory=Terrain.paper)
+    terrain: Ground = field(default_factory=Terrain.paper)
     space: tuple[float, float, float] = PAPER_SPACE
     v_min: float = 40.0
     v_max: float = 60.0
@@ -136,7 +135,12 @@ class Scenario:
         high = (lo_xy[0] + space[0], lo_xy[1] + space[1], space[2])
         if self.origin is not None and not isinstance(self.origin, GeoOrigin):
             raise fail("origin", "must be a GeoOrigin or None", self.origin)
-        check_ground(self.terrain, low, high, self.clearance_m, self.space_min, self.space)
+        if not isinstance(self.terrain, Ground):
+            raise fail("terrain", "must be a Terrain or a RasterTerrain", self.terrain)
+        try:
+            self.terrain.validate(low, high, clearance_m=self.clearance_m)
+        except GroundError as err:
+            raise ScenarioError(str(err)) from None
         if isinstance(self.zones, (str, bytes)) or not isinstance(self.zones, Sequence):
             raise fail("zones", "must be a list of zones", self.zones)
         for k, z in enumerate(self.zones):
@@ -161,7 +165,9 @@ class Scenario:
                             f"{axis} outside the planning space [{plain(lo)}, {plain(hi)}] m",
                             v,
                         )
-                ground = end_ground_m(self.terrain, pt[0], pt[1])
+                # take-off and landing sites on real ground are checked; the paper's cases start on
+                # the analytic terrain at z = 0
+                ground = self.terrain.height_at(pt[0], pt[1]) if self.terrain.ends_above_ground else None
                 if ground is not None and pt[2] < ground + self.clearance_m:
                     raise fail(
                         f"uavs[{u}].{which}[2]",
@@ -298,13 +304,13 @@ class Scenario:
     @property
     def raster(self) -> bool:
         """The terrain comes from elevation data."""
-        return is_elevation_data(self.terrain)
+        return self.terrain.area_m is not None
 
     @property
     def cone_peaks(self) -> tuple[Peak, ...]:
         """The peaks the threat cones of eqs. (9)-(10) stand on: the analytic terrain's (Table 4
         by default); none over elevation data, where threats are declared as zones."""
-        return cone_peaks(self.terrain)
+        return self.terrain.cone_peaks
 
     @property
     def threat_zones(self) -> tuple[Zone, ...]:
