@@ -86,9 +86,9 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
-from .raster import RasterSurface, RasterTerrain
-from .terrain import AnalyticSurface, Terrain, wants_grad
-from .zones import ZoneSet
+from ..raster import RasterSurface, RasterTerrain
+from ..terrain import AnalyticSurface, Terrain, wants_grad
+from ..zones import ZoneSet
 
 #: What the cost reads the ground from.
 Surface = AnalyticSurface | RasterSurface
