@@ -86,8 +86,8 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
-from .ground import Ground, Surface, wants_grad
-from .zones import ZoneSet
+from ..ground import Ground, Surface, wants_grad
+from ..zones import ZoneSet
 
 __all__ = [
     "CostBreakdown",
