@@ -1,0 +1,88 @@
+"""The fleet cost of eq. (4), the co-evolution fitness of §2.3 and the weighted contributions.
+
+Each UAV's eq. (4) is its single cost (:mod:`.path`) plus the shared ``w5 J_coop`` of eqs.
+(11)-(12); the fleet total is their mean, ``total = mean_u single_u + w5 J_coop``, on the scale
+of one UAV's eq. (4) whatever the fleet size. :func:`contributions` splits it back into the
+weighted terms of the table, ``w_i k_i J_i`` averaged over the UAVs and ``w5 J_coop``, which add
+up to the total on a path clear of the penalties.
+
+Speed. Only ``J_coop`` couples the UAVs and it needs only their lengths, so the co-evolution
+fitness (:func:`fleet_totals`) evaluates each individual's path once and the representatives'
+once, and combines sums and window extrema over the other UAVs (``O(U^2)`` per batch element, no
+``U x N x U`` path tensor; ``docs/MODEL.md``, "Cost, eqs. (4)-(12)", "Co-evolution fitness").
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import Tensor
+
+from .coop import coop_cost, coop_from_windows
+from .params import CostParams
+from .path import path_terms
+from .samples import Surface
+from .terms import CostBreakdown, PathTerms
+
+__all__ = ["contributions", "evaluate", "fleet_totals"]
+
+
+def evaluate(paths: Tensor, params: CostParams, surface: Surface, *,
+             smooth: bool = False) -> CostBreakdown:
+    """Fleet cost of eq. (4) for ``paths (*batch, U, n+2, 3)`` (metres), one field per term of
+    ``params.terms`` (:data:`~torchiso.uav.cost.terms.CostBreakdown` for the model's table);
+    ``smooth``: see :func:`~torchiso.uav.cost.path.path_terms`."""
+    table = params.terms
+    terms = path_terms(paths, params, surface, uav_dim=-1, smooth=smooth)
+    coop, t_lo, t_hi = coop_cost(terms.length, params.v_min, params.v_max)
+    total = terms.single.mean(-1) + table.weight(table.fleet[0], params.weights) * coop
+    n = len(table.path)
+    # PathTerms is (path terms, single, length, penalties)
+    return table.breakdown_type(*terms[:n + 1], coop, t_lo, t_hi, total, *terms[n + 2:])
+
+
+def contributions(cost: CostBreakdown, params: CostParams) -> dict[str, Tensor]:
+    """``w_i k_i J_i`` averaged over the UAVs for each path term of ``params.terms``, and
+    ``w J`` of the fleet term: ``name -> (*batch,)``, in the table's order, adding up to
+    ``cost.total`` (without the penalties)."""
+    table = params.terms
+    w, scale = params.weights, params.scale.to(cost.total)
+    out = {row.name: (table.weight(row, w) * scale[:, i] * getattr(cost, row.name)).mean(-1)
+           for i, row in enumerate(table.path)}
+    for row in table.fleet:
+        out[row.name] = table.weight(row, w) * getattr(cost, row.name)
+    return out
+
+
+def _others(values: Tensor, reduce: str) -> Tensor:
+    """For ``values (*batch, U)``: the sum / max / min over the *other* UAVs, ``(*batch, U)``.
+
+    With ``U = 1`` the result is the identity of the reduction (0, -inf, +inf)."""
+    u = values.shape[-1]
+    eye = torch.eye(u, dtype=torch.bool, device=values.device)
+    mat = values.unsqueeze(-2).expand(values.shape[:-1] + (u, u))
+    if reduce == "sum":
+        return mat.masked_fill(eye, 0.0).sum(-1)
+    if reduce == "max":
+        return mat.masked_fill(eye, -math.inf).amax(-1)
+    return mat.masked_fill(eye, math.inf).amin(-1)
+
+
+def fleet_totals(own: PathTerms, rep: PathTerms, params: CostParams) -> Tensor:
+    """Co-evolution fitness (§2.3, Fig. 5) from single-path terms: individual ``i`` of UAV ``u``
+    (``own``, ``(*batch, U, N)``) scored by the fleet ``total`` of that individual flown with the
+    representatives of the other UAVs (``rep``, ``(*batch, U)``); ``(*batch, U, N)``, equal to
+    :func:`evaluate` of each assembled fleet (the table's path terms are in ``single``; its
+    fleet term is eq. 12's)."""
+    cp = params
+    u = cp.n_uavs
+    single = (own.single + _others(rep.single, "sum").unsqueeze(-1)) / u
+    lo_o = _others(rep.length / cp.v_max, "max").unsqueeze(-1)
+    hi_o = _others(rep.length / cp.v_min, "min").unsqueeze(-1)
+    lmin_o = _others(rep.length, "min").unsqueeze(-1)
+    t_lo = torch.maximum(lo_o, own.length / cp.v_max)
+    t_hi = torch.minimum(hi_o, own.length / cp.v_min)
+    t_min = torch.minimum(lmin_o, own.length) * (1.0 / cp.v_min - 1.0 / cp.v_max)
+    w_coop = cp.terms.weight(cp.terms.fleet[0], cp.weights)
+    return single + w_coop * coop_from_windows(t_lo, t_hi, t_min)
