@@ -21,10 +21,12 @@ import torch
 from torch import Tensor
 
 from .cost import (
+    COST_TERMS,
     CostBreakdown,
     CostParams,
     PathTerms,
     Surface,
+    contributions,
     evaluate,
     fleet_totals,
     normalisation,
@@ -37,7 +39,8 @@ from .zones import CircleZone, Zone, ZoneSet
 
 Encoding = PlaneEncoding | FreeEncoding
 
-TERMS = ("fuel", "angle", "height", "threat")
+#: The path terms of eq. (4), by name, in the order of ``CostParams.scale``'s columns.
+TERMS = COST_TERMS.path_names
 
 
 def _reach_m(zone: Zone) -> float:
@@ -203,13 +206,10 @@ class PlanningProblem:
         return fleet_totals(own, rep_terms, self.params).squeeze(-1)
 
     def contributions(self, cost: CostBreakdown) -> dict[str, Tensor]:
-        """``w_i k_i J_i`` averaged over the UAVs for the four path terms, and ``w5 J_coop``:
-        ``name -> (*batch,)``, adding up to ``cost.total`` (without a collision penalty)."""
-        w, scale = self.params.weights, self.params.scale.to(cost.total)
-        out = {name: (w[i] * scale[:, i] * getattr(cost, name)).mean(-1)
-               for i, name in enumerate(TERMS)}
-        out["coop"] = w[4] * cost.coop
-        return out
+        """``w_i k_i J_i`` averaged over the UAVs for each path term of ``params.terms``, and
+        ``w5 J_coop``: ``name -> (*batch,)``, adding up to ``cost.total`` (without a penalty);
+        see :func:`torchiso.uav.cost.fleet.contributions`."""
+        return contributions(cost, self.params)
 
     def __repr__(self) -> str:
         return (f"PlanningProblem({self.scenario.name or 'scenario'!r}, U={self.n_uavs}, "
