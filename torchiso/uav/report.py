@@ -2,7 +2,10 @@
 
 Per UAV the range (path length, km) and the flight-time window ``[L / v_max, L / v_min]`` (s); for
 the fleet the intersection of the windows (eq. 11), the cost breakdown (eqs. 4-12) and the dense
-feasibility check (:func:`~torchiso.uav.feasibility.check_plan`).
+feasibility check (:func:`~torchiso.uav.feasibility.check_plan`). The cost's entries, their units
+and the terms on the text's cost line follow the table of the terms
+(:class:`~torchiso.uav.cost.table.Report` of each row), so that a new term is reported without a
+change here.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from typing import Any
 from torch import Tensor
 
 from ..workflows.polish import PolishResult
+from .cost import COST_TERMS, Term, TermTable
 from .feasibility import check_plan
 from .planner import PlanResult
 
@@ -26,10 +30,14 @@ def plan_record(result: PlanResult, *, run: int | None = None, case: int | None 
     """The JSON-ready record of one run of ``result`` (``run`` indexes a batched result)."""
     sc = result.scenario
     cost = result.cost
+    terms = COST_TERMS if result.problem is None else result.problem.params.terms
     paths = _select(result.paths, run).detach().double().cpu()
     if feasibility is None:
         feasibility = check_plan(sc, paths)
-    fuel = _select(cost.fuel, run).detach().double().cpu()
+    # the lengths in float64 on the host (ranges, windows); the other terms as the cost has them
+    fuel = _select(getattr(cost, terms.length), run).detach().double().cpu()
+    per_uav = [(row.report.uav_key, _term_values(cost, row, run, terms, fuel))
+               for row in terms.rows if row.report.uav_key is not None]
     uavs = []
     for u in range(sc.n_uavs):
         length = fuel[u].item()
@@ -41,10 +49,7 @@ def plan_record(result: PlanResult, *, run: int | None = None, case: int | None 
             "safe_altitude_m": sc.uavs[u].safe_altitude,
             "cost": {
                 "single": _select(cost.single, run)[u].item(),
-                "fuel_m": length,
-                "angle_rad": _select(cost.angle, run)[u].item(),
-                "height_m": _select(cost.height, run)[u].item(),
-                "threat": _select(cost.threat, run)[u].item(),
+                **{key: values[u].item() for key, values in per_uav},
             },
         })
     lo = max(w["time_window_s"][0] for w in uavs)
@@ -65,14 +70,9 @@ def plan_record(result: PlanResult, *, run: int | None = None, case: int | None 
         "time_intersection_s": [lo, hi] if lo <= hi else None,
         "cost": {
             "total": _select(cost.total, run).item(),
-            "fuel": fuel.sum().item(),
-            "angle": _select(cost.angle, run).sum().item(),
-            "height": _select(cost.height, run).sum().item(),
-            "threat": _select(cost.threat, run).sum().item(),
-            "coop": _select(cost.coop, run).item(),
-            "units": {"total": "weighted normalized (eq. 4)", "fuel": "m, summed over UAVs",
-                      "angle": "rad, summed", "height": "m, summed", "threat": "m, summed",
-                      "coop": "eq. 12, in [0, 1]"},
+            **{row.name: _fleet_value(cost, row, run, terms, fuel) for row in terms.rows},
+            "units": {"total": "weighted normalized (eq. 4)",
+                      **{row.name: row.report.units for row in terms.rows}},
         },
         "history": {
             "best_total": history.double().cpu().tolist(),
@@ -81,6 +81,19 @@ def plan_record(result: PlanResult, *, run: int | None = None, case: int | None 
         "feasibility": feasibility,
         **({} if result.polished is None else {"polish": _polish_info(result.polished, run)}),
     }
+
+
+def _term_values(cost: Any, row: Term, run: int | None, terms: TermTable, lengths: Tensor) -> Tensor:
+    """A term's values in a plan's cost: the lengths (float64, on the host) for the path-length
+    term, the cost's own otherwise."""
+    return lengths if row.name == terms.length else _select(getattr(cost, row.name), run)
+
+
+def _fleet_value(cost: Any, row: Term, run: int | None, terms: TermTable, lengths: Tensor) -> float:
+    """A term's fleet value: a fleet term's own, a path term's or penalty's sum over the UAVs."""
+    if row.kind == "fleet":
+        return _select(getattr(cost, row.name), run).item()
+    return _term_values(cost, row, run, terms, lengths).sum().item()
 
 
 #: what the feasibility guard of polishing did to a plan (``polish.guard`` of ``result.json``)
@@ -114,8 +127,9 @@ def _polish_info(polished: PolishResult, run: int | None) -> dict[str, Any]:
     return info
 
 
-def format_plan(record: dict[str, Any]) -> str:
-    """Tables 6/8/10 layout, the cost breakdown and the feasibility verdict, as text."""
+def format_plan(record: dict[str, Any], terms: TermTable = COST_TERMS) -> str:
+    """Tables 6/8/10 layout, the cost breakdown (the terms of ``terms`` that have a text unit)
+    and the feasibility verdict, as text."""
     lines = [
         f"{record['scenario']} - {record['algorithm'].upper()}, seed {record['seed']}, "
         f"{record['generations']} generations, {record['seconds']:.2f} s"
@@ -131,9 +145,13 @@ def format_plan(record: dict[str, Any]) -> str:
     lines.append("Time intersection: " + (f"[{inter[0]:.4f}, {inter[1]:.4f}] s" if inter
                                           else "EMPTY (no common arrival time)"))
     c = record["cost"]
-    lines.append(
-        f"Cost: total {c['total']:.5g} | fuel {c['fuel'] / 1000:.4g} km | angle {c['angle']:.4g} rad"
-        f" | height {c['height']:.4g} m | threat {c['threat']:.4g} | coop {c['coop']:.4g}")
+    shown = [f"total {c['total']:.5g}"]
+    for row in terms.rows:
+        unit = row.report.text_unit
+        if unit is not None and row.name in c:
+            value = c[row.name] / row.report.text_divisor
+            shown.append(f"{row.label} {value:.4g}" + (f" {unit}" if unit else ""))
+    lines.append("Cost: " + " | ".join(shown))
     feas = record["feasibility"]
     if feas.get("feasible"):
         lines.append("Feasibility: OK (dense check: terrain clearance, planning space, time "
