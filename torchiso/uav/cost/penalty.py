@@ -28,7 +28,8 @@ COLLISION_SCALE_M = 1000.0
 #: per metre, below ``SMOOTH_MARGIN_M`` more clearance than the shipped cost asks.
 SMOOTH_SCALE_M = 1.0
 SMOOTH_MARGIN_M = 0.01
-#: Horizontal and vertical buffer around no-fly zones at the cost's samples, metres.
+#: Horizontal and vertical buffer around no-fly zones at the cost's samples, metres: the chord between
+#: two samples, ``1/m`` of a segment apart, can cut into a zone's edge.
 NO_FLY_MARGIN_M = 100.0
 
 

@@ -9,8 +9,8 @@ the total once; a penalty (collision, no-fly zones) is a constraint charged on a
 A :class:`TermTable` checks its rows and derives from them, once: the result types
 (``PathTerms``, ``CostBreakdown``: named tuples with one field per term), the order of the
 weighted sum and of ``scale``'s columns, the contributions and the report's keys and labels. The
-model's table is :data:`~torchiso.uav.cost.terms.COST_TERMS`; ``docs/MODEL.md``, "The term
-table", and the folder's ``README.md`` say how to add a row.
+model's table is :data:`~torchiso.uav.cost.terms.COST_TERMS`; ``docs/MODEL.md``, "Cost, eqs.
+(4)-(12)", "The term table", and the folder's ``README.md`` say how to add a row.
 """
 
 from __future__ import annotations
