@@ -150,7 +150,7 @@ def format_plan(record: dict[str, Any], terms: TermTable = COST_TERMS) -> str:
         unit = row.report.text_unit
         if unit is not None and row.name in c:
             value = c[row.name] / row.report.text_divisor
-            shown.append(f"{row.label} {value:.4g}" + (f" {unit}" if unit else ""))
+            shown.append(f"{row.display} {value:.4g}" + (f" {unit}" if unit else ""))
     lines.append("Cost: " + " | ".join(shown))
     feas = record["feasibility"]
     if feas.get("feasible"):

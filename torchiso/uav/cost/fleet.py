@@ -19,10 +19,10 @@ import math
 import torch
 from torch import Tensor
 
+from ..ground.protocol import Surface
 from .coop import coop_cost, coop_from_windows
 from .params import CostParams
 from .path import path_terms
-from .samples import Surface
 from .terms import CostBreakdown, PathTerms
 
 __all__ = ["contributions", "evaluate", "fleet_totals"]

@@ -19,9 +19,10 @@ from typing import Any
 
 from torch import Tensor
 
+from ..ground.protocol import Surface
 from .params import CostParams
 from .penalty import SMOOTH_MARGIN_M, collision_penalty, smooth_collision_penalty
-from .samples import Surface, _sampled, waypoint_clearance
+from .samples import _sampled, waypoint_clearance
 from .table import TermInputs
 from .terms import PathTerms
 

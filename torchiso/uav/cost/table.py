@@ -22,7 +22,8 @@ from typing import Literal, NamedTuple
 
 from torch import Tensor
 
-from .samples import Surface, Zones
+from ..ground.protocol import Surface
+from .samples import Zones
 
 __all__ = ["Kind", "Reference", "Report", "Term", "TermInputs", "TermTable"]
 
@@ -131,8 +132,11 @@ class Term:
         if self.kind == "penalty" and self.weight_index is not None:
             raise ValueError(f"{self.name}.weight_index: a penalty has no weight of eq. (4), "
                              f"got {self.weight_index}")
-        if not self.label:
-            object.__setattr__(self, "label", self.name)
+
+    @property
+    def display(self) -> str:
+        """Its label, or its name where it has none."""
+        return self.label or self.name
 
 
 def _named_tuple(name: str, fields: tuple[str, ...], doc: str) -> type:
@@ -181,7 +185,7 @@ class TermTable:
             raise ValueError(f"length: must name a path term ({', '.join(self.path_names)}), got {length!r}")
         self.length = length
         self.length_index = self.path_names.index(length)
-        self.contribution_labels = tuple(r.label for r in self.path + self.fleet)
+        self.contribution_labels = tuple(r.display for r in self.path + self.fleet)
         coop = self.fleet[0].name
         self.path_type = _named_tuple(
             "PathTerms", (*self.path_names, "single", "length", *self.penalty_names),
