@@ -15,8 +15,6 @@ each penalty the step-and-slope :func:`~torchiso.uav.cost.penalty.collision_pena
 
 from __future__ import annotations
 
-from typing import Any
-
 from torch import Tensor
 
 from ..ground.protocol import Surface
@@ -82,10 +80,10 @@ def path_terms(
         zones = (cp.threat_zones, cp.no_fly, cp.no_fly_margin_m)
     thr, col, no_fly = _sampled(paths, cp.samples, None, cones, surface, margin, zones)
     inputs = TermInputs(paths, agl, safe, thr, col, no_fly, margin, zones, surface)
-    # w_i k_i J_i added in the table's order, left to right: the same sum, bit for bit, whatever
-    # the number of terms
+    # w_i k_i J_i added in the table's order, left to right, as eq. (4) is written: for the
+    # model's table the same floating-point operations as the sum written out
     w = cp.weights
-    values: list[Any] = []
+    values: list[Tensor] = []
     single: Tensor | None = None
     for i, (value, index, weight) in enumerate(table.path_plan):
         raw = value(inputs)
