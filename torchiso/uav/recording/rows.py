@@ -189,7 +189,7 @@ class PlanRows:
         values = scalar_params(planner.dynamic_params())
         if self.params is None:
             scene(rec).path_styles(rows.u, rows.sample)
-            terms = list(planner.contributions())
+            terms = list(planner.problem.params.terms.contribution_labels)
             rec.style("cost/terms", terms, [color(i) for i in range(len(terms))])
             self.params = list(values)
             if self.params:
