@@ -9,7 +9,9 @@ encoding (§1.1), and the functions the planner, the recorder and a user call:
 - :meth:`evaluate` — the fleet cost of eq. (4) of paths ``(*batch, U, n+2, 3)``;
 - :meth:`objective` — the fleet total of decision vectors ``(*batch, U, D)``;
 - :meth:`single_costs` — each individual's single-path cost (eq. 4 without the coupling term);
-- :meth:`fleet_fitness` — the co-evolution fitness of §2.3 (Fig. 5);
+- :meth:`fitness` — the co-evolution fitness of §2.3 (Fig. 5) of one evaluation round, as a
+  :class:`~torchiso.problems.cooperative.CooperativeProblem` (the UAVs are the parts);
+  :meth:`fleet_fitness` is its per-candidate part;
 - :meth:`contributions` — the weighted terms of eq. (4), which add up to the total.
 
 Tensors given to it must be on its device and dtype (a one-line error says otherwise).
@@ -17,9 +19,12 @@ Tensors given to it must be on its device and dtype (a one-line error says other
 
 from __future__ import annotations
 
+import copy
+
 import torch
 from torch import Tensor
 
+from ..core.compile import CompileStats, maybe_compile
 from .cost import (
     CostBreakdown,
     CostParams,
@@ -111,10 +116,18 @@ class PlanningProblem:
             raise ValueError("encoding: built for another scenario")
         self.surface = self.encoding.surface(self.device, dtype)
         self.params = cost_params(scenario, self.device, dtype, self.surface)
+        self._fleet_kernel = self.fleet_fitness
+        # the representatives of the running round and their terms and fitness (see fitness)
+        self._round: tuple[Tensor, int, PathTerms, Tensor] | None = None
 
     # --- shapes -------------------------------------------------------------------------------
     @property
     def n_uavs(self) -> int:
+        return self.scenario.n_uavs
+
+    @property
+    def n_parts(self) -> int:
+        """The parts of the cooperative problem: the UAVs."""
         return self.scenario.n_uavs
 
     @property
@@ -190,6 +203,40 @@ class PlanningProblem:
         if rep_terms is None:
             rep_terms = self.representative_terms(representatives, smooth=smooth)
         return fleet_totals(own, rep_terms, self.params)
+
+    def fitness(self, x: Tensor, representatives: Tensor | None) -> tuple[Tensor, Tensor | None]:
+        """One evaluation round of co-evolution (the
+        :class:`~torchiso.problems.cooperative.CooperativeProblem` call): ``x (*batch, U, N, D)``
+        -> (:meth:`fleet_fitness` against ``representatives (*batch, U, D)``, their own
+        :meth:`representatives_fitness`). The representatives' terms are computed once for all the
+        calls given the same tensor (the chunks of a round). ``representatives=None``, the first
+        round: each individual's :meth:`single_costs` (its path alone), and ``None``."""
+        if representatives is None:
+            return self.single_costs(x), None
+        # the same tensor, unchanged since (its version counter; inference tensors have none)
+        version = -1 if representatives.is_inference() else representatives._version
+        cached = self._round
+        if cached is None or cached[0] is not representatives or cached[1] != version or version < 0:
+            rep = self.representative_terms(representatives)
+            cached = (representatives, version, rep, self.representatives_fitness(rep))
+            self._round = cached
+        return self._fleet_kernel(x, representatives, rep_terms=cached[2]), cached[3]
+
+    def compiled(self, enabled: bool = True) -> PlanningProblem:
+        """This problem with :meth:`fitness` running its per-candidate part through
+        ``torch.compile`` (:func:`~torchiso.core.compile.maybe_compile`; other float bits, see
+        there); a shallow copy sharing the surface and parameters. ``enabled=False``: ``self``."""
+        if not enabled:
+            return self
+        twin = copy.copy(self)
+        twin._fleet_kernel = maybe_compile(self.fleet_fitness, True)
+        twin._round = None
+        return twin
+
+    @property
+    def compile_stats(self) -> CompileStats | None:
+        """What compiling the fitness cost so far (a :meth:`compiled` problem), else ``None``."""
+        return getattr(self._fleet_kernel, "compile_stats", None)
 
     def representative_terms(self, representatives: Tensor, *, smooth: bool = False) -> PathTerms:
         """Single-path terms of ``representatives (*batch, U, D)``, ``(*batch, U)`` each."""
