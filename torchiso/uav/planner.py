@@ -1,37 +1,24 @@
-"""Multi-population co-evolution for cooperative path planning, paper §2.3 and Fig. 5.
+"""Cooperative path planning for a fleet (paper §2.3, Fig. 5): :class:`Planner` and :func:`plan`.
 
-One sub-population per UAV, all in one tensor ``(*runs, U, N, D)``: the optimizer sees the UAV axis
-as one more batch dimension, so every sub-population evolves independently with its own best.
-Information is exchanged only in the evaluation: individual ``i`` of UAV ``u`` is scored by the
-fleet cost of its own path flown with the *representatives* of the other UAVs, the current best of
-each other sub-population (:meth:`~torchiso.uav.problem.PlanningProblem.fleet_fitness`, which
-evaluates each path once and never builds the ``U x N x U`` fleet tensor).
+The search is the generic co-evolution loop (:class:`~torchiso.workflows.coevolution.CoEvolution`)
+over the :class:`~torchiso.uav.problem.PlanningProblem`, the UAVs being the parts: one
+sub-population per UAV in one tensor ``(*runs, U, N, D)``, individual ``i`` of UAV ``u`` scored by
+the fleet cost of its path flown with the other UAVs' representatives (their current best; in the
+first generation each UAV's individual of lowest single-path cost). The planner adds what is the
+fleet's: the fleet cost of the representatives after every generation (its history and each UAV's
+own cost), the decoding into paths, the warm starts (``x0``, ``init_paths``), the gradient polish
+of the final plan (:func:`polish_plan`, guarded by :func:`dense_check`) and the
+:class:`PlanResult`; the chunk length follows from :data:`BYTES_PER_PATH_POINT`.
 
-Representatives. In the first generation no sub-population has a best yet; each UAV's
-representative is then its individual with the lowest single-path cost (the terms of eq. 4 without
-the coupling term). From then on the representatives are the optimizer's ``best_x``, and because
-they move, the stored best of every sub-population is re-scored against the current
-representatives in each evaluation round (:meth:`~torchiso.core.optimizer.Optimizer.rescore_best`
-before ``tell``): a best found under old partners cannot persist on a stale score. This is the
-planner's concern; the optimizer only offers the re-scoring.
-
-``compile=True`` runs the fitness through ``torch.compile`` (see :mod:`torchiso.core.compile`).
-
-Resuming. :meth:`Planner.state_dict` is the optimizer's ``state_dict`` (population, best so far,
-which are the representatives, history, generator) beside the planner's own state: its fleet and
-per-UAV histories, the fleet cost of the representatives after the last generation, the wall time
-spent, and what it was built for (scenario, algorithm, population, runs, dtype, device), which
-:meth:`Planner.load_state_dict` checks. A planner built the same way and loaded with it continues
-bit for bit as the saved one would have (on the same device).
-
-Any registered optimizer is the engine (``algorithm=``, ISO by default). Independent runs are one
-more leading batch dimension (``runs=``).
+Resuming. :meth:`Planner.state_dict` is the loop's (the optimizer's state, the wall time) beside
+the fleet and per-UAV histories, the fleet cost after the last generation, and what the planner was
+built for (scenario, algorithm, population, runs, dtype, device), which :meth:`Planner.load_state_dict`
+checks; a loaded planner continues bit for bit as the saved one would have (on the same device).
 """
 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -39,13 +26,13 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from ..algorithms.registry import get_algorithm
-from ..core.compile import CompileStats, maybe_compile
+from ..core.compile import CompileStats
 from ..core.hooks import Observable
+from ..core.memory import available_memory, items_per_chunk  # noqa: F401 - the 0.2 home of available_memory
 from ..core.optimizer import Optimizer
-from ..core.rows import gather_rows
+from ..core.stop import StopFlag
 from ..monitors.progress import ProgressBar
-from ..workflows.distributed import evaluate
+from ..workflows.coevolution import CoEvolution
 from ..workflows.polish import PolishResult, polish
 from .cost import CostBreakdown
 from .feasibility import check_plan
@@ -64,7 +51,7 @@ class PlanResult:
     ``history (generations, *runs)`` fleet total of the representatives after each generation,
     ``uav_history (generations, *runs, U)`` each UAV's own (single-path) cost,
     ``evaluations`` path evaluations per sub-population and run, ``seconds`` wall time,
-    ``interrupted`` whether the run was stopped early (Ctrl-C), ``problem`` what evaluated it,
+    ``interrupted`` whether the run was stopped early (a stop request, Ctrl-C), ``problem`` what evaluated it,
     ``polished`` what the gradient polish of the final plan did (``None`` without ``polish=``).
     """
 
@@ -104,6 +91,8 @@ class Planner(Observable):
         init_paths: a warm start given as paths ``(U, P, 3)`` or ``(K, U, P, 3)`` metres (the last
             plan, also of a changed scenario), encoded by the encoding's ``encode``.
         polish: gradient steps on the final plan (:meth:`polish`; 0: none).
+        stop: a :class:`~torchiso.core.stop.StopFlag` that ends :meth:`run` after the running
+            generation (default a new one, :attr:`stop`).
         **params: the algorithm's hyper-parameters.
 
     ``step()`` runs one generation; hooks and monitors (:meth:`register_generation_hook`,
@@ -128,6 +117,7 @@ class Planner(Observable):
         x0: Tensor | str | None = None,
         init_paths: Tensor | None = None,
         polish: int = 0,
+        stop: StopFlag | None = None,
         **params: Any,
     ) -> None:
         if isinstance(polish, bool) or not isinstance(polish, int) or polish < 0:
@@ -145,27 +135,25 @@ class Planner(Observable):
         self.problem = problem
         self.scenario = problem.scenario
         self.encoding = problem.encoding
-        lower, upper = problem.bounds()  # (U, D)
         runs_shape = () if runs is None else (runs,)
-        self.optimizer = get_algorithm(algorithm)(
-            lower, upper, pop_size, iters=iters, batch_shape=(*runs_shape, problem.n_uavs),
-            seed=seed, generator=generator if seed is None else None, x0=self._seeds(x0, init_paths),
+        chunk = resolve_chunk_size(
+            chunk_size, max_memory, paths_per_individual=math.prod(runs_shape) * problem.n_uavs,
+            points=self.scenario.n_points, device=problem.device, dtype=problem.dtype)
+        self.coevolution = CoEvolution(
+            problem.compiled(compile), algorithm, pop_size, iters, runs=runs, seed=seed,
+            generator=generator, chunk_size=chunk, x0=self._seeds(x0, init_paths), stop=stop,
             **params)
+        self.optimizer = self.coevolution.optimizer
         self.algorithm = self.optimizer.name
-        self.chunk_size = resolve_chunk_size(
-            chunk_size, max_memory, paths_per_individual=math.prod(self.optimizer.batch_shape),
-            points=self.scenario.n_points, device=self.optimizer.device, dtype=problem.dtype)
         self.seed = seed
         self.iters = iters
         self.polish_steps = polish
         self._polished: PolishResult | None = None
-        self._fleet_fitness = maybe_compile(problem.fleet_fitness, compile)
         self._history: list[Tensor] = []
         self._uav_history: list[Tensor] = []
         self._last: CostBreakdown | None = None
-        self.seconds = 0.0  # wall time spent in step(), over every session of this run
         self._init_hooks()
-        self.optimizer.register_generation_hook(self._after_generation)
+        self.coevolution.register_generation_hook(self._after_generation)
 
     def _seeds(self, x0: Tensor | str | None, init_paths: Tensor | None) -> Tensor | None:
         """Fleet plans ``(U, D)`` or ``(K, U, D)`` as the optimizer's seeds ``(U, K, D)``."""
@@ -197,6 +185,25 @@ class Planner(Observable):
         return self.optimizer.generation
 
     @property
+    def chunk_size(self) -> int:
+        """Candidates per UAV and run in one evaluation call."""
+        return self.coevolution.chunk_size
+
+    @property
+    def stop(self) -> StopFlag:
+        """The flag that ends :meth:`run` after the running generation."""
+        return self.coevolution.stop
+
+    @property
+    def seconds(self) -> float:
+        """Wall time spent in :meth:`step` and :meth:`polish`, over every session of this run."""
+        return self.coevolution.seconds
+
+    @seconds.setter
+    def seconds(self, value: float) -> None:
+        self.coevolution.seconds = value
+
+    @property
     def best_x(self) -> Tensor:
         """Representatives ``(*runs, U, D)``."""
         return self.optimizer.best_x
@@ -215,7 +222,7 @@ class Planner(Observable):
     @property
     def compile_stats(self) -> CompileStats | None:
         """What compiling the fitness cost so far (``compile=True``), else ``None``."""
-        return getattr(self._fleet_fitness, "compile_stats", None)
+        return self.coevolution.problem.compile_stats
 
     @property
     def history(self) -> Tensor:
@@ -247,49 +254,17 @@ class Planner(Observable):
     # --- loop -------------------------------------------------------------------------------
     def fitness(self, x: Tensor) -> tuple[Tensor, Tensor | None]:
         """Co-evolution fitness of candidates ``x (*runs, U, M, D)`` and a fresh score of the
-        stored bests (``None`` before the first generation).
-
-        Candidates are evaluated in chunks of ``chunk_size`` along ``M``, and across the ranks of
-        a process group joined by :func:`torchiso.workflows.distributed.init` (each rank its slice
-        of ``M``); every individual's value is independent of the others, so neither changes a
-        result. The stored bests' fresh score (``U`` paths) is computed on every rank.
-        """
-        if self.optimizer.generation == 0:
-            own = self._chunked(self.problem.single_costs, x)
-            reps = gather_rows(x, own.argmin(dim=-1, keepdim=True)).squeeze(-2)
-            return self._chunked(lambda c: self._fleet_fitness(c, reps), x), None
-        reps = self.optimizer.best_x
-        # the representatives' terms once a round, for every chunk and for their fresh score
-        rep = self.problem.representative_terms(reps)
-        f = self._chunked(lambda c: self._fleet_fitness(c, reps, rep_terms=rep), x)
-        return f, self.problem.representatives_fitness(rep)
-
-    def _chunked(self, fn: Callable[[Tensor], Tensor], x: Tensor) -> Tensor:
-        return evaluate(lambda share: self._in_chunks(fn, share), x)
-
-    def _in_chunks(self, fn: Callable[[Tensor], Tensor], x: Tensor) -> Tensor:
-        m = x.shape[-2]
-        if self.chunk_size >= m:
-            return fn(x)
-        return torch.cat([fn(x[..., i : i + self.chunk_size, :])
-                          for i in range(0, m, self.chunk_size)], dim=-1)
+        stored bests (``None`` before the first generation): :meth:`CoEvolution.fitness
+        <torchiso.workflows.coevolution.CoEvolution.fitness>`, in chunks of ``chunk_size`` along
+        ``M`` and across the ranks of a process group, neither of which changes a result."""
+        return self.coevolution.fitness(x)
 
     def step(self) -> Tensor:
         """One generation; returns the fleet total of the representatives ``(*runs,)``."""
-        start = time.perf_counter()
-        target = self.optimizer.generation + 1
-        try:
-            while self.optimizer.generation < target:
-                x = self.optimizer.ask()
-                f, fresh = self.fitness(x)
-                if fresh is not None:
-                    self.optimizer.rescore_best(fresh)
-                self.optimizer.tell(f)
-        finally:
-            self.seconds += time.perf_counter() - start
+        self.coevolution.step()
         return self.cost.total
 
-    def _after_generation(self, optimizer: Optimizer) -> None:
+    def _after_generation(self, coevolution: CoEvolution) -> None:
         self._last = self.problem.evaluate(self.best_paths())
         self._history.append(self._last.total)
         self._uav_history.append(self._last.single)
@@ -332,11 +307,10 @@ class Planner(Observable):
                                f"has {len(self._history)} history rows")
         return {
             **self._identity(),
-            "optimizer": self.optimizer.state_dict(),
+            **self.coevolution.state_dict(),  # "optimizer", "seconds"
             "history": [h.clone() for h in self._history],
             "uav_history": [h.clone() for h in self._uav_history],
             "last": None if self._last is None else {k: v.clone() for k, v in self._last._asdict().items()},
-            "seconds": self.seconds,
         }
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
@@ -353,14 +327,13 @@ class Planner(Observable):
         if not len(state_dict["history"]) == len(state_dict["uav_history"]) == generations:
             raise ValueError(f"the planner state has {len(state_dict['history'])} history rows "
                              f"for {generations} generations")
-        self.optimizer.load_state_dict(state_dict["optimizer"])
+        self.coevolution.load_state_dict(state_dict)
         device = self.optimizer.device
         self._history = [h.to(device).clone() for h in state_dict["history"]]
         self._uav_history = [h.to(device).clone() for h in state_dict["uav_history"]]
         last = state_dict["last"]
         self._last = None if last is None else CostBreakdown(
             **{k: v.to(device).clone() for k, v in last.items()})
-        self.seconds = float(state_dict["seconds"])
 
     def rerun_rows(self, recorder: Any, **options: Any) -> Any:
         """The Rerun monitor of this planner (the scene, the plans, the costs): what
@@ -370,16 +343,10 @@ class Planner(Observable):
         return plan_rows(recorder, self, **options)
 
     def run(self) -> PlanResult:
-        """Run to ``iters`` generations (from where a loaded state left off). Ctrl-C stops early
-        and returns what was found, marked ``interrupted``."""
-        interrupted = False
-        try:
-            while self.optimizer.generation < self.iters:
-                self.step()
-        except KeyboardInterrupt:
-            interrupted = True
-            if self.optimizer.generation == 0:
-                raise
+        """Run to ``iters`` generations (from where a loaded state left off). A request on
+        :attr:`stop`, or Ctrl-C, ends it after the running generation with what was found, marked
+        ``interrupted`` (and not polished)."""
+        interrupted = self.coevolution.run()
         if self.polish_steps and not interrupted:
             self.polish(self.polish_steps)
         return self.result(interrupted=interrupted)
@@ -438,37 +405,17 @@ def dense_check(problem: PlanningProblem) -> Callable[[Tensor], Tensor]:
 BYTES_PER_PATH_POINT = 160
 
 
-def available_memory(device: torch.device) -> int:
-    """Free memory of ``device`` in bytes (CUDA: ``mem_get_info``; CPU: ``MemAvailable``)."""
-    if device.type == "cuda":
-        return int(torch.cuda.mem_get_info(device)[0])
-    try:
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return 8 * 1024**3
-
-
 def resolve_chunk_size(
     chunk_size: int | None, max_memory: int | None, *, paths_per_individual: int, points: int,
     device: torch.device, dtype: torch.dtype,
 ) -> int:
     """Individuals per evaluation chunk: ``chunk_size`` if given, else what fits in
-    ``max_memory`` bytes (default: a quarter of the device's free memory)."""
-    if chunk_size is not None:
-        if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
-            raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
-        return chunk_size
-    if max_memory is None:
-        max_memory = available_memory(device) // 4
-    elif isinstance(max_memory, bool) or not isinstance(max_memory, int) or max_memory < 1:
-        raise ValueError(f"max_memory must be a positive number of bytes, got {max_memory!r}")
+    ``max_memory`` bytes (default: a quarter of the device's free memory) at
+    :data:`BYTES_PER_PATH_POINT` per point of every path of an individual
+    (:func:`~torchiso.core.memory.items_per_chunk`)."""
     scale = torch.finfo(dtype).bits / 32
     per_individual = BYTES_PER_PATH_POINT * scale * points * paths_per_individual
-    return max(1, int(max_memory // per_individual))
+    return items_per_chunk(chunk_size, max_memory, bytes_per_item=per_individual, device=device)
 
 
 def plan(
@@ -484,7 +431,8 @@ def plan(
     """Plan cooperative paths for the scenario's fleet.
 
     ``options`` are :class:`Planner`'s keywords (``runs``, ``seed``, ``device``, ``dtype``,
-    ``chunk_size``, ``max_memory``, ``compile``, ``x0``, ``polish``) and the algorithm's parameters.
+    ``chunk_size``, ``max_memory``, ``compile``, ``x0``, ``polish``, ``stop``) and the algorithm's
+    parameters.
     ``callback(planner)`` runs after every generation; ``progress`` shows a tqdm bar (stderr).
     """
     planner = Planner(scenario, algorithm, pop_size, iters, **options)
