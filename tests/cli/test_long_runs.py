@@ -1,5 +1,6 @@
 """Long runs: SIGINT/SIGTERM stop at the end of a generation, checkpoints, --resume bit for bit."""
 
+import contextlib
 import json
 import os
 import signal
@@ -13,6 +14,7 @@ import pytest
 import torch
 
 from torchiso.cli import main, signals
+from torchiso.core.hooks import Observable
 from torchiso.uav import Scenario
 
 PLAN = ["plan", "--case", "1", "--pop", "12", "--quiet"]
@@ -38,19 +40,35 @@ def verify(path: Path) -> None:
 
 
 def stop_at(monkeypatch, generation: int, signum: int = signal.SIGTERM, nth: int = 1) -> None:
-    """Deliver ``signum`` as the handler would, during the ``nth`` time a run reaches
-    ``generation``."""
-    check = signals.Stop.check
-    seen = []
+    """Deliver ``signum`` to the running command's handler as a signal would, right after the
+    ``nth`` time a run completes ``generation`` (its hooks, the recorder and the checkpoint, run)."""
+    handlers = []
+    stopping = signals.stopping
 
-    def at(self, run=None):
-        if run.generation == generation:
-            seen.append(run)
+    @contextlib.contextmanager
+    def watched(*args, **kwargs):
+        with stopping(*args, **kwargs) as stop:
+            handlers.append(stop)
+            yield stop
+
+    run_hooks = Observable._run_generation_hooks
+    seen, depth = [], [0]
+
+    def at(self):
+        depth[0] += 1
+        try:
+            run_hooks(self)
+        finally:
+            depth[0] -= 1
+        if depth[0] == 0 and self.generation == generation:  # the outermost run's hooks
+            seen.append(self)
             if len(seen) == nth:
-                self.handle(signum, None)
-        check(self, run)
+                handlers[-1].handle(signum, None)
 
-    monkeypatch.setattr(signals.Stop, "check", at)
+    monkeypatch.setattr(signals, "stopping", watched)
+    for module in ("plan", "compare", "bench"):
+        monkeypatch.setattr(f"torchiso.cli.{module}.stopping", watched)
+    monkeypatch.setattr(Observable, "_run_generation_hooks", at)
 
 
 def test_stopped_and_resumed_plan_is_bit_for_bit_the_uninterrupted_one(tmp_path, monkeypatch, capsys):
@@ -267,8 +285,7 @@ def test_a_second_signal_aborts_at_once_but_not_inside_a_shielded_section():
     stop = signals.Stop()
     stop.handle(signal.SIGTERM, None)
     assert stop.requested and stop.exit_code == 143
-    with pytest.raises(signals.StopRequested):
-        stop.check()
+    assert stop.flag.requested and stop.flag.reason == "SIGTERM"  # the loops read it
     with pytest.raises(signals.Abort) as caught:
         with stop.shielded():
             stop.handle(signal.SIGINT, None)  # deferred to the end of the section

@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
                             iters=args.iters, dim=args.dim, shifted_optimum=args.shifted,
                             seed=args.seed, device=args.device, dtype=DTYPES[args.dtype],
                             progress=not args.quiet, recorder=rec, record_runs=args.rrd_runs,
-                            callback=stop.check, state=None if ck is None else ck.state, save=save,
+                            stop=stop.flag, state=None if ck is None else ck.state, save=save,
                             save_every=args.checkpoint_every or 1)
     kind = "shifted optimum" if args.shifted else "optimum at the origin"
     print(f"Table 3 protocol: {args.runs} runs, population {args.pop}, {args.iters} generations, "

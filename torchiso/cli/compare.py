@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
         study = run_comparison(
             sc, args.algorithms, runs=args.runs, iters=args.iters, pop_size=args.pop, seed=args.seed,
             device=args.device, dtype=DTYPES[args.dtype], progress=not args.quiet,
-            compile=args.compile, recorder=rec, record_runs=args.rrd_runs, callback=stop.check,
+            compile=args.compile, recorder=rec, record_runs=args.rrd_runs, stop=stop.flag,
             state=None if ck is None else ck.state, save=save, save_every=args.checkpoint_every,
             polish=args.polish)
     if args.scenario is None:

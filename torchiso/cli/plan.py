@@ -123,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
     label = f"case {args.case}" if args.case else str(args.scenario)
 
     error = None
-    with stopping() as stop, recorder(args, f"plan {label} {planner.algorithm} seed {args.seed}",
+    with stopping(planner.stop) as stop, recorder(args, f"plan {label} {planner.algorithm} seed {args.seed}",
                                       stop) as rec:
         if rec is not None:
             rec.attach(planner)  # its timeline continues at the generation a checkpoint holds
@@ -133,8 +133,6 @@ def run(args: argparse.Namespace) -> int:
             planner.attach(bar)
         if checkpointer is not None:
             planner.register_generation_hook(checkpointer)
-        # last: a stop comes after the recorder and the checkpoint have seen the generation
-        planner.register_generation_hook(stop.check)
         try:
             result = planner.run()
         except Exception as exc:  # keep what was found; the recorder closes the file valid

@@ -1,11 +1,12 @@
 """Stopping a command cleanly: SIGINT (Ctrl-C) and SIGTERM (``kill``, Slurm, Kubernetes, systemd)
 are one and the same request.
 
-The first signal asks the run to stop at the end of the running generation: :meth:`Stop.check`,
-registered as the run's last generation hook, raises :class:`StopRequested` (a
-``KeyboardInterrupt``, so ``Planner.run`` returns what was found marked interrupted). The command
-then writes its checkpoint, its result and its recording, and exits with ``128 + signal``, the
-shell's convention (130 for SIGINT, 143 for SIGTERM): a job scheduler sees the run was stopped.
+The first signal asks the run to stop at the end of the running generation: it sets the run's
+:class:`~torchiso.core.stop.StopFlag` (:attr:`Stop.flag`), which the loops read after every
+generation and its hooks (so the recorder and the checkpoint have seen it); ``Planner.run`` then
+returns what was found marked interrupted. The command writes its checkpoint, its result and its
+recording, and exits with ``128 + signal``, the shell's convention (130 for SIGINT, 143 for
+SIGTERM): a job scheduler sees the run was stopped.
 
 A second signal stops at once: :class:`Abort` (not a ``KeyboardInterrupt``, so nothing mistakes it
 for the first) unwinds the command; the files already written stay whole because every one of
@@ -25,15 +26,9 @@ import threading
 from collections.abc import Iterator
 from typing import Any
 
+from ..core.stop import StopFlag
+
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-
-class StopRequested(KeyboardInterrupt):
-    """The first signal, raised at the end of a generation."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
 
 
 class Abort(BaseException):
@@ -49,9 +44,11 @@ class Abort(BaseException):
 
 
 class Stop:
-    """What the signal handlers share with the run (see the module docstring)."""
+    """What the signal handlers share with the run (see the module docstring): the first signal
+    requests ``flag`` (default a new :class:`~torchiso.core.stop.StopFlag`)."""
 
-    def __init__(self) -> None:
+    def __init__(self, flag: StopFlag | None = None) -> None:
+        self.flag = StopFlag() if flag is None else flag
         self.signum: int | None = None
         self._shield = 0
         self._deferred: int | None = None
@@ -69,15 +66,11 @@ class Stop:
     def name(self) -> str:
         return "" if self.signum is None else signal.Signals(self.signum).name
 
-    def check(self, run: Any = None) -> None:
-        """A generation hook: stop here if a signal came."""
-        if self.signum is not None:
-            raise StopRequested(self.signum)
-
     def handle(self, signum: int, frame: Any) -> None:
         first = self.signum is None
         self.signum = signum
         if first:
+            self.flag.request(signal.Signals(signum).name)
             return
         if self._shield:
             self._deferred = signum
@@ -98,9 +91,9 @@ class Stop:
 
 
 @contextlib.contextmanager
-def stopping() -> Iterator[Stop]:
-    """Route SIGINT and SIGTERM to a :class:`Stop` while the block runs."""
-    stop = Stop()
+def stopping(flag: StopFlag | None = None) -> Iterator[Stop]:
+    """Route SIGINT and SIGTERM to a :class:`Stop` of ``flag`` (the run's) while the block runs."""
+    stop = Stop(flag)
     previous: dict[int, Any] = {}
     if threading.current_thread() is threading.main_thread():
         for sig in SIGNALS:

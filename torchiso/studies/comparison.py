@@ -13,9 +13,10 @@ Stopping and resuming. ``save(state)`` receives the study's state (plain values 
 every finished algorithm, every ``save_every`` generations of the running one and when the study
 stops: ``{"done": {algorithm: record}, "running": None | {"algorithm": name, "planner":
 Planner.state_dict()}}``. Given back as ``state=``, the study skips the finished algorithms and
-continues the running one where it was, bit for bit (same device). A ``KeyboardInterrupt`` (Ctrl-C,
-or the ``callback`` raising one at the end of a generation) stops the whole study: the record of
-the stopped algorithm is marked ``interrupted``, and so is the study.
+continues the running one where it was, bit for bit (same device). A request on ``stop`` (a
+:class:`~torchiso.core.stop.StopFlag`, read at the end of every generation) or a
+``KeyboardInterrupt`` (Ctrl-C) stops the whole study: the record of the stopped algorithm is marked
+``interrupted``, and so is the study.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ import torch
 
 from ..algorithms.registry import ALGORITHMS, get_algorithm
 from ..core.optional import require
+from ..core.stop import StopFlag
 from ..monitors.progress import ProgressBar
 from ..uav.feasibility import check_plan
 from ..uav.planner import Planner, polish_plan
@@ -66,6 +68,7 @@ def run_comparison(
     recorder: Any = None,
     record_runs: bool = False,
     callback: Callable[[Planner], None] | None = None,
+    stop: StopFlag | None = None,
     state: Mapping[str, Any] | None = None,
     save: Callable[[dict[str, Any]], None] | None = None,
     save_every: int | None = None,
@@ -79,8 +82,8 @@ def run_comparison(
     ``recorder`` (a :class:`~torchiso.monitors.rerun.RerunRecorder`) receives each algorithm's cost
     curve (the mean over runs; every run too with ``record_runs``) under ``/curves/compare``; the
     algorithms a resumed study had finished are logged from their records (the mean curve only).
-    ``callback(planner)`` runs after every generation, last. ``state``, ``save``, ``save_every``:
-    see the module docstring.
+    ``callback(planner)`` runs after every generation, last. ``stop``, ``state``, ``save``,
+    ``save_every``: see the module docstring.
     """
     for name, value in (("runs", runs), ("iters", iters), ("pop_size", pop_size)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -102,7 +105,7 @@ def run_comparison(
                                         {alg: torch.tensor(done[alg]["curve"])})
                 continue
             planner = Planner(problem, alg, pop_size, iters, runs=runs, seed=seed, compile=compile,
-                              **per_alg.get(alg, {}))
+                              stop=stop, **per_alg.get(alg, {}))
             if running is not None and running["algorithm"] == alg:
                 planner.load_state_dict(running["planner"])
 

@@ -11,9 +11,10 @@ Stopping and resuming, one record (function, algorithm) at a time: a record take
 paper's sizes, so a stopped study repeats at most the one it was in. ``save(state)`` receives
 ``{"done": [records]}`` after every ``save_every`` finished records and when the study stops;
 given back as ``state=``, the study skips the finished records (each record is seeded on its own,
-so the others come out the same). A ``KeyboardInterrupt`` (Ctrl-C, or the ``callback`` raising one
-at the end of a generation) stops the study after the last finished record and returns the
-finished ones; the ranks of a function whose algorithms did not all finish are ``None``.
+so the others come out the same). A request on ``stop`` (a :class:`~torchiso.core.stop.StopFlag`,
+read at the end of every generation) or a ``KeyboardInterrupt`` (Ctrl-C) stops the study after the
+last finished record and returns the finished ones; the ranks of a function whose algorithms did
+not all finish are ``None``.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from typing import Any
 import torch
 
 from ..algorithms.registry import get_algorithm
+from ..core.stop import StopFlag
 from ..monitors.progress import ProgressBar
 from ..problems.benchmarks import FUNCTIONS, get_function, shift_vector, shifted
 from ..workflows.minimize import minimize
@@ -47,6 +49,7 @@ def run_study(
     recorder: Any = None,
     record_runs: bool = False,
     callback: Callable[[Any], None] | None = None,
+    stop: StopFlag | None = None,
     state: dict[str, Any] | None = None,
     save: Callable[[dict[str, Any]], None] | None = None,
     save_every: int = 1,
@@ -56,8 +59,8 @@ def run_study(
     ``params`` maps an algorithm to hyper-parameters other than its defaults. ``recorder`` (a
     :class:`~torchiso.monitors.rerun.RerunRecorder`) receives the convergence curves of each function
     (log10 of the best-so-far; every run too with ``record_runs``; the mean only for the records a
-    resumed study had finished). ``callback(optimizer)`` runs after every generation. ``state``,
-    ``save``, ``save_every``: see the module docstring.
+    resumed study had finished). ``callback(optimizer)`` runs after every generation. ``stop``,
+    ``state``, ``save``, ``save_every``: see the module docstring.
     """
     for name, value in (("runs", runs), ("pop_size", pop_size), ("iters", iters), ("dim", dim)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -100,8 +103,10 @@ def run_study(
                     res = minimize(objective, fn.low, fn.high, alg, pop_size, iters, dim=dim,
                                    batch_shape=(runs,), seed=seed, device=device, dtype=dtype,
                                    monitors=() if bar is None else (bar,), callback=callback,
-                                   **(params or {}).get(alg, {}))
+                                   stop=stop, **(params or {}).get(alg, {}))
                 except KeyboardInterrupt:
+                    res = None
+                if res is None or res.interrupted:
                     records.extend(group)
                     saved()
                     return records
