@@ -8,6 +8,7 @@ import torch
 
 import torchiso
 from torchiso.cli import main
+from torchiso.core.stop import StopFlag
 from torchiso.uav import PlanningProblem, Scenario, check_plan
 from torchiso.uav.planner import Planner, plan, polish_plan
 from torchiso.uav.report import GUARD_OUTCOMES, format_plan, plan_record
@@ -129,6 +130,36 @@ def test_ctrl_c_returns_the_partial_plan_marked(case1):
     rec = plan_record(r, case=1)
     assert rec["interrupted"] is True and rec["generations"] == 4
     assert "INTERRUPTED" in format_plan(rec)
+
+
+def test_a_stop_request_ends_the_plan_after_the_running_generation(case1):
+    flag = StopFlag()
+    p = Planner(case1, "iso", 6, 50, seed=0, stop=flag, polish=5)
+    assert p.stop is flag
+    p.register_generation_hook(lambda pl: flag.request("enough") if pl.generation == 3 else None)
+    r = p.run()
+    assert r.interrupted and r.history.shape == (3,) and r.polished is None
+    full = Planner(case1, "iso", 6, 50, seed=0).run()
+    assert torch.equal(r.history, full.history[:3])  # the run so far, bit for bit
+
+
+def test_the_problem_call_of_a_round_is_the_planners_former_calls(case1):
+    pr = PlanningProblem(case1)
+    lo, hi = pr.bounds()
+    g = torch.Generator().manual_seed(1)
+    x = lo[:, None] + (hi - lo)[:, None] * torch.rand((2, case1.n_uavs, 9, lo.shape[-1]), generator=g)
+    reps = x[..., 0, :].clone()
+    alone, none = pr.fitness(x, None)
+    assert none is None and torch.equal(alone, pr.single_costs(x))
+    f, f_reps = pr.fitness(x, reps)
+    rep = pr.representative_terms(reps)
+    assert torch.equal(f, pr.fleet_fitness(x, reps, rep_terms=rep))
+    assert torch.equal(f_reps, pr.representatives_fitness(rep))
+    # a chunk of the same round reuses the representatives' terms; moved ones are evaluated anew
+    assert torch.equal(pr.fitness(x[..., :4, :], reps)[0], f[..., :4])
+    reps.add_(1.0)
+    assert not torch.equal(pr.fitness(x, reps)[1], f_reps)
+    assert torch.equal(pr.fitness(x, reps)[1], pr.representatives_fitness(pr.representative_terms(reps)))
 
 
 def test_record_schema(case1):
