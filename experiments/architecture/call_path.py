@@ -40,8 +40,8 @@ def module_of(filename: str) -> str | None:
 
 
 def _is_step(frame, module: str | None) -> bool:
-    """A generation of the planner (its outermost ``step``)."""
-    return frame.f_code.co_qualname == "Planner.step" and module is not None
+    """A generation of the planner or of the co-evolution loop it runs (``step``)."""
+    return frame.f_code.co_qualname in ("Planner.step", "CoEvolution.step") and module is not None
 
 
 def trace(argv: list[str], depth: int) -> dict:
@@ -50,7 +50,7 @@ def trace(argv: list[str], depth: int) -> dict:
     transitions: list[tuple[str, str, str]] = []  # (caller module, callee module, function)
     into_problem: list[tuple[int, str, str]] = []  # (round, caller module, problem method)
     stack: list[str | None] = []  # the torchiso module of each live frame (None: outside)
-    steps = [0, 0]  # step() frames live, step() calls so far
+    steps = [0, 0]  # step() frames live, generations begun so far
 
     def profile(frame, event, arg):
         if event == "call":
@@ -63,8 +63,8 @@ def trace(argv: list[str], depth: int) -> dict:
                     and not caller.endswith("uav/problem.py") and steps[0]:
                 into_problem.append((steps[1], caller, frame.f_code.co_qualname))
             if _is_step(frame, callee):
+                steps[1] += steps[0] == 0  # Planner.step runs CoEvolution.step: one generation
                 steps[0] += 1
-                steps[1] += 1
             stack.append(callee)
         elif event == "return" and stack:
             if _is_step(frame, stack.pop()):
