@@ -11,7 +11,8 @@ partners cannot persist on a stale score. Candidates are evaluated in chunks alo
 (:func:`~torchiso.core.memory.items_per_chunk`) and across the ranks of a process group
 (:func:`~torchiso.workflows.distributed.evaluate`); neither changes a result. A
 :class:`~torchiso.core.stop.StopFlag` ends :meth:`CoEvolution.run` after the running generation.
-:meth:`CoEvolution.state_dict` is the optimizer's state and the wall time spent.
+:meth:`CoEvolution.state_dict` is the optimizer's state and the wall time spent. Choices:
+``docs/MODEL.md``, "Co-evolution of a cooperative problem".
 """
 
 from __future__ import annotations
