@@ -5,14 +5,21 @@ the result, the checkpoint and the recording written; ``--checkpoint`` saves the
 (:mod:`torchiso.workflows.checkpoint`: the scenario, the settings, ``Planner.state_dict``) every
 ``--checkpoint-every`` generations and when the run stops, for whatever reason; ``--resume``
 continues it bit for bit (same device).
+
+The command reads its options once (:func:`read_options`: every flag checked, one line and exit 2
+for a bad one, before any work) into a :class:`PlanOptions`; the run itself reads only that.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from contextlib import AbstractContextManager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import torch
 
 from ..algorithms.registry import get_algorithm
 from ..core.io import check_writable, write_json_atomic
@@ -22,7 +29,8 @@ from ..uav.mission import check_export_dir, export_plan
 from ..uav.planner import Planner
 from ..uav.recording import PlanRows
 from ..uav.report import format_plan, plan_record
-from ..workflows.checkpoint import save_checkpoint
+from ..uav.scenario import Scenario
+from ..workflows.checkpoint import Checkpoint, save_checkpoint
 from .common import (
     DTYPES,
     add_checkpoint_args,
@@ -41,7 +49,7 @@ from .common import (
     settings_of,
     validated,
 )
-from .signals import stopping
+from .signals import Stop, stopping
 
 # What defines a run; a resumed run takes them from its checkpoint.
 SETTINGS = ("case", "scenario", "waypoints", "algorithm", "pop", "iters", "seed", "device", "dtype",
@@ -102,9 +110,52 @@ def _check_export(sc, directory: str) -> None:
     check_export_dir(directory)
 
 
-def run(args: argparse.Namespace) -> int:
-    ck = resume_from(args, SETTINGS)
-    sc = load_scenario(args, ck)
+@dataclass(frozen=True)
+class PlanOptions:
+    """What ``torchiso plan`` was asked, read and checked once (:func:`read_options`)."""
+
+    scenario: Scenario
+    label: str  # "case 3" or the scenario file, for the recording's name
+    case: int | None
+    algorithm: str
+    pop: int
+    iters: int
+    seed: int
+    device: torch.device | None
+    dtype: torch.dtype
+    compile: bool
+    polish: int
+    resumed: Checkpoint | None  # the checkpoint ``--resume`` continues
+    checkpoint: Path | None  # where checkpoints go (rank 0), every ``checkpoint_every`` generations
+    checkpoint_every: int | None
+    settings: dict[str, Any]  # the run-defining settings a checkpoint stores
+    out: str | None
+    rrd: str | None
+    export: str | None
+    export_frame: str
+    firmware: str
+    quiet: bool
+    args: argparse.Namespace  # for the recording's properties
+
+    def recording(self, stop: Stop) -> AbstractContextManager[Any]:
+        """The ``--rrd`` recorder (``None`` without it), closed shielded from a second signal."""
+        return recorder(self.args, f"plan {self.label} {self.algorithm} seed {self.seed}", stop)
+
+    def planner(self) -> Planner:
+        """The planner of these options, loaded from the resumed checkpoint if any."""
+        planner = validated("--algorithm", self.algorithm, lambda a: Planner(
+            self.scenario, a, self.pop, self.iters, seed=self.seed, device=self.device,
+            dtype=self.dtype, compile=self.compile, polish=self.polish))
+        if self.resumed is not None:
+            validated("--resume", self.args.resume, lambda _: load_planner(planner, self.resumed.state))
+        return planner
+
+
+def read_options(args: argparse.Namespace) -> PlanOptions:
+    """Every option of ``torchiso plan``, checked before any work: a bad one is a one-line
+    :class:`~torchiso.cli.common.UsageError` (exit 2) naming the flag and its value."""
+    resumed = resume_from(args, SETTINGS)  # a resumed run takes its settings from the checkpoint
+    sc = load_scenario(args, resumed)
     validated("--algorithm", args.algorithm, get_algorithm)
     check_pop("plan", args.pop, [args.algorithm], " per UAV")
     if args.out:
@@ -113,24 +164,29 @@ def run(args: argparse.Namespace) -> int:
         validated("--export", args.export, lambda d: _check_export(sc, d))
     target = checkpoint_target(args, "generations")
     check_resumed_recording(args)
-    prepare_compile(args, args.pop * args.iters * sc.n_uavs)
-    planner = validated("--algorithm", args.algorithm, lambda a: Planner(
-        sc, a, args.pop, args.iters, seed=args.seed, device=args.device,
-        dtype=DTYPES[args.dtype], compile=args.compile, polish=args.polish))
-    if ck is not None:
-        validated("--resume", args.resume, lambda _: load_planner(planner, ck.state))
-    checkpointer = None if target is None else Checkpointer(
-        target, args.checkpoint_every, settings_of(args, SETTINGS), planner)
-    label = f"case {args.case}" if args.case else str(args.scenario)
+    return PlanOptions(
+        scenario=sc, label=f"case {args.case}" if args.case else str(args.scenario), case=args.case,
+        algorithm=args.algorithm, pop=args.pop, iters=args.iters, seed=args.seed,
+        device=args.device, dtype=DTYPES[args.dtype], compile=args.compile, polish=args.polish,
+        resumed=resumed, checkpoint=target, checkpoint_every=args.checkpoint_every,
+        settings=settings_of(args, SETTINGS), out=args.out, rrd=args.rrd, export=args.export,
+        export_frame=args.export_frame, firmware=args.firmware, quiet=args.quiet, args=args)
+
+
+def run(args: argparse.Namespace) -> int:
+    opts = read_options(args)
+    prepare_compile(args, opts.pop * opts.iters * opts.scenario.n_uavs)
+    planner = opts.planner()
+    checkpointer = None if opts.checkpoint is None else Checkpointer(
+        opts.checkpoint, opts.checkpoint_every, opts.settings, planner)
 
     error = None
-    with stopping(planner.stop) as stop, recorder(args, f"plan {label} {planner.algorithm} seed {args.seed}",
-                                      stop) as rec:
+    with stopping(planner.stop) as stop, opts.recording(stop) as rec:
         if rec is not None:
             # its timeline continues at the generation a checkpoint holds
             rec.attach(planner, rows=PlanRows)
         bar = None
-        if not args.quiet:
+        if not opts.quiet:
             bar = ProgressBar(f"plan {planner.algorithm}", lambda p: f"best={p.cost.total.item():.4g}")
             planner.attach(bar)
         if checkpointer is not None:
@@ -155,42 +211,56 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {checkpointer.path} (generation {checkpointer.saved_at}; continue with "
               f"--resume {checkpointer.path})")
     if error is not None:
-        at = f"generation {planner.generation}"
-        if result is not None and args.out:
-            record = plan_record(result, case=args.case)
-            record["error"] = error
-            write_json_atomic(args.out, record)
-            print(f"wrote {args.out} (the best plan of {record['generations']} generations)")
-        if args.rrd:
-            print(f"wrote {args.rrd} (open with: rerun {args.rrd})")
-        print(f"error: the run failed at {at}: {error}", file=sys.stderr)
-        return 1
-    record = plan_record(result, case=args.case)
+        return _failed(opts, planner, result, error)
+    return _report(opts, result, stop)
+
+
+def _failed(opts: PlanOptions, planner: Planner, result: Any, error: str) -> int:
+    """A run that failed: the best plan so far written to ``--out``, the error on stderr."""
+    if result is not None and opts.out:
+        record = plan_record(result, case=opts.case)
+        record["error"] = error
+        write_json_atomic(opts.out, record)
+        print(f"wrote {opts.out} (the best plan of {record['generations']} generations)")
+    if opts.rrd:
+        print(f"wrote {opts.rrd} (open with: rerun {opts.rrd})")
+    print(f"error: the run failed at generation {planner.generation}: {error}", file=sys.stderr)
+    return 1
+
+
+def _report(opts: PlanOptions, result: Any, stop: Stop) -> int:
+    """The plan's tables, ``--out``, the recording's name, then the exit code: a stopped run's
+    signal code, 1 for a plan that violates its constraints, else the export's outcome."""
+    record = plan_record(result, case=opts.case)
     print(format_plan(record))
-    if args.out:
-        write_json_atomic(args.out, record)
-        print(f"wrote {args.out}")
-    if args.rrd:
-        print(f"wrote {args.rrd} (open with: rerun {args.rrd})")
+    if opts.out:
+        write_json_atomic(opts.out, record)
+        print(f"wrote {opts.out}")
+    if opts.rrd:
+        print(f"wrote {opts.rrd} (open with: rerun {opts.rrd})")
     if result.interrupted:
         print(f"stopped by {stop.name or 'SIGINT'} at generation {result.history.shape[0]}",
               file=sys.stderr)
         return stop.exit_code or 130
     if not record["feasibility"].get("feasible"):
-        if args.export:
-            print(f"not exported to {args.export}: the plan is not feasible", file=sys.stderr)
+        if opts.export:
+            print(f"not exported to {opts.export}: the plan is not feasible", file=sys.stderr)
         print("error: the plan violates its constraints (see Feasibility above)", file=sys.stderr)
         return 1
-    if args.export:
-        try:
-            written = export_plan(sc, result.paths, args.export,
-                                  arrival_time_s=record["feasibility"]["arrival_time_s"],
-                                  frame=args.export_frame, firmware=args.firmware)
-        except (ValueError, OSError, ImportError) as exc:
-            print(f"error: --export {args.export!r}: {exc}", file=sys.stderr)
-            return 1
-        print(f"wrote {len(written)} files to {args.export} (arrival at "
-              f"{record['feasibility']['arrival_time_s']:.1f} s, altitudes {args.export_frame})")
+    if opts.export:
+        return _export(opts, result, record["feasibility"]["arrival_time_s"])
+    return 0
+
+
+def _export(opts: PlanOptions, result: Any, arrival_time_s: float) -> int:
+    try:
+        written = export_plan(opts.scenario, result.paths, opts.export, arrival_time_s=arrival_time_s,
+                              frame=opts.export_frame, firmware=opts.firmware)
+    except (ValueError, OSError, ImportError) as exc:
+        print(f"error: --export {opts.export!r}: {exc}", file=sys.stderr)
+        return 1
+    print(f"wrote {len(written)} files to {opts.export} (arrival at {arrival_time_s:.1f} s, "
+          f"altitudes {opts.export_frame})")
     return 0
 
 
