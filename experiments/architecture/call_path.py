@@ -92,10 +92,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--case", type=int, default=3)
     ap.add_argument("--depth", type=int, default=1)
+    ap.add_argument("--iters", type=int, default=1, help="generations (the difference of two counts "
+                    "is what one more generation costs)")
     a = ap.parse_args()
-    out = trace(["plan", "--case", str(a.case), "--iters", "1", "--quiet"], a.depth)
+    out = trace(["plan", "--case", str(a.case), "--iters", str(a.iters), "--quiet"], a.depth)
     rounds = trace(["plan", "--case", str(a.case), "--iters", "3", "--quiet"], 0)["into_problem"]
-    print(f"torchiso plan --case {a.case} --iters 1 (exit {out['rc']}), depth {a.depth}:")
+    print(f"torchiso plan --case {a.case} --iters {a.iters} (exit {out['rc']}), depth {a.depth}:")
     print(f"  {out['transitions']} calls into other torchiso modules, {out['modules']} modules "
           f"entered, {out['returns']} returns to a module already visited")
     for mod, n in out["entries"].most_common():
