@@ -2,20 +2,17 @@
 
 - :func:`encircle` — the grey-wolf encircling move, paper eqs. 16-19 (ISO's bellwether lead, and
   every GWO-family update).
-- :func:`spiral_around` / :func:`spiral_from` — the logarithmic spiral of ISO's sheep interaction,
-  eqs. 20-21.
+- :func:`spiral_around` / :func:`spiral_from` — the logarithmic spiral of ISO's interaction, eqs. 20-21.
 - :func:`levy` / :func:`mantegna_sigma` — Lévy-stable steps by Mantegna's algorithm, eqs. 23-25.
-- :func:`random_partners` — a uniformly random *other* individual for each individual.
-- :func:`distinct_partners` — ``k`` distinct random individuals, all different from ``i`` (DE's
-  ``r1, r2, r3``).
+- :func:`random_partners` — a uniformly random *other* individual for each individual;
+  :func:`distinct_partners` — ``k`` distinct ones, all different from ``i`` (DE's ``r1, r2, r3``).
 - :func:`resolve_last_writer` / :func:`last_writers` — how several proposals for the same
   individual in one vectorized generation are merged (the one from the highest-indexed proposer
   wins, as the last write of the paper's sequential loop would).
 - :func:`reference_leaders`, :func:`ranked_leaders`, :func:`population_leaders` — leader selection
   (row gathers and the best row come from :mod:`torchiso.core.rows`).
 
-All tensors carry leading batch dimensions ``*batch``; populations are ``(*batch, N, D)`` and
-fitness ``(*batch, N)``.
+All tensors carry leading batch dimensions: populations ``(*batch, N, D)``, fitness ``(*batch, N)``.
 """
 
 from __future__ import annotations

@@ -1,30 +1,17 @@
 """Row blocks: a generation's update in pieces of bounded size, under a seed contract of its own.
 
-An update's temporaries (the random numbers of every coordinate, the intermediate moves) are
-several times the population: at 10^6 individuals per UAV they, not the population, set a run's
-peak memory. So every algorithm runs the per-coordinate part of its update over consecutive
-blocks of rows along ``N``, at most :func:`block_rows` rows at a time, into one output of the
-population's size; what needs the whole population (leaders, partners, the spread of the flock)
-is computed once, whole.
+An update's temporaries, not the population, set a run's peak memory at large populations. So
+every algorithm runs the per-coordinate part of its update over consecutive blocks of rows along
+``N``, at most :func:`block_rows` rows at a time, into one output of the population's size; what
+needs the whole population (leaders, partners, the spread of the flock) is computed once, whole.
+Per-coordinate draws are made block by block, each block drawing what a whole-population update
+of its rows draws; draws of one number per individual or fewer are drawn whole.
 
-The random numbers follow the blocks, which makes the blocks part of what a seed means:
-
-* per-coordinate draws (``(*batch, N, D)`` and larger) are made block by block, in block order,
-  each block drawing what a whole-population update of its rows draws, in the same order;
-* draws of one number per individual or fewer (partners, masks, permutations) are drawn whole,
-  where the whole-population update draws them.
-
-The block size follows from the shape alone, never from a memory budget, a device count or a
-number of threads: ``R = max(MIN_BLOCK_ROWS, BLOCK_NUMBERS // (prod(batch) * D))`` rows, so a
-block of the population holds at most 2^23 numbers (32 MiB in float32). The same seed therefore
-gives the same run under any ``max_memory``, and a population of ``N <= R`` rows (every setting
-of the paper and of the committed studies: at most 6 x 10^6 numbers) is one block, drawn exactly
-as an unblocked update draws it. Above ``R`` rows, the numbers differ from an unblocked update's
-(a different stream, not a different distribution).
-
-Element-wise PyTorch kernels give every element the same bits wherever it sits in a tensor (the
-vector tail included; tested in ``tests/core/test_blocks.py``), so a block's moves are those the
-same inputs would get in a whole-population tensor.
+Key choice: the block size follows from the shape alone, ``R = max(MIN_BLOCK_ROWS, BLOCK_NUMBERS
+// (prod(batch) * D))`` rows (:data:`MIN_BLOCK_ROWS`, :data:`BLOCK_NUMBERS`), never from a memory
+budget, a device count or a number of threads, so the same seed gives the same run under any
+``max_memory``. The seed contract, the sizes of the committed studies and why a block's moves are
+the whole tensor's: docs/MODEL.md, "Optimizer core", "Row blocks".
 """
 
 from __future__ import annotations

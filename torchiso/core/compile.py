@@ -2,24 +2,16 @@
 
 Compilation fuses the many small element-wise kernels of the cost evaluation. It needs a working
 Inductor backend (a C++ compiler on the CPU, Triton on CUDA); where it fails, the first call warns
-once and the function runs eagerly from then on, with the same results.
+once and the function runs eagerly from then on, with the same results. Its price, measured in
+``experiments/speed/compile_cost.md``: time once per process (:func:`use_persistent_cache` keeps
+Inductor's compiled graphs in a per-user cache directory; :class:`CompileStats` records the
+seconds and whether the cache was warm), and other float bits (values differ from eager at
+rounding level, so the plan found can differ; a compiled run repeats itself bit for bit). A run
+repays it only when it evaluates enough candidates: :func:`repays_compile`, with the break-even
+:data:`BREAK_EVEN_EVALUATIONS`.
 
-Its price (measured in ``experiments/speed/compile_cost.md``):
-
-- **Time, once per process.** The first calls trace and compile (one graph per call signature).
-  Inductor keeps the compiled graphs on disk (its FX graph cache and AOTAutograd cache, on by
-  default in recent torch: ``torch._inductor.config.fx_graph_cache``,
-  ``torch._functorch.config.enable_autograd_cache``), so a later process with the same code,
-  shapes and torch skips the code generation and C++ build; tracing is still paid.
-  :func:`use_persistent_cache` moves that cache from torch's default under the temp directory
-  (often cleared at reboot) to a per-user cache directory. :class:`CompileStats` records the
-  seconds and whether the cache was warm.
-- **Other float bits.** The compiled kernels fuse and reorder float operations, so values differ
-  from eager at rounding level (2e-7 relative in float32, measured); an optimisation that compares
-  candidates amplifies that, and the plan found can differ from eager's. A compiled run repeats
-  itself bit for bit, with a cold or a warm cache.
-- **Repaying it.** A run repays the compilation only when it evaluates enough candidates:
-  :func:`repays_compile`, with the break-even :data:`BREAK_EVEN_EVALUATIONS`.
+Key choice: a failed compilation falls back to eager execution instead of stopping the run. The
+caches and the measurements: docs/MODEL.md, "Co-evolution planner", "Compiled path".
 """
 
 from __future__ import annotations

@@ -1,35 +1,17 @@
 """Uniform and normal draws for whole populations, from one ``torch.Generator``.
 
 Every generation of every algorithm draws a few random numbers per coordinate (``r1, r2`` of
-eqs. 18-19, ``u, v`` of eq. 24); at ``10^4 x 30`` that is over a million numbers. PyTorch's CPU
-generator (one Mersenne twister behind a lock, called once per number) produces them at about
-3.7 ns a number on one core, more slowly than the rest of the generation runs on all cores.
+eqs. 18-19, ``u, v`` of eq. 24). On the CPU, a large float32 or float64 draw is made from the raw
+64-bit words of NumPy's SFC64 generator, seeded by one number drawn from the caller's generator:
+uniforms keep the low 24 or 53 bits of a word (the resolution of ``torch.rand``), normals are
+Box-Muller pairs, made in blocks of :data:`BLOCK` numbers. Smaller draws, other dtypes and all
+draws on other devices are one plain ``torch.rand`` / ``torch.randn``.
 
-On the CPU, a large float32 or float64 draw is therefore made from the raw 64-bit words of
-NumPy's SFC64 generator (a small chaotic generator that passes PractRand and BigCrush), seeded by
-one number drawn from the caller's generator. Its words come at about 1.2 ns per 32 bits, and the
-conversion to floats runs on all cores:
-
-* uniform ``U[0, 1)``: the low 24 bits of a 32-bit word (float32; two per 64-bit word) or the low
-  53 bits of a 64-bit word (float64), times ``2^-24`` / ``2^-53``: the resolution of
-  ``torch.rand`` and NumPy;
-* normal: Box-Muller on two such uniforms, ``sqrt(-2 ln(1 - u1)) (cos, sin)(2 pi u2)``.
-
-The flattened draw is made in blocks of :data:`BLOCK` numbers (the last one shorter), one stream
-of words running through them, so that the words stay in cache and a draw of ``n`` numbers needs
-no second buffer of ``n``; a block of normals takes ``u1`` from the first half of its uniforms,
-``u2`` from the second, and holds the cosines in its first half, the sines in the second.
-
-The result depends only on the caller's generator, the shape and the dtype (never on the number
-of threads), so the same seed gives the same numbers on every (little-endian) CPU; and the
-caller's generator advances by the one seed drawn from it, which is all the state there is:
-``Generator.get_state()`` / ``set_state()`` resume exactly.
-
-Making the words on several threads was tried and left out: between two operations PyTorch's
-OpenMP workers keep spinning on every core, and a thread of ours then gets none.
-
-Smaller draws, other dtypes, and all draws on other devices (CUDA's Philox generator is parallel
-already) are one plain ``torch.rand`` / ``torch.randn``.
+Key choice: the result depends only on the caller's generator, the shape and the dtype, never on
+the number of threads, and the caller's generator advances by the one seed drawn from it, so
+``Generator.get_state()`` / ``set_state()`` resume exactly. Why (PyTorch's CPU generator is slower
+than the rest of a generation), the timings and the block layout: docs/MODEL.md, "Optimizer core",
+"Fast draws".
 """
 
 from __future__ import annotations

@@ -1,30 +1,17 @@
 """Registered algorithms on COCO's BBOB suite, through COCO's own ``cocoex`` (problems, targets, logger).
 
-The experiment is the one of Hansen et al., "COCO: a platform for comparing continuous optimizers in
-a black-box setting" (Optim. Methods Softw. 36, 2021) and of the BBOB workshops: the 24 noiseless
-functions of the ``bbob`` suite in dimension ``D``, several instances each, a budget of
-``budget_multiplier * D`` evaluations per run, every evaluation seen by COCO's ``bbob`` observer,
-which writes the standard folder layout that ``cocopp`` post-processes. The final target is
-``1e-8`` above the optimum; a run stops there (COCO's convention) or at its budget.
+The experiment of Hansen et al., "COCO: a platform for comparing continuous optimizers in a
+black-box setting" (Optim. Methods Softw. 36, 2021), and of the BBOB workshops: the 24 noiseless
+functions of the ``bbob`` suite in dimension ``D``, several instances each, ``budget_multiplier *
+D`` evaluations per run, every evaluation seen by COCO's ``bbob`` observer (the folder layout that
+``cocopp`` post-processes), a run ending at the final target ``1e-8`` above the optimum or at its
+budget. The instances of one (function, dimension) are the batch entries of one optimizer
+``(instances, N, D)``; COCO takes one point at a time, so every instance has its own observer and
+its candidates are evaluated one row after another, in the order the algorithm asked for them.
 
-Batching. The runs of one algorithm on one (function, dimension) are the instances, one batch
-entry each: one optimizer of shape ``(instances, N, D)`` with per-entry boxes (``[-5, 5]^D``,
-read from the problems). What cannot be batched is COCO: ``problem(x)`` takes one point (a 2-D
-array is refused), and its ``bbob`` logger observes one problem at a time. So every instance has
-its own observer, writing to ``out/<algorithm>/i<instance>/`` (``cocopp`` merges the subfolders of
-an algorithm's folder), and its candidates are evaluated one row after another in the order the
-algorithm asked for them, so that its observer sees every evaluation in order. Rows that an
-algorithm does not read (CMA-ES's padding rows under IPOP, see
-:mod:`torchiso.algorithms.strategies.cmaes`) are not evaluated; rows past an instance's budget or
-after it hit the final target neither: they are told ``+inf``, and that instance's run is over.
-
-Settings: the swarm and evolutionary algorithms run with their library defaults and population
-``pop_size`` (50); CMA-ES (``cmaes``, ``sep-cmaes``) with its default ``4 + floor(3 ln D)`` and
-IPOP restarts, its evaluation budget the run's. The schedule horizon ``iters`` of every algorithm
-is the number of generations its budget allows (IGWO and SO spend ``2N`` evaluations per
-generation), so schedules such as GWO's ``a`` run their whole course. Float64 throughout: the
-final target ``1e-8`` is far below float32's resolution at BBOB's optimal values (up to ``|f_opt|
-~ 1000``). All algorithms share the seed of a (function, dimension) (common random numbers).
+Key choice: every algorithm's schedule horizon ``iters`` is the number of generations its budget
+allows, so schedules run their whole course; float64 throughout; common random numbers. The
+batching, the rows not evaluated and the settings: docs/MODEL.md, "Studies", "BBOB".
 """
 
 from __future__ import annotations
@@ -132,7 +119,7 @@ def check_settings(algorithms: Sequence[str], dims: Sequence[int], instances: Se
 
 
 def setup(algorithm: str, dim: int, budget: int, pop_size: int) -> tuple[int, dict[str, Any]]:
-    """The population and parameters of ``algorithm`` in the study (see the module docstring)."""
+    """The population and parameters of ``algorithm`` in the study (docs/MODEL.md, "BBOB", "Settings")."""
     if algorithm in STRATEGIES:
         lam = 4 + int(3 * math.log(dim))
         return lam, {"ipop": True, "max_evals": budget}

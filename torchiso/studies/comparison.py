@@ -1,22 +1,16 @@
 """The comparison study of paper §3.3 (Figs. 14-15): algorithms side by side on one scenario.
 
 Each algorithm plans the scenario ``runs`` times (30), the runs being one batched tensor
-``(runs, U, N, D)``; all algorithms share the seed. Per algorithm: the mean over runs of the fleet
-cost after each generation (Fig. 14), every run's final cost (the distribution of Fig. 15), mean,
-std, best, worst, the share of runs whose plan passes the dense feasibility check, the rank by mean
-final cost, and a two-sided Mann-Whitney U test of its final costs against ISO's.
+``(runs, U, N, D)``; all algorithms share the seed. Per algorithm: the mean fleet cost after each
+generation (Fig. 14), every run's final cost (Fig. 15), mean, std, best, worst, the share of
+feasible plans, the rank by mean final cost, and a two-sided Mann-Whitney U test of its final
+costs against ISO's. §3.3's settings: population 50 per UAV, 150 generations, PSO inertia
+0.96 -> 0.2 (``w_max``), DE's defaults.
 
-§3.3's settings: population 50 per UAV, 150 generations, PSO inertia 0.96 -> 0.2 (``w_max``), DE
-scaling factor in [0.2, 0.6], mutation rate 0.5, crossover 0.6 (the DE defaults).
-
-Stopping and resuming. ``save(state)`` receives the study's state (plain values and tensors) after
-every finished algorithm, every ``save_every`` generations of the running one and when the study
-stops: ``{"done": {algorithm: record}, "running": None | {"algorithm": name, "planner":
-Planner.state_dict()}}``. Given back as ``state=``, the study skips the finished algorithms and
-continues the running one where it was, bit for bit (same device). A request on ``stop`` (a
-:class:`~torchiso.core.stop.StopFlag`, read at the end of every generation) or a
-``KeyboardInterrupt`` (Ctrl-C) stops the whole study: the record of the stopped algorithm is marked
-``interrupted``, and so is the study.
+``save(state)`` receives the study's state after every finished algorithm, every ``save_every``
+generations of the running one and when the study stops; given back as ``state=``, the study
+continues bit for bit. A :class:`~torchiso.core.stop.StopFlag` or Ctrl-C stops the whole study,
+marked ``interrupted``. The state's layout: docs/MODEL.md, "Studies", "Stopping and resuming".
 """
 
 from __future__ import annotations
@@ -83,7 +77,7 @@ def run_comparison(
     curve (the mean over runs; every run too with ``record_runs``) under ``/curves/compare``; the
     algorithms a resumed study had finished are logged from their records (the mean curve only).
     ``callback(planner)`` runs after every generation, last. ``stop``, ``state``, ``save``,
-    ``save_every``: see the module docstring.
+    ``save_every``: see the module docstring and docs/MODEL.md, "Stopping and resuming".
     """
     for name, value in (("runs", runs), ("iters", iters), ("pop_size", pop_size)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:

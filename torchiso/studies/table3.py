@@ -1,20 +1,15 @@
 """The benchmark study of paper §3.1: Table 3 (worst, best, mean, std over runs) and Fig. 7.
 
-Protocol (the paper's): every algorithm runs ``runs`` (30) times on each Table 1 function, population
-30, 500 generations, D = 30. The runs of one algorithm on one function are one batched tensor
-``(runs, N, D)``. All algorithms share the seed, hence the same initial populations (common random
-numbers). With ``shifted=True`` each function's optimum is moved to a seeded random point (see
-:mod:`torchiso.problems.benchmarks`); reporting both is what keeps the origin bias of GWO-type updates
+Protocol (the paper's): every algorithm runs ``runs`` (30) times on each Table 1 function,
+population 30, 500 generations, D = 30; the runs of one algorithm on one function are one batched
+tensor ``(runs, N, D)``. All algorithms share the seed (common random numbers). With
+``shifted=True`` each function's optimum is moved to a seeded random point
+(:mod:`torchiso.problems.benchmarks`); reporting both keeps the origin bias of GWO-type updates
 visible.
 
-Stopping and resuming, one record (function, algorithm) at a time: a record takes seconds at the
-paper's sizes, so a stopped study repeats at most the one it was in. ``save(state)`` receives
-``{"done": [records]}`` after every ``save_every`` finished records and when the study stops;
-given back as ``state=``, the study skips the finished records (each record is seeded on its own,
-so the others come out the same). A request on ``stop`` (a :class:`~torchiso.core.stop.StopFlag`,
-read at the end of every generation) or a ``KeyboardInterrupt`` (Ctrl-C) stops the study after the
-last finished record and returns the finished ones; the ranks of a function whose algorithms did
-not all finish are ``None``.
+The study stops and resumes one record (function, algorithm) at a time: ``save(state)`` receives
+``{"done": [records]}``, ``state=`` skips them, and a :class:`~torchiso.core.stop.StopFlag` or
+Ctrl-C returns the finished records. The rules: docs/MODEL.md, "Studies", "Stopping and resuming".
 """
 
 from __future__ import annotations
@@ -60,7 +55,8 @@ def run_study(
     :class:`~torchiso.monitors.rerun.RerunRecorder`) receives the convergence curves of each function
     (log10 of the best-so-far; every run too with ``record_runs``; the mean only for the records a
     resumed study had finished). ``callback(optimizer)`` runs after every generation. ``stop``,
-    ``state``, ``save``, ``save_every``: see the module docstring.
+    ``state``, ``save``, ``save_every``: see the module docstring and docs/MODEL.md, "Stopping and
+    resuming".
     """
     for name, value in (("runs", runs), ("pop_size", pop_size), ("iters", iters), ("dim", dim)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:

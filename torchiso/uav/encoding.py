@@ -1,25 +1,18 @@
 """Decision vectors -> paths ``{S, P1, .., Pn, E}`` (§1.1).
 
-The paper represents a path by ``n`` free waypoints between the fixed start ``S`` and
-target ``E`` but does not say how a waypoint is encoded for the optimizer. Two encodings
-are provided; :class:`PlaneEncoding` is the default because it measured better (see
-``docs/MODEL.md``, "Encoding", and ``experiments/encoding/run.py``):
+The paper represents a path by ``n`` free waypoints between the fixed start ``S`` and target ``E``
+but does not say how a waypoint is encoded for the optimizer. :class:`FreeEncoding` (``D = 3n``)
+puts each waypoint anywhere in the planning-space box, at an absolute altitude.
+:class:`PlaneEncoding` (``D = 2n``) puts waypoint ``k`` on the vertical plane perpendicular to the
+horizontal projection of ``S -> E`` at fraction ``k / (n + 1)``, as a signed lateral offset
+(metres, positive to the left of ``S -> E``) and an altitude, by default above terrain
+(``altitude="agl"``: ``z_k = min(z(x_k, y_k) + a_k, Z)``) or absolute (``"absolute"``).
+Paths ``(*batch, U, n+2, 3)`` from ``x (*batch, U, D)``; one UAV with ``uav=u``; populations with
+``decode_population``. Metres throughout; device and dtype follow ``x``.
 
-* :class:`FreeEncoding` (``D = 3n``): ``x = (x1, y1, z1, .., xn, yn, zn)``, each waypoint
-  anywhere in the planning-space box, absolute altitude. Waypoints can be visited in any
-  order, so most of the box encodes zig-zags.
-* :class:`PlaneEncoding` (``D = 2n``): waypoint ``k`` lies on the vertical plane
-  perpendicular to the horizontal projection of ``S -> E`` through the point at fraction
-  ``t_k = k / (n + 1)``; ``x = (s_1, .., s_n, a_1, .., a_n)`` with ``s_k`` the signed
-  lateral offset (metres, positive to the left of ``S -> E``) and ``a_k`` the altitude,
-  by default **above terrain** (``altitude="agl"``: ``z_k = min(z(x_k, y_k) + a_k, Z)``,
-  so every waypoint clears the ground and ``a_k = safth`` is the optimum of eq. (7)
-  whatever the lateral offsets are), or absolute (``altitude="absolute"``: ``z_k = a_k``).
-
-Shapes: ``x (*batch, U, D)`` -> paths ``(*batch, U, n+2, 3)``; one UAV ``x (*batch, D)``
-with ``uav=u`` -> ``(*batch, n+2, 3)``; populations ``x (*batch, U, N, D)`` ->
-``(*batch, U, N, n+2, 3)`` via ``decode_population``. Metres throughout; device and dtype
-follow ``x``.
+Key choice: ``PlaneEncoding(altitude="agl")`` is the default because it measured better
+(``experiments/encoding/run.py``) and makes ``a_k = safth`` the optimum of eq. (7). The
+measurement and the shapes: docs/MODEL.md, "Encoding (decision vector -> path)".
 """
 
 from __future__ import annotations

@@ -1,34 +1,17 @@
 """Dense feasibility check of a final fleet plan (not part of the optimised cost).
 
-The cost of eqs. (4)-(12) samples the threat at ``m`` points per segment and the height at
-the waypoints only. :func:`check_plan` re-checks a final plan densely, in float64:
+The cost of eqs. (4)-(12) samples the threat at ``m`` points per segment and the height at the
+waypoints only. :func:`check_plan` re-checks a final plan densely, in float64: terrain clearance
+every ``step`` metres along every segment (except within ``endpoint_radius`` of ``S`` and ``E``),
+the planning space up to :func:`space_tolerance`, the declared no-fly zones, the threat cones of
+eqs. (9)-(10), the time windows of eq. (11), one common arrival time reached at constant speeds in
+``[v_min, v_max]``, and the separation of the UAVs flying those schedules. The result is a dict of
+plain Python values (JSON-ready) with an overall ``feasible`` flag and a ``violations`` list of
+one-line messages.
 
-* **terrain clearance** every ``step`` metres along every segment:
-  ``z - z_terrain(x, y) >= min_clearance``, against the scenario's terrain (eqs. 1-3 or the
-  elevation grid), except within ``endpoint_radius`` (horizontal) of ``S`` and ``E``: the
-  paper puts the starts on the ground at ``z = 0`` where the base terrain of eq. (1) is up to
-  2.4 m high, so take-off and landing are not clearance faults there (1 km by default). Over
-  elevation data the starts and targets lie above the ground (the scenario checks it) and the
-  whole path is checked (radius 0 by default);
-* **planning space**: every point inside ``[x0, x0 + X] x [y0, y0 + Y] x [0, Z]`` up to the
-  rounding of a float32 run, :func:`space_tolerance` (a path that a float32 optimizer kept on a
-  face of the box may sit a few millimetres outside it after decoding; that is not a violation);
-* **no-fly zones**: no dense sample inside a declared no-fly zone (a violation, with the depth);
-  a declared threat site entered is a warning, like a cone;
-* **threat cones** (eqs. 9-10): for each peak the largest ``R_T(h) + d_Tmin - d_T`` over the
-  samples below the summit; positive means the path enters the cone widened by ``d_Tmin``.
-  Eqs. 8-10 are a *cost* (threat exposure), not a constraint: a cone entry is reported under
-  ``warnings`` and does not make a plan infeasible. The physical constraints below do;
-* **time windows** (eq. 11): the intersection ``[max L/v_max, min L/v_min]`` is not empty;
-* **common arrival**: all UAVs leave at ``t = 0`` and arrive together at ``T_arrival`` (by
-  default the middle of the intersection), each at the constant speed ``L_u / T_arrival``,
-  which must lie in ``[v_min, v_max]``;
-* **separation**: flying those schedules, the smallest distance between any two UAVs, on a
-  time grid fine enough that no UAV moves more than ``step`` between samples, is at least
-  ``min_separation``.
-
-The result is a dict of plain Python numbers, bools, lists and strings (JSON-ready) with an
-overall ``feasible`` flag and a ``violations`` list of one-line messages.
+Key choice: only the physical constraints make a plan infeasible; entering a threat cone or a
+declared threat site is a cost (eqs. 8-10), reported under ``warnings``. Each check, its
+tolerance and its default: docs/MODEL.md, "Feasibility of a final plan (`check_plan`)".
 """
 
 from __future__ import annotations

@@ -1,37 +1,19 @@
 """Geographic coordinates of the local planning frame.
 
 The planner works in a local frame in metres: ``x`` east, ``y`` north, ``z`` altitude. A
-:class:`GeoOrigin` ties that frame to the Earth. The frame is a **map plane plus altitude
-above mean sea level**:
+:class:`GeoOrigin` ties it to the Earth as a **map plane plus altitude above mean sea level**:
+``(x, y)`` are the east/north coordinates of the WGS 84 local tangent plane (ENU) at the origin,
+touching it at the origin's altitude ``alt_m`` (``pymap3d.enu2geodetic(x, y, 0, lat0, lon0,
+alt0)``), and ``z`` is the altitude above mean sea level on the elevation model's datum, passed
+through unchanged. Beyond :data:`WARN_DISTANCE_M` (20 km) from the origin a :class:`UserWarning`
+says that the flat map shortens distances. :func:`GeoOrigin.to_local` inverts
+:func:`GeoOrigin.to_geodetic` by a few fixed-point steps. :func:`latitude` and :func:`longitude`
+check degrees wherever they are read; a longitude is never wrapped.
 
-* horizontal: ``(x, y)`` are the east/north coordinates of the local tangent plane (ENU) at
-  the origin, WGS 84 ellipsoid, the plane touching it at the origin's altitude ``alt_m``
-  (``pymap3d.enu2geodetic(x, y, 0, lat0, lon0, alt0)`` gives latitude and longitude);
-* vertical: ``z`` is the altitude above mean sea level on the elevation model's datum, passed
-  through unchanged (it is *not* the ENU "up" coordinate).
-
-Why not plain ENU with ``z`` as "up": the tangent plane leaves the ellipsoid (8 cm at 1 km,
-7.8 m at 10 km, 196 m at 50 km from the origin), so ENU "up" is not a height above the ground
-a DEM gives; altitudes would drift with distance from the origin. On the map plane the only
-approximation is horizontal: the tangent-plane projection shortens distances from the origin
-by about ``d^3 / (6 R^2)`` (4 cm at 22 km, 0.3 m at 50 km, 4 m at 100 km). Beyond
-``WARN_DISTANCE_M`` (20 km) from the origin a :class:`UserWarning` says so. The geoid
-undulation (ellipsoid height minus sea level, tens of metres) is not modelled: it shifts the
-tangent plane's height by a constant and changes horizontal scale by under 1e-5.
-
-:func:`GeoOrigin.to_local` inverts :func:`GeoOrigin.to_geodetic` exactly (to micrometres): for
-the east/north of a latitude/longitude it finds the ellipsoidal height at which the point lies
-on the plane (``up = 0``) by a few fixed-point steps, since ``geodetic2enu`` at any other height
-gives a slightly different east/north. A point goes to latitude/longitude and back to within
-1e-6 m up to 300 km from the origin, 0.02 m at 1000 km, 0.7 m at 1500 km and hundreds of metres
-beyond, where three steps no longer converge (:mod:`torchiso.uav.mission.items` checks every point it
-writes).
-
-Latitudes and longitudes are checked wherever they are read (:func:`latitude`,
-:func:`longitude`): finite numbers in [-90, 90] and [-180, 180] degrees; a longitude is never
-wrapped (200 is refused, not taken as -160).
-
-``pymap3d`` (pure Python, WGS 84) is an optional dependency: ``pip install 'torchiso[geo]'``.
+Key choice: ``z`` is *not* the ENU "up" coordinate, which leaves the ground a DEM gives as the
+distance grows. The error figures, the geoid and the round trip: docs/MODEL.md, "Real terrain,
+zones and geographic coordinates", "The local frame". ``pymap3d`` (pure Python, WGS 84) is an
+optional dependency: ``pip install 'torchiso[geo]'``.
 """
 
 from __future__ import annotations

@@ -2,19 +2,18 @@
 
 :class:`PlanningProblem` is built from a scenario (data) and holds everything that evaluates it:
 the terrain surface (eqs. 1-3, or a :class:`~torchiso.uav.ground.RasterSurface` over elevation
-data), the cost parameters of eq. (4) (the normalisation ``k_i``, the
-weights, the threat cones of eqs. 8-10, the speed range of eqs. 11-12), the decision-vector
-encoding (§1.1), and the functions the planner, the recorder and a user call:
+data), the cost parameters of eq. (4) (the normalisation ``k_i``, the weights, the threat cones of
+eqs. 8-10, the speed range of eqs. 11-12), the decision-vector encoding (§1.1), and the functions
+the planner, the recorder and a user call: :meth:`evaluate` (the fleet cost of eq. 4 of paths
+``(*batch, U, n+2, 3)``), :meth:`objective` (the fleet total of decision vectors
+``(*batch, U, D)``), :meth:`single_costs` (each individual's single-path cost, eq. 4 without the
+coupling term), :meth:`fitness` (the co-evolution fitness of §2.3, Fig. 5, of one evaluation
+round, as a :class:`~torchiso.problems.cooperative.CooperativeProblem` whose parts are the UAVs;
+:meth:`fleet_fitness` is its per-candidate part) and :meth:`contributions` (the weighted terms of
+eq. 4, which add up to the total).
 
-- :meth:`evaluate` — the fleet cost of eq. (4) of paths ``(*batch, U, n+2, 3)``;
-- :meth:`objective` — the fleet total of decision vectors ``(*batch, U, D)``;
-- :meth:`single_costs` — each individual's single-path cost (eq. 4 without the coupling term);
-- :meth:`fitness` — the co-evolution fitness of §2.3 (Fig. 5) of one evaluation round, as a
-  :class:`~torchiso.problems.cooperative.CooperativeProblem` (the UAVs are the parts);
-  :meth:`fleet_fitness` is its per-candidate part;
-- :meth:`contributions` — the weighted terms of eq. (4), which add up to the total.
-
-Tensors given to it must be on its device and dtype (a one-line error says otherwise).
+Tensors given to it must be on its device and dtype (a one-line error says otherwise). The cost
+and its API: docs/MODEL.md, "Cost, eqs. (4)-(12)".
 """
 
 from __future__ import annotations

@@ -1,49 +1,18 @@
 """Declared threats and no-fly zones: vertical prisms over circles and polygons.
 
 A zone is a horizontal shape (a circle, or a polygon with optional holes) extruded between a
-floor and a ceiling. Each limit is referenced either to mean sea level (``"amsl"``) or to the
-ground below the point (``"agl"``, needs a terrain ``height(x, y)``); a missing floor means the
-ground and below, a missing ceiling unlimited. ``kind`` is ``"no_fly"`` (a constraint, exported
-as a geofence) or ``"threat"`` (a declared threat site, for a cost).
+floor and a ceiling, each referenced to mean sea level (``"amsl"``) or to the ground below the
+point (``"agl"``); ``kind`` is ``"no_fly"`` (a constraint, exported as a geofence) or ``"threat"``
+(a declared threat site, for the cost of eq. 8). :func:`load_zones` reads a GeoJSON
+FeatureCollection (RFC 7946; a circle is a ``Point`` with a ``radius`` in metres) and raises
+:class:`ZoneError` naming the feature; :func:`ring_problem` refuses polygons that are not simple.
+:class:`ZoneSet` evaluates, on a device, for points ``(..., 3)``: :meth:`ZoneSet.inside`
+``-> bool (...)`` and :meth:`ZoneSet.penetration` ``-> (...)``, the metres to the nearest boundary
+surface (0 outside), vectorised over zones x edges x points with no branch on the data.
 
-Reading (:func:`load_zones`): a GeoJSON FeatureCollection (RFC 7946: positions are
-``[lon, lat]`` or ``[lon, lat, alt]``; polygon rings are closed). GeoJSON has no circle, so a
-circle is a ``Point`` with a ``radius`` property in metres (the common convention). Properties:
-``kind`` (default ``"no_fly"``), ``name``, ``radius``, ``floor_m``, ``ceiling_m``,
-``altitude_ref`` (``"amsl"`` default, or ``"agl"``). Ring orientation is not enforced (RFC 7946
-asks writers for counter-clockwise outer rings and readers not to reject the other); a
-``MultiPolygon`` gives one zone per part. Positions are converted to local metres with a
-:class:`~torchiso.uav.geo.GeoOrigin` (without the far-point warning: how far a zone may lie is
-the scenario's rule, and the planning space warns about the flat map). Malformed input raises
-:class:`ZoneError` naming the feature index and the problem.
-
-Polygons must be simple (checked on construction, :func:`ring_problem`): each ring has at least
-3 distinct vertices once repeated consecutive vertices are merged, its vertices do not all lie on
-one line (zero area), no two of its edges cross, touch or overlap (a bow-tie, a ring touching
-itself at a vertex, an edge running back along the previous one), and with holes: no two rings
-cross or touch, every hole lies inside the outer ring and outside every other hole. Even-odd
-filling would otherwise silently fill a bow-tie's lobes, or a "hole" outside the outer ring, with
-a shape the user did not draw. The test is the orientation predicate of closed segments (T. H.
-Cormen et al., *Introduction to Algorithms*, 3rd ed., §33.1: two segments meet when each
-straddles the other's line, or an end point lies on the other segment), over all pairs of edges
-at once: O(E^2) for E edges, in blocks of rows so that memory stays bounded.
-
-Evaluation (:class:`ZoneSet`, on a device): for points ``(..., 3)``
-
-* :meth:`ZoneSet.inside` ``-> bool (...)``: inside any zone (boundary counts as outside);
-* :meth:`ZoneSet.penetration` ``-> (...)`` metres: the largest, over zones, distance from the
-  point to the zone's boundary surface when inside (``min`` of the horizontal distance to the
-  shape's edge and the vertical distances to floor and ceiling), 0 outside. Continuous, and
-  differentiable almost everywhere, for a cost.
-
-Polygon containment is the even-odd (crossing-number) rule (E. Haines, "Point in Polygon
-Strategies", Graphics Gems IV, 1994) on all ring edges at once, so holes come out right with no
-special case: a point is inside when a ray to ``+x`` crosses an odd number of edges, an edge
-spanning the ray's line half-open (its lower end in, its upper end out) so that a ray through a
-vertex counts one of the vertex's two edges. The horizontal distance is the smallest, over edges,
-distance to the segment (the projection on the edge's line clamped to its ends), taken squared
-and rooted once per polygon. Vectorised over zones x edges x points (:class:`ZoneSet` gives the
-layout), no Python loop over points or edges, no branch on the data.
+Key choice: containment by the even-odd rule on all ring edges at once, so holes need no special
+case. The GeoJSON properties, the simplicity test and the geometry: docs/MODEL.md, "Real terrain,
+zones and geographic coordinates", "Zone geometry".
 """
 
 from __future__ import annotations
@@ -216,7 +185,7 @@ def _first_meeting(a: np.ndarray, b: np.ndarray, skip: np.ndarray) -> tuple[int,
 
 def ring_problem(rings: Sequence[Sequence[Sequence[float]]]) -> str | None:
     """What makes a polygon (``rings[0]`` outer, the others holes; local metres, not closed) not
-    simple, as a message naming the ring, or None (the rules are in the module docstring)."""
+    simple, as a message naming the ring, or None (the rules: docs/MODEL.md, "Simple polygons")."""
     if not rings:
         return "needs an outer ring"
     merged: list[np.ndarray] = []
@@ -348,7 +317,7 @@ def _ring(where: str, ring: Any, origin: GeoOrigin) -> tuple[tuple[float, float]
 
 def zones_from_geojson(data: Mapping[str, Any], origin: GeoOrigin, source: str = "zones",
                        check: Callable[[Zone], str | None] | None = None) -> tuple[Zone, ...]:
-    """Zones of a parsed GeoJSON FeatureCollection (see the module docstring); ``check`` may
+    """Zones of a parsed GeoJSON FeatureCollection (docs/MODEL.md, "Zone geometry"); ``check`` may
     refuse a zone (it returns the problem, or None), which is then reported for its feature."""
     if not isinstance(data, Mapping) or data.get("type") != "FeatureCollection":
         raise ZoneError(
@@ -429,7 +398,7 @@ def zones_from_geojson(data: Mapping[str, Any], origin: GeoOrigin, source: str =
 
 def load_zones(path: str | os.PathLike, origin: GeoOrigin,
                check: Callable[[Zone], str | None] | None = None) -> tuple[Zone, ...]:
-    """Zones from a GeoJSON file (see the module docstring and :func:`zones_from_geojson`)."""
+    """Zones from a GeoJSON file (see :func:`zones_from_geojson`)."""
     name = str(path)
     try:
         text = Path(path).read_text(encoding="utf-8")

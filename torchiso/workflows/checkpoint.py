@@ -1,22 +1,15 @@
 """Checkpoint files: the whole state of a run in one file, to continue it exactly.
 
-A checkpoint is one ``torch.save`` file of plain Python values and tensors, so that
-``torch.load(weights_only=True)`` reads it (no pickled objects, nothing executed on load)::
+A checkpoint is one ``torch.save`` file of plain Python values and tensors (``format``,
+``version``, ``torchiso``, ``kind``, ``settings``, ``state``), written atomically
+(:func:`torchiso.core.io.write_atomic`): the file on disk is the previous checkpoint or the new
+one, never a part. :func:`load_checkpoint` checks the file before anything else reads it; every
+failure is one line naming the file (``FileNotFoundError`` for a missing file,
+:class:`CheckpointError`, a ``ValueError``, otherwise). Whether the state fits the run it is loaded
+into is the loader's check (``Optimizer.load_state_dict``, ``Planner.load_state_dict``).
 
-    {"format": "torchiso.checkpoint", "version": 1,   # this layout
-     "torchiso": "0.2.0",                              # the package that wrote it
-     "kind": "plan" | "compare" | "bench" | ...,       # what wrote it
-     "settings": {...},                                # what defines the run (JSON-ready)
-     "state": {...}}                                   # the kind's state: optimizer/planner
-                                                       # state_dicts, finished records
-
-It is written atomically (:func:`torchiso.core.io.write_atomic`): the file on disk is the previous
-checkpoint or the new one, never a part, however the process ends. :func:`load_checkpoint`
-checks the file before anything else reads it: a whole ZIP archive whose members pass their
-CRC-32, unpickled with ``weights_only=True``, then the layout. Every failure is one line naming the
-file (``FileNotFoundError`` for a missing file, :class:`CheckpointError`, a ``ValueError``,
-otherwise). Whether the state fits the run it is loaded into is the loader's check
-(``Optimizer.load_state_dict``, ``Planner.load_state_dict``).
+Key choice: plain values only, so that ``torch.load(weights_only=True)`` reads it (no pickled
+objects, nothing executed on load). The layout and the checks: docs/MODEL.md, "Checkpoint files".
 """
 
 from __future__ import annotations

@@ -2,25 +2,16 @@
 ``torch.distributed`` process group.
 
 Every rank holds the whole population and runs the same optimizer from the same seed; only the
-evaluation is split. Rank ``r`` of ``P`` evaluates ``torch.tensor_split(x, P, dim=-2)[r]`` (the
-same split on every rank), the values are gathered (padded to equal size), and every rank gets the
-whole fitness ``(*batch, M)``. Since each candidate's value depends on that candidate alone, the
-gathered fitness is the one a single process computes, so every rank makes the same update and the
-run is bit for bit the single-process run on the CPU. The gather is the only exchange; it carries
-one more number per rank, whether its objective raised, so that the other ranks stop at once with a
-message that names it instead of waiting for a timeout.
+evaluation is split: rank ``r`` of ``P`` evaluates ``torch.tensor_split(x, P, dim=-2)[r]``, and the
+values are gathered, so every rank gets the whole fitness ``(*batch, M)``. :func:`init` joins the
+group torchrun describes (gloo on the CPU, NCCL on CUDA with one GPU per rank) and is the opt-in;
+from then on :func:`~torchiso.workflows.minimize.minimize` and the planner shard their
+evaluation, and :func:`is_main` tells who prints and writes files (rank 0). A rank that dies or no
+longer answers makes the others fail with a :class:`DistributedError` within the timeout.
 
-Launch with torchrun (``torchrun --nproc_per_node P -m torchiso plan ...``; more machines: the same
-command on each with ``--nnodes``, ``--node-rank`` / ``--rdzv-endpoint``). :func:`init` joins the
-group torchrun describes in the environment: gloo on the CPU, NCCL on CUDA with one GPU per rank
-(``LOCAL_RANK``). From then on :func:`~torchiso.workflows.minimize.minimize` and the planner shard
-their evaluation; :func:`is_main` tells who prints and writes files (rank 0). Calling :func:`init`
-is the opt-in: a process group that other code joined does not shard torchiso's runs until
-:func:`init` is called (its ranks might be running different seeds, whose gathered values would mix
-populations).
-
-A rank that dies, or that no longer answers, makes every other rank's next exchange fail with a
-:class:`DistributedError` within the timeout given to :func:`init` (the collective timeout).
+Key choice: each candidate's value depends on that candidate alone, so the gathered fitness is the
+one a single process computes, and the run is the single-process run, bit for bit on the CPU.
+Launching, the exchange and the opt-in: docs/MODEL.md, "One run across processes".
 """
 
 from __future__ import annotations

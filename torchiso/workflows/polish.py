@@ -2,35 +2,16 @@
 
 The role of the ``polish`` step of ``scipy.optimize.differential_evolution``: a population search
 finds good basins, then a few hundred gradient steps on a smooth objective finish each point.
-:func:`polish` takes points ``x (*batch, M, D)`` and runs Adam on every row at once, with
+:func:`polish` runs Adam on every row of ``x (*batch, M, D)`` at once, with a step size relative to
+the box (``lr`` a fraction of ``upper - lower`` per coordinate), decaying from ``lr`` to zero on a
+cosine over ``steps``; every iterate is clamped into ``[lower, upper]``; each row's best is tracked
+under ``keep`` (default: ``objective`` itself), so a returned row is never worse under ``keep``
+than the row given; a row whose value or gradient is not finite stops and keeps its best point.
+An optional ``feasible`` criterion is asked at the end only, at :data:`CHECKPOINTS` checkpoints.
+Rows are assumed independent: the gradient of the summed values is each row's own gradient.
 
-- a step size relative to the box (``lr`` is a fraction of ``upper - lower`` per coordinate), so
-  the same ``lr`` fits boxes of any scale;
-- a cosine decay of the step size from ``lr`` to zero over ``steps``, chosen from measurement
-  (``experiments/learning/polish_schedule.py``, 200 steps, default ``lr``): on smooth problems a
-  constant step ends as low or lower, on kinked ones (``|x|`` and max terms, what a penalised cost
-  has) it ends 100x above cosine; an exponential decay wins on kinks from close starts but ends
-  up to 5000x above the best from far ones. Cosine ended within 8x of the best schedule in every
-  case; its mean step is half of ``lr``, so a too small ``lr`` costs it more than a constant step;
-- projection: every iterate is clamped into ``[lower, upper]`` after each step;
-- per-row best tracking under ``keep`` (default: ``objective`` itself), so a smooth surrogate can
-  drive the steps while the true objective decides what is returned. A returned row is never worse
-  under ``keep`` than the row it was given: it is the given row, bit for bit, unless a visited point
-  scored strictly lower;
-- NaN safety: a row whose value or gradient is not finite stops moving and keeps its best point;
-- a feasibility guard (``feasible``, optional): a criterion of each point alone, too costly for
-  every step (a dense check in Python, say), so it is asked at the end only, in at most three
-  calls. A row whose input
-  passes must return a point that passes: the best under ``keep`` if it does; else the lowest,
-  under ``keep``, of the candidates that pass among the best-so-far and the current iterate at
-  the checkpoints (``truncated``), checked in one call; else the input row (``refused``). The
-  checkpoints split the summed step sizes of the schedule into :data:`CHECKPOINTS` equal parts,
-  so they lie about evenly along the distance a row can travel (denser early under a decay). A row whose
-  input fails is returned as without the guard; a row the guard lets through is returned bit for
-  bit as without it.
-
-Rows are assumed independent (the objective scores each row on its own, as every population
-objective in torchiso does): the gradient of the summed values is then each row's own gradient.
+Key choice: the cosine decay, chosen from measurement. The measurement, the per-row guarantees and
+the feasibility guard: docs/MODEL.md, "Gradients and the smooth cost", "The polish step".
 """
 
 from __future__ import annotations
@@ -111,7 +92,7 @@ def polish(
     ``keep`` when given; one more evaluation scores the last iterate.
 
     ``feasible`` (optional) maps points ``(K, D)`` to bool ``(K,)``, each point on its own; a row
-    whose input passes then returns a point that passes (see the module docstring). It is called
+    whose input passes then returns a point that passes (docs/MODEL.md, "The polish step"). It is called
     once on the rows' ends; where an end fails, once more on their inputs and once on the
     fallback candidates of those whose input passes.
     """
@@ -205,9 +186,10 @@ def _guarded(
     best_x: torch.Tensor, best_f: torch.Tensor, best_key: torch.Tensor,
     candidates: list[tuple[torch.Tensor, torch.Tensor]], taken: int, start: float,
 ) -> PolishResult:
-    """The guarded outcome (module docstring). The criterion is asked of every row's end; of the
-    input only where an improved end fails (elsewhere the input's verdict changes nothing); of the
-    candidates only where the input passes and the end fails: one call each, at most three."""
+    """The guarded outcome (docs/MODEL.md, "The polish step"). The criterion is asked of every row's
+    end; of the input only where an improved end fails (elsewhere the input's verdict changes
+    nothing); of the candidates only where the input passes and the end fails: one call each, at
+    most three."""
     ok_end = _passes(feasible, best_x.reshape(-1, best_x.shape[-1])).reshape(best_key.shape)
     ok0 = ok_end.clone()
     ask = ~ok_end & (best_key < first_key)  # a row that did not move returns its input

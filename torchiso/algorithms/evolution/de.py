@@ -1,32 +1,18 @@
 """Differential evolution, DE/rand/1/bin (Storn & Price 1997), with the settings of paper §3.3.
 
-§3.3 gives "the number of chromosomes as 50, the upper (0.6) and lower (0.2) bounds of scaling
-factor, and mutation rate (0.5) and crossover probability (0.6)". The population size is the
-caller's ``pop_size``, as for every algorithm. One generation, for each individual ``x_i``:
+One generation, for each individual ``x_i``: mutation ``v_i = x_r1 + F_i (x_r2 - x_r3)`` with
+``r1, r2, r3`` distinct and ``!= i`` (:func:`~torchiso.algorithms.operators.distinct_partners`) and
+``F_i ~ U[f_min, f_max] = U[0.2, 0.6]`` (``scale_per="individual"``, or one ``F`` per coordinate
+with ``"coordinate"``); binomial crossover, ``u_i,d = v_i,d`` with probability ``CR = 0.6`` and at
+one coordinate ``d_rand``; with probability ``mutation_rate = 0.5`` an individual takes part in
+these two steps, otherwise it enters unchanged (``u_i = x_i``); greedy selection ``x_i <- u_i``
+where ``f(u_i) <= f(x_i)``. The population size is the caller's ``pop_size``; trial vectors are
+clamped to the box like every other algorithm's candidates.
 
-1. *Mutation*: ``v_i = x_r1 + F_i (x_r2 - x_r3)`` with ``r1, r2, r3`` distinct and ``!= i``
-   (:func:`~torchiso.algorithms.operators.distinct_partners`), ``F_i ~ U[f_min, f_max] = U[0.2, 0.6]`` drawn
-   afresh for each individual in each generation (``scale_per="individual"``, the usual dithered
-   DE); ``scale_per="coordinate"`` draws one ``F`` per coordinate instead, as the widely copied
-   Yarpiz MATLAB DE does with its ``beta_min``/``beta_max``.
-2. *Binomial crossover*: ``u_i,d = v_i,d`` with probability ``CR = 0.6`` and at one coordinate
-   ``d_rand`` drawn per individual, ``x_i,d`` otherwise.
-3. *Mutation rate*: only a random subset of the population takes part in a generation: each
-   individual is mutated (steps 1-2) with probability ``mutation_rate = 0.5`` and otherwise enters
-   the generation unchanged (``u_i = x_i``). See below for why.
-4. *Greedy selection*: ``x_i <- u_i`` where ``f(u_i) <= f(x_i)`` (Storn & Price's "not worse", which
-   lets the population drift across plateaus).
-
-Reading "mutation rate" next to the scaling factor: in DE the scaling factor *is* the mutation
-weight and the crossover probability already sets how many coordinates come from the mutant, so
-"mutation rate 0.5" can be neither. It is read as the probability that an individual is mutated at
-all in a generation, the meaning the term has in the GA vocabulary the sentence is written in
-("chromosomes", "mutation rate", "crossover probability"). ``mutation_rate=1.0`` gives textbook
-DE/rand/1/bin. Unmutated individuals are still asked for (the ask/tell interface has a fixed
-``N`` rows per generation), so a generation costs ``N`` evaluations whatever the rate; their fresh
-fitness replaces the stored one, which keeps an objective that changes over time honest.
-
-Trial vectors are clamped to the box like every other algorithm's candidates.
+Key choice: §3.3's "mutation rate 0.5" is read, in the GA vocabulary of its sentence, as the
+probability that an individual is mutated at all (``mutation_rate=1.0`` is textbook DE); every
+individual is still evaluated, so a generation costs ``N`` evaluations. The reading of §3.3's
+sentence: docs/MODEL.md, "DE".
 """
 
 from __future__ import annotations

@@ -4,24 +4,15 @@ One generation moves every sheep three times and then evaluates the flock once:
 
 1. *Bellwether's lead* (eqs. 16-19): ``X <- P - A |C P - X|`` around the bellwether ``P`` (the best
    sheep found so far), ``a`` decreasing linearly from ``a`` (2) to 0.
-2. *Sheep interaction* (eqs. 20-21): each sheep ``i`` meets a random other sheep ``j``. If ``j`` is
-   fitter, ``i`` spirals towards ``j`` (eq. 20); otherwise ``j`` spirals towards ``i`` (eq. 21). In
-   both cases the *less fit* sheep of the pair moves, on the log spiral
-   ``|R - X| e^{b l} cos(2 pi l) + centre`` with ``l ~ U[-1, 1]`` and constant ``b``.
-   Fitness is the one of the last evaluation (the pseudo-code evaluates only at its line 21).
+2. *Sheep interaction* (eqs. 20-21): in each random pair the less fit sheep moves on the log spiral
+   ``|R - X| e^{b l} cos(2 pi l) + centre`` around the fitter one, ``l ~ U[-1, 1]``, constant ``b``.
 3. *Lévy flight* (eqs. 22-25): ``X <- X + levy_scale * X ⊕ Levy(beta)``, Mantegna's steps.
 
-No greedy acceptance (the paper removes it); the bellwether is replaced when a better sheep
-appears. Every move is followed by the shared clamp to the box.
-
-Vectorizing step 2: the paper's loop updates sheep one at a time, so a sheep can be moved several
-times in one generation (in its own turn and as the partner of others), each move starting from the
-previous one. ``interaction="snapshot"`` (the default) computes every pair's move from the same
-post-lead positions and, where several pairs move the same sheep, keeps the move of the pair that
-comes last in the loop's order (:func:`~torchiso.algorithms.operators.resolve_last_writer`).
-``interaction="sequential"`` runs the paper's loop literally (a Python loop over sheep, vectorized
-over the batch only) as the reference the default is measured against
-(``experiments/iso_interaction/run.py``).
+No greedy acceptance (the paper removes it); every move is followed by the shared clamp to the box.
+Key choice: ``interaction="snapshot"`` (default) computes every pair's move from the same post-lead
+positions and keeps the last writer of the paper's loop
+(:func:`~torchiso.algorithms.operators.resolve_last_writer`); ``"sequential"`` runs the loop
+literally. The readings and the vectorisation: docs/MODEL.md, "ISO — eqs. 16-25".
 """
 
 from __future__ import annotations

@@ -1,27 +1,18 @@
 """Translation-invariant ISO (``"iso-ti"``): the paper's ISO (:mod:`.iso`) with the two moves that
 depend on where the origin is made relative, and greedy acceptance.
 
-The paper's Lévy flight (eq. 22) is ``X <- X + levy_scale * X ⊕ Levy``: its length is ``|X|``, the
-distance to the origin. A flock converging at the origin takes ever shorter steps and reaches
-1e-300 on a sphere; the same flock around an optimum at 4 keeps taking steps of about 0.04 and
-stalls near 1e-3. The lead move (eq. 17, as in GWO) ``P - A |C P - X|`` with ``C ~ U[0, 2]`` scales
-the bellwether's *position*, a second pull towards the origin. ISO-TI changes three things, each
-kept as a parameter so that the ablation of ``experiments/bbob/ablation.py`` can undo it:
+The paper's Lévy flight (eq. 22) ``X <- X + levy_scale * X ⊕ Levy`` has length ``|X|``, and its
+lead (eq. 17, as in GWO) ``P - A |C P - X|`` scales the bellwether's *position*: both pull towards
+the origin. ISO-TI changes three things, each a parameter that ``experiments/bbob/ablation.py``
+can undo: ``levy_length``, what multiplies the Lévy draw (``"spread"``, the default: the flock's
+standard deviation per coordinate; ``"bellwether"``: ``X - P``; ``"origin"``: the paper's ``X``);
+``lead`` (``"relative"``, the default: ``P - A |C (P - X)|``,
+:func:`~torchiso.algorithms.operators.encircle_relative`; ``"paper"``: eq. 17); ``greedy``
+(default true: each sheep keeps its new position only if it is fitter). Everything else is ISO's.
 
-* ``levy_length``: what multiplies the Lévy draw. ``"spread"`` (default): the flock's standard
-  deviation per coordinate, so steps shrink as the flock converges, wherever it converges (the
-  scale of differential evolution's and CMA-ES's steps); ``"bellwether"``: ``X - P``, the distance
-  to the bellwether (Yang and Deb's cuckoo search, whose bellwether then never flies); ``"origin"``:
-  the paper's ``X``.
-* ``lead``: ``"relative"`` (default) ``P - A |C (P - X)|``
-  (:func:`~torchiso.algorithms.operators.encircle_relative`); ``"paper"`` eq. 17.
-* ``greedy`` (default true): each sheep keeps its new position only if it is fitter (the paper
-  removed greedy acceptance from SO); the flock is then each sheep's best position so far, and the
-  interaction's fitness comparisons are between those.
-
-``levy_scale`` defaults to 0.1 with the spread (a tenth of the flock's width, then Lévy's heavy
-tail; 0.01 with the paper's ``|X|``). Everything else is ISO's: parameters, interaction, clamping.
-The reading of the measurements is in docs/MODEL.md.
+Key choice: Lévy steps that shrink as the flock converges, wherever it converges (``levy_scale``
+0.1 with the spread, 0.01 with ``|X|``). The reasons and the measurements: docs/MODEL.md, "ISO-TI,
+a translation-invariant ISO".
 """
 
 from __future__ import annotations

@@ -1,34 +1,17 @@
 """Chaotic grey wolf optimizer (CGWO), Kohli & Arora 2018, J. Comput. Des. Eng. 5(4), 458-472.
 
 GWO (:class:`~torchiso.algorithms.wolves.gwo.GWO`, the encircling moves of eqs. 16-19 around alpha,
-beta, delta) whose control parameter ``a`` is driven by a chaotic sequence; Kohli & Arora's highlight: "ten
-chaotic maps have been investigated to tune the key parameter 'a' of GWO". The ten maps are in
-:mod:`torchiso.algorithms.wolves.chaos`; ``chaos_map`` picks one, ``chaos_x0`` (0.7, the
-paper's initial point for every map) starts it. The sequence advances once per generation,
-``c_t = map(c_{t-1}, t)``, and its value mapped onto ``[0, 1]``
-(:meth:`~torchiso.algorithms.wolves.chaos.ChaoticMap.unit`) sets ``a``:
+beta, delta) whose control parameter ``a`` is driven by a chaotic sequence: one of the ten maps of
+:mod:`torchiso.algorithms.wolves.chaos` (``chaos_map``, default ``"chebyshev"``), started at
+``chaos_x0`` (0.7), advanced once per generation, ``c_t = map(c_{t-1}, t)``, and mapped onto
+``[0, 1]`` (:meth:`~torchiso.algorithms.wolves.chaos.ChaoticMap.unit`). ``chaos_mode="modulate"``
+(default) sets ``a_t = a (1 - (t-1)/T) c_t``, ``chaos_mode="replace"`` sets ``a_t = a c_t``. The
+chaotic value is optimizer state (``ChaosPackState.chaos``, one per batch entry), so
+``state_dict`` / ``load_state_dict`` resume the sequence exactly. Leaders follow GWO's ``leaders``
+rule (default "reference").
 
-- ``chaos_mode="modulate"`` (default): ``a_t = a (1 - (t-1)/T) c_t``, GWO's linear decrease from
-  ``a`` to 0 scaled by the chaotic value. The envelope keeps GWO's transition from exploration
-  (``|A| > 1`` possible) to exploitation (``a -> 0`` at the end), which the paper's stated aim,
-  faster convergence, needs; the chaos makes the step size irregular inside it.
-- ``chaos_mode="replace"``: ``a_t = a c_t``, the chaotic value in place of the schedule.
-
-How the chaotic value enters is not recoverable from the sources at hand: the paper's update
-equation was not available, and secondary implementations differ (mealpy's ``ChaoticGWO`` keeps the
-linear ``a`` and multiplies the random numbers of ``A`` and ``C`` by the chaotic value instead, and
-uses another set of maps). Both readings above act on ``a`` as the paper's summary says; the
-default is the one that keeps GWO's convergence behaviour.
-
-Default map: ``"chebyshev"``. Secondary sources disagree on the map Kohli & Arora recommend, and
-their results table could not be consulted. Chebyshev is the first map of their table and the
-default of mealpy's ``ChaoticGWO``, the most used open reimplementation that cites this paper; from
-``x0 = 0.7`` its orbit is non-degenerate (unlike the tent map's, see
-:mod:`torchiso.algorithms.wolves.chaos`). Pass ``chaos_map=`` to use another.
-
-The chaotic value is part of the optimizer state (``ChaosPackState.chaos``, one per batch entry,
-in the state's dtype), so ``state_dict`` / ``load_state_dict`` resume the sequence exactly.
-Leaders follow GWO's ``leaders`` rule (default "reference", the GWO code the paper builds on).
+Key choice: the chaos scales GWO's linear decrease of ``a`` instead of replacing it, which keeps
+GWO's convergence. Why this reading, and why Chebyshev: docs/MODEL.md, "CGWO".
 """
 
 from __future__ import annotations

@@ -1,37 +1,16 @@
 """The ten one-dimensional chaotic maps of Kohli & Arora 2018 (CGWO), vectorized over tensors.
 
 The table is the one of the chaotic-metaheuristics literature that Kohli & Arora reproduce
-(Saremi, Mirjalili & Lewis 2014; Mirjalili & Gandomi 2017), with its constants and the initial
-point ``x0 = 0.7`` used for every map:
+(Saremi, Mirjalili & Lewis 2014; Mirjalili & Gandomi 2017): Chebyshev, circle, Gauss/mouse,
+iterative, logistic, piecewise, sine, Singer, sinusoidal and tent, with its constants and the
+initial point ``x0 = 0.7`` used for every map. Each map is ``fn(x, k) -> x_next`` on a tensor of
+any shape; only Chebyshev uses the step index ``k``. :meth:`ChaoticMap.unit` maps a map's range
+linearly onto ``[0, 1]``.
 
-=============  ===================================================================  ===========
-name           ``x_{k+1}``                                                          range
-=============  ===================================================================  ===========
-chebyshev      ``cos(k arccos x_k)`` (``k`` the step index, 1 for the first step)    ``[-1, 1]``
-circle         ``(x_k + b - a / (2 pi) sin(2 pi x_k)) mod 1``, ``a = 0.5, b = 0.2``  ``[0, 1)``
-gauss          ``1`` if ``x_k = 0``, ``(1 / x_k) mod 1`` otherwise                    ``[0, 1]``
-iterative      ``sin(a pi / x_k)``, ``a = 0.7``                                      ``[-1, 1]``
-logistic       ``a x_k (1 - x_k)``, ``a = 4``                                        ``[0, 1]``
-piecewise      four linear pieces with ``P = 0.4``                                   ``[0, 1]``
-sine           ``a / 4 sin(pi x_k)``, ``a = 4``                                       ``[0, 1]``
-singer         ``mu (7.86 x - 23.31 x^2 + 28.75 x^3 - 13.302875 x^4)``, ``mu = 1.07``  ``[0, 1]``
-sinusoidal     ``a x_k^2 sin(pi x_k)``, ``a = 2.3``                                  ``[0, 1]``
-tent           ``x_k / 0.7`` if ``x_k < 0.7``, ``10/3 (1 - x_k)`` otherwise            ``[0, 1]``
-=============  ===================================================================  ===========
-
-Notes on the table:
-
-- The Gauss/mouse map is printed there as ``1 / mod(x_k, 1)``, which leaves ``[0, 1]``; the Gauss
-  map is ``mod(1 / x_k, 1)`` (the fractional part of ``1 / x``), implemented here.
-- Every output is clamped into the map's range, so round-off cannot push an orbit out of it (the
-  tent map's ``10/3 (1 - 0.7)`` is ``1 + 2e-16`` in float64 and would otherwise run off to
-  ``-inf``).
-- Finite precision makes some orbits degenerate. From ``x0 = 0.7`` the tent map goes
-  ``0.7 -> 1 -> 0`` and stays at its fixed point 0; the Gauss map takes every floating-point number
-  (a rational) to 0 within a few dozen steps (its continued fraction ends) and then alternates
-  ``0, 1``. Both are the maps as defined; pick another ``x0`` for the tent map.
-
-Each map is ``fn(x, k) -> x_next`` on a tensor of any shape; only Chebyshev uses ``k``.
+Key choice: every output is clamped into the map's range, so round-off cannot push an orbit out of
+it; the table's misprinted Gauss/mouse map is read as ``mod(1 / x_k, 1)``. The formulas, constants
+and ranges of the ten maps, and the orbits that degenerate in floating point: docs/MODEL.md,
+"CGWO", "The ten chaotic maps".
 """
 
 from __future__ import annotations

@@ -1,35 +1,18 @@
 """Improved grey wolf optimizer (I-GWO), Nadimi-Shahraki, Taghian & Mirjalili 2021, Expert Syst.
 Appl. 166, 113917: GWO plus dimension learning-based hunting (DLH).
 
-Each generation builds two candidates for every wolf ``X_i`` from the same population:
+Each generation builds two candidates for every wolf ``X_i`` from the same population: ``X_GWO,i``,
+the GWO move (:func:`~torchiso.algorithms.wolves.gwo.hunt`, eqs. 16-19 of the sheep paper), and
+``X_DLH,i`` (I-GWO eqs. 10-12), a move towards a neighbour drawn per dimension within the radius
+``||X_i - X_GWO,i||``. The fitter of the two replaces ``X_i`` only if strictly fitter (eq. 13).
+Leaders: the three best wolves of the population (``"population"``, the default,
+:func:`~torchiso.algorithms.operators.population_leaders`), ``"reference"`` (the authors' code) or
+``"ranked"``. Both candidates are clamped to the box. The ``N x N`` neighbourhoods are built one
+block of rows at a time (:data:`BLOCK_BYTES`), so their memory is bounded.
 
-1. ``X_GWO,i``: the GWO move (:func:`~torchiso.algorithms.wolves.gwo.hunt`, eqs. 16-19 of the
-   sheep paper: the mean of the encircling moves around alpha, beta, delta, ``a`` linear from 2 to 0).
-2. ``X_DLH,i`` (eqs. 10-12): radius ``R_i = ||X_i - X_GWO,i||``, neighbourhood
-   ``N_i = {X_j : ||X_i - X_j|| <= R_i}`` (``X_i`` itself included), and per dimension
-   ``X_DLH,i,d = X_i,d + r (X_n,d - X_r,d)`` with ``X_n`` a neighbour drawn uniformly from ``N_i``
-   *for each dimension* and ``X_r`` a random wolf of the population, ``r ~ U[0, 1]`` per
-   dimension. As in the authors' reference code, ``X_r`` is drawn once per wolf from a random
-   permutation of the population (so ``X_r`` may be ``X_i``).
-
-Selection (eq. 13): the fitter of ``X_GWO,i`` and ``X_DLH,i`` (DLH on ties) replaces ``X_i`` only if
-strictly fitter, so the population is each wolf's personal best. Leaders: the three best wolves of
-the population ("population", the default, :func:`~torchiso.algorithms.operators.population_leaders`), as
-the paper describes; ``leaders="reference"`` reproduces the authors' code, which keeps the GWO
-reference loop's running alpha/beta/delta scores (no demotion), and "ranked" keeps the three best
-ever seen.
-
-Both candidate sets depend only on the current population, so one generation is ONE ask of ``2N``
-rows, ``(*batch, 2N, D)``: ``X_GWO`` in rows ``0..N-1``, ``X_DLH`` in rows ``N..2N-1``. IGWO therefore
-spends ``2N`` evaluations per generation (``N`` in the initial one): ``evaluations`` counts them,
-and a comparison at equal ``iters`` gives IGWO twice the budget of GWO, as the paper's does.
-
-Both candidates are clamped to the box (the shared repair rule); the reference code instead puts a
-violating coordinate midway between the old position and the bound.
-
-The neighbourhoods are ``N x N`` per batch entry: their time is quadratic in ``N`` whatever is
-done, but their memory is bounded, since they are built and used one block of rows at a time
-(:data:`BLOCK_BYTES`), each row's picks depending on that row alone.
+Key choice: one generation is ONE ask of ``2N`` rows, ``X_GWO`` in rows ``0..N-1`` and ``X_DLH`` in
+rows ``N..2N-1``, so IGWO spends ``2N`` evaluations per generation. The equations and the choices
+of the reference code: docs/MODEL.md, "IGWO".
 """
 
 from __future__ import annotations

@@ -1,31 +1,18 @@
 """Rerun recordings of runs, one ``.rrd`` file per recording: :class:`RerunRecorder`.
 
-A recording has two timelines, ``generation`` (a sequence) and ``elapsed`` (a duration, seconds
-since the start of the run). What is logged comes from row producers attached to it:
+A recording has two timelines, ``generation`` (a sequence) and ``elapsed`` (seconds since the start
+of the run), and logs what the row producers attached to it give: any optimizer
+(:meth:`RerunRecorder.attach`, or ``callback=recorder.hook()`` for :func:`torchiso.minimize`:
+:class:`~torchiso.monitors.rerun.optimizer.OptimizerRows`); a run with rows of its own, named by
+``recorder.attach(run, rows=maker)`` or registered for its class (:mod:`.rows`); and studies'
+mean convergence curves (:meth:`RerunRecorder.log_curves`, under ``/curves/<name>``). Everything
+under ``/world`` is shown in kilometres with the height multiplied by ``vertical_exaggeration``
+(:meth:`RerunRecorder.to_display`). The file is streamed to ``<path>.partial`` and moved into
+place when the recorder closes (:mod:`.stream`; after a hard kill, :mod:`.recover`).
 
-- **any optimizer** (:meth:`RerunRecorder.attach`, or ``callback=recorder.hook()`` for
-  :func:`torchiso.minimize`): :class:`~torchiso.monitors.rerun.optimizer.OptimizerRows`;
-- **a run with rows of its own**, named by ``recorder.attach(run, rows=maker)`` or registered
-  for its class (:mod:`.rows`): the co-evolution planner's scene, plans and costs
-  (:class:`torchiso.uav.recording.PlanRows`);
-- **studies** (:meth:`RerunRecorder.log_curves`): mean convergence curves per algorithm (and
-  optionally every run) under ``/curves/<name>``.
-
-Display transform. A 100 km x 100 km space with at most a few hundred metres of relief looks
-flat at true scale, so everything under ``/world`` is shown in kilometres with the height
-multiplied by ``vertical_exaggeration`` (default 50): :meth:`RerunRecorder.to_display`; the
-recording property ``display`` states the transform.
-
-Crash safety: see :mod:`.stream` (the file is streamed to ``<path>.partial`` and moved into
-place when the recorder closes, including on exceptions, Ctrl-C and interpreter exit; after a
-hard kill :mod:`.recover` makes the ``.partial`` a whole recording).
-
-Usage::
-
-    with RerunRecorder("run.rrd", recording_name="sphere D=30") as rec:
-        torchiso.minimize(sphere, -100, 100, "iso", 30, 500, dim=30, callback=rec.hook())
-    # rerun run.rrd                       (view)
-    # read_rows("run.rrd", "fitness/iso", "Scalars:scalars")   (read back)
+Key choice: rows come from producers chosen by the caller or by class, never looked up by name.
+The producers, the display transform, a usage example and the crash safety: docs/MODEL.md,
+"Rerun recordings".
 """
 
 from __future__ import annotations

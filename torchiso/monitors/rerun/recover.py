@@ -1,26 +1,17 @@
 """Recovering a recording that a hard kill cut short: ``<path>.partial`` -> a whole ``.rrd``.
 
-A recording is streamed to ``<path>.partial`` (:mod:`.stream`). Rerun writes the RRD footer
-(the manifest of every chunk, located by its byte offset from the start of the stream, which
-``rerun rrd verify`` requires) only when the stream ends. It cannot be kept current as the file
-grows: a file made of several complete streams, each with its footer, is refused by
-``rerun rrd verify`` ("more than one RRD manifest"), and rewriting the file at each generation
-would cost its whole size each time. After ``kill -9`` the file is therefore a stream without a
-footer: whole messages, possibly followed by the first bytes of one more that was being written.
+After ``kill -9`` a recording streamed by :mod:`.stream` is a stream without its RRD footer: whole
+messages, possibly followed by the first bytes of one more. :func:`recover` reads it with Rerun's
+own reader, up to its last complete message, and writes it again with Rerun's own writer, which
+adds the footer, into a temporary file beside the output. It keeps the result only if Rerun's
+reader loads its footer, it holds every row of the ``.partial``, entity by entity, and ``rerun rrd
+verify`` accepts it; then it moves it into place (:func:`torchiso.core.io.write_path_atomic`) and
+only then removes the ``.partial`` (unless asked to keep it). A ``.partial`` that a live run is
+still writing (it holds the lock of :func:`.stream.lock_partial`) is refused.
 
-Rerun's own reader reads such a file up to its last complete message and ignores the rest (it
-says so with a warning), and Rerun's own writer adds the footer (Rerun's advice for a stream
-without one). :func:`recover` does both, with the recording's application and recording ids,
-into a temporary file beside the output; it keeps the result only if Rerun's reader loads its
-footer, it holds every row that the ``.partial`` holds, entity by entity, and ``rerun rrd verify``
-accepts it. It then moves it into place (:func:`torchiso.core.io.write_path_atomic`) and only
-then removes the ``.partial`` (unless asked to keep it). A ``.partial`` that a live run is still
-writing (it holds the file's lock, see :func:`.stream.lock_partial`) is refused.
-
-What a recovered file lacks: the default layout, which the recorder sends on close (the viewer
-then makes one), and the rows not yet written when the process died: those the recorder held
-back (up to :data:`.stream.COLUMN_SECONDS` of generations) and those Rerun had not yet written;
-with ``sync=True`` every generation logged before the kill.
+Key choice: the footer is written once, when the stream ends, and recovered afterwards, rather
+than kept current as the file grows. Why, and what a recovered file lacks: docs/MODEL.md, "Rerun
+recordings", "Recovery".
 """
 
 from __future__ import annotations

@@ -1,25 +1,18 @@
 """The Rerun stream of a recording and its crash safety; shared styling and column batching.
 
-The data go to ``<path>.partial`` while the run lasts; :func:`close_stream` sends what is held
-back and the layout, writes the RRD footer and renames the file to ``path``. It runs once: from
-the recorder's ``close``, from an ``atexit`` handler registered before Rerun's own, or when the
-recorder is garbage collected, so an exception or ``KeyboardInterrupt`` still leaves a complete
-recording (``rerun rrd verify`` accepts it) and ``path`` never holds a half-written file. Only a
-hard kill skips the rename: what was written is then in ``<path>.partial``, whole messages
-possibly followed by the first bytes of one more, without the footer; Rerun's reader reads it
-(:mod:`.read`) and :func:`~.recover.recover` makes it a whole recording.
+The data go to ``<path>.partial`` while the run lasts; :func:`close_stream` sends what is held back
+and the layout, writes the RRD footer and renames the file to ``path``. It runs once, from the
+recorder's ``close``, an ``atexit`` handler or garbage collection, so ``path`` never holds a
+half-written file; after a hard kill :func:`~.recover.recover` makes the ``.partial`` whole. While
+the recording is open the recorder holds an exclusive ``flock`` on ``<path>.partial``
+(:func:`lock_partial`), so a ``.partial`` that is not locked is the remains of a killed run.
+:class:`Columns` holds rows back and sends them as columns, once a second
+(:data:`COLUMN_SECONDS`); row producers register with it. Rerun is imported only when a recorder
+is created (:func:`rerun_module`).
 
-While the recording is open the recorder holds an exclusive ``flock`` on ``<path>.partial``
-(released by the kernel when the process dies, however it dies), so a ``.partial`` that is not
-locked is the remains of a killed run: a new recorder refuses to overwrite it, and recovery
-refuses to touch a file a live run is still writing.
-
-:class:`Columns` holds rows back and sends them as columns, one ``send_columns`` per entity, once a
-second: per-generation ``log`` calls (archetype conversion, one message per entity) would cost more
-than a planner's generation. Row producers (the UAV plan rows) register with it and queue their
-rows at each send.
-
-Rerun is imported only when a recorder is created (:func:`rerun_module`).
+Key choice: one ``send_columns`` per entity once a second, since per-generation ``log`` calls
+would cost more than a planner's generation. When each step runs, the lock and the batching:
+docs/MODEL.md, "Rerun recordings", "Crash safety".
 """
 
 from __future__ import annotations
