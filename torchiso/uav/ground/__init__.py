@@ -4,10 +4,9 @@ analytic terrain of eqs. (1)-(3) (:mod:`.analytic`), elevation grids and their b
 (:mod:`.elevation`) and the loaders of its sources (:mod:`.loaders`).
 """
 
-from .analytic import PAPER_COEFFICIENTS, PAPER_PEAKS, AnalyticSurface, Peak, Terrain
+from .analytic import PAPER_COEFFICIENTS, PAPER_PEAKS, AnalyticSurface, Peak, Terrain, wants_grad
 from .elevation import TERRAIN_SOURCES, RasterTerrain, load_terrain
 from .grid import ElevationGrid, RasterSurface, bilinear_sample
-from .inplace import wants_grad
 from .loaders import LOADERS, jacksboro_dem_path, load_array, load_geotiff, load_jacksboro_dem
 from .pixel_map import PixelMap, fit_pixel_map, monomials
 from .protocol import Ground, GroundError, RasterError, Surface

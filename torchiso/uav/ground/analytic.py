@@ -23,10 +23,17 @@ import torch
 from torch import Tensor
 
 from ...core.messages import fail, number, vector
-from .inplace import wants_grad
 from .protocol import GroundError
 
-__all__ = ["AnalyticSurface", "Peak", "Terrain", "PAPER_COEFFICIENTS", "PAPER_PEAKS"]
+
+def wants_grad(*tensors: Tensor | None) -> bool:
+    """Whether autograd will differentiate through an evaluation of ``tensors``: grad mode is on
+    and one of them requires grad (the kernels then run out of place)."""
+    return torch.is_grad_enabled() and any(
+        isinstance(t, Tensor) and t.requires_grad for t in tensors)
+
+
+__all__ = ["AnalyticSurface", "Peak", "Terrain", "PAPER_COEFFICIENTS", "PAPER_PEAKS", "wants_grad"]
 
 #: Coefficients a..g of eq. (1) used in §3.2.
 PAPER_COEFFICIENTS: dict[str, float] = {
