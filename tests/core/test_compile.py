@@ -52,7 +52,7 @@ def test_falls_back_when_the_compiled_call_fails(monkeypatch):
 
 
 def _fake_compile(hits: int, misses: int):
-    """A torch.compile stand-in whose first call counts one compiled frame and the given FX graph
+    """A torch.compile stand-in whose first call counts one compiled graph and the given FX graph
     cache hits and misses in torch's counters, as Inductor does."""
     from torch._dynamo.utils import counters
 
@@ -61,7 +61,7 @@ def _fake_compile(hits: int, misses: int):
 
         def call(*args):
             if not calls:
-                counters["frames"]["total"] += 1
+                counters["stats"]["unique_graphs"] += 1
                 counters["inductor"]["fxgraph_cache_hit"] += hits
                 counters["inductor"]["fxgraph_cache_miss"] += misses
             calls.append(1)

@@ -394,15 +394,16 @@ def test_cli_plan_sigint_keeps_recording_and_result(tmp_path):
 
 def test_cli_plan_failure_mid_run_keeps_recording_and_result(tmp_path, capsys, monkeypatch):
     from torchiso.cli import main
+    from torchiso.workflows.coevolution import CoEvolution
 
-    step = Planner.step
+    step = CoEvolution.step  # the generation the planner's run is made of
 
     def failing_step(self):
         if self.generation == 3:
             raise RuntimeError("device lost\nsecond line")
         return step(self)
 
-    monkeypatch.setattr(Planner, "step", failing_step)
+    monkeypatch.setattr(CoEvolution, "step", failing_step)
     rrd, out = tmp_path / "fail.rrd", tmp_path / "fail.json"
     code = main(["plan", "--case", "1", "--pop", "6", "--iters", "10", "--rrd", str(rrd), "--out",
                  str(out), "--quiet"])

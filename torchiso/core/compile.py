@@ -70,7 +70,10 @@ def _counters() -> dict[str, int]:
         from torch._dynamo.utils import counters
     except ImportError:
         return {}
-    return {"frames": counters["frames"]["total"], "hits": counters["inductor"]["fxgraph_cache_hit"],
+    # graphs made, not frames looked at: a frame dynamo only visits (a finalizer the garbage
+    # collector runs during a compile, say) is no compiled graph
+    return {"frames": counters["stats"]["unique_graphs"],
+            "hits": counters["inductor"]["fxgraph_cache_hit"],
             "misses": counters["inductor"]["fxgraph_cache_miss"]}
 
 
