@@ -56,9 +56,8 @@ def _run_plan(pop: int, iters: int, compile: bool) -> dict:
     stats = getattr(planner.compile_stats, "__dict__", None)
     # the fitness of the last population, compiled (the graph already built) against eager
     x, reps = planner.population(), planner.optimizer.best_x
-    rep = planner.problem.representative_terms(reps)
-    eager = planner.problem.fleet_fitness(x, reps, rep_terms=rep)
-    fitness = planner._fleet_fitness(x, reps, rep_terms=rep)
+    eager = planner.problem.fitness(x, reps)[0]
+    fitness = planner.coevolution.problem.fitness(x, reps)[0]  # the compiled twin when compiling
     fitness_rel = ((fitness - eager).abs() / eager.abs()).max().item()
     out = {"pop": pop, "iters": iters, "wall_s": total, "generation_s": seconds,
            "steady_generation_s": statistics.median(seconds[COMPILING_GENERATIONS:]),
