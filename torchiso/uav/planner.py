@@ -265,7 +265,7 @@ class Planner(Observable):
         return self.cost.total
 
     def _after_generation(self, coevolution: CoEvolution) -> None:
-        self._last = self.problem.evaluate(self.best_paths())
+        self._last = self.problem.breakdown(self.best_x)
         self._history.append(self._last.total)
         self._uav_history.append(self._last.single)
         self._run_generation_hooks()
@@ -279,7 +279,7 @@ class Planner(Observable):
         # every UAV's co-evolution fitness is the fleet total of the representatives
         self.optimizer.best = type(self.optimizer.best)(best, total.unsqueeze(-1).expand_as(
             self.optimizer.best.f).clone())
-        self._last = self.problem.evaluate(self.best_paths())
+        self._last = self.problem.breakdown(self.best_x)
         self._polished = out
         self.seconds += out.seconds
         return out

@@ -174,10 +174,15 @@ class PlanningProblem:
         self._check("paths", paths)
         return evaluate(paths, self.params, self.surface, smooth=smooth)
 
+    def breakdown(self, x: Tensor, *, smooth: bool = False) -> CostBreakdown:
+        """Fleet cost of eq. (4) of decision vectors ``x (*batch, U, D)``: :meth:`evaluate` of
+        their paths (the planner's history, one call a generation)."""
+        return self.evaluate(self.decode(x), smooth=smooth)
+
     def objective(self, x: Tensor, *, smooth: bool = False) -> Tensor:
         """Fleet total ``(*batch,)`` of decision vectors ``x (*batch, U, D)`` (differentiable in
         ``x``; ``smooth``: see :meth:`evaluate`)."""
-        return self.evaluate(self.decode(x), smooth=smooth).total
+        return self.breakdown(x, smooth=smooth).total
 
     def single_costs(self, x: Tensor) -> Tensor:
         """Each individual's single-path cost (eq. 4 without ``J_coop``), ``x (*batch, U, N, D)``
