@@ -1,0 +1,18 @@
+"""Vehicle envelopes: what each aircraft can fly (:mod:`.envelope`) and what that means for a
+path's segments and turns, batched (:mod:`.segments`). ``docs/MODEL.md``, "Vehicle envelopes"."""
+
+from .envelope import KINDS, STALL_MARGIN, Envelope, Limit, VehicleError
+from .segments import (
+    SegmentSpeeds,
+    VehicleParams,
+    arrival_window,
+    envelope_depth,
+    segment_speeds,
+    speed_profile,
+    turn_lead_shortfall,
+    vehicle_params,
+)
+
+__all__ = ["KINDS", "STALL_MARGIN", "Envelope", "Limit", "SegmentSpeeds", "VehicleError",
+           "VehicleParams", "arrival_window", "envelope_depth", "segment_speeds", "speed_profile",
+           "turn_lead_shortfall", "vehicle_params"]
