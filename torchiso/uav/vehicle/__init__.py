@@ -3,16 +3,18 @@ path's segments and turns, batched (:mod:`.segments`). ``docs/MODEL.md``, "Vehic
 
 from .envelope import KINDS, STALL_MARGIN, Envelope, Limit, VehicleError
 from .segments import (
+    Schedule,
     SegmentSpeeds,
     VehicleParams,
     arrival_window,
     envelope_depth,
+    schedule,
     segment_speeds,
     speed_profile,
     turn_lead_shortfall,
     vehicle_params,
 )
 
-__all__ = ["KINDS", "STALL_MARGIN", "Envelope", "Limit", "SegmentSpeeds", "VehicleError",
-           "VehicleParams", "arrival_window", "envelope_depth", "segment_speeds", "speed_profile",
-           "turn_lead_shortfall", "vehicle_params"]
+__all__ = ["KINDS", "STALL_MARGIN", "Envelope", "Limit", "Schedule", "SegmentSpeeds",
+           "VehicleError", "VehicleParams", "arrival_window", "envelope_depth", "schedule",
+           "segment_speeds", "speed_profile", "turn_lead_shortfall", "vehicle_params"]

@@ -24,8 +24,8 @@ from torch import Tensor
 
 from .envelope import GRAVITY_MPS2, Envelope
 
-__all__ = ["AIRSPEED_GRID", "SegmentSpeeds", "VehicleParams", "arrival_window", "envelope_depth",
-           "segment_speeds", "speed_profile", "turn_lead_shortfall", "vehicle_params"]
+__all__ = ["AIRSPEED_GRID", "Schedule", "SegmentSpeeds", "VehicleParams", "arrival_window", "envelope_depth",
+           "schedule", "segment_speeds", "speed_profile", "turn_lead_shortfall", "vehicle_params"]
 
 #: Airspeeds per UAV the envelope is evaluated at (the range's ends included).
 AIRSPEED_GRID = 17
@@ -68,13 +68,15 @@ class VehicleParams(NamedTuple):
         return VehicleParams(*out)
 
 
-def vehicle_params(envelopes: Sequence[Envelope], v_min: float, v_max: float, *,
+def vehicle_params(envelopes: Sequence[Envelope | None], v_min: float, v_max: float, *,
                    device: torch.device | str = "cpu", dtype: torch.dtype = torch.float64,
                    grid: int = AIRSPEED_GRID) -> VehicleParams:
     """Lay each UAV's envelope on ``grid`` airspeeds of its range ``[v_min, v_max]`` (within
-    the envelope's own, :meth:`~.envelope.Envelope.airspeed_range`)."""
+    the envelope's own, :meth:`~.envelope.Envelope.airspeed_range`); None is the paper's vehicle,
+    any speed of the range on any segment, in calm air."""
     rows = []
     for env in envelopes:
+        env = Envelope() if env is None else env
         lo, hi = env.airspeed_range(v_min, v_max)
         a = np.linspace(lo, hi, grid)
         climb = env.climb.angle_rad(a) if env.climb is not None else np.full(grid, math.pi / 2)
@@ -216,3 +218,32 @@ def speed_profile(speeds: SegmentSpeeds, arrival_s: Tensor) -> Tensor:
         lo, hi = torch.where(late, mid, lo), torch.where(late, hi, mid)
     f = 0.5 * (lo + hi)
     return speeds.g_lo + f.unsqueeze(-1) * span
+
+
+class Schedule(NamedTuple):
+    """How a fleet flies its paths to one common arrival: per UAV and segment ``(U, S)`` the
+    commanded ``ground_speed_mps`` (horizontal) and ``leg_time_s``; per UAV ``(U,)`` the window
+    ``t_early_s``/``t_late_s``; ``arrival_s`` the common arrival (the middle of the windows'
+    intersection, or its late end where they do not meet) and whether they meet, ``common``."""
+
+    ground_speed_mps: Tensor
+    leg_time_s: Tensor
+    t_early_s: Tensor
+    t_late_s: Tensor
+    arrival_s: float
+    common: bool
+
+
+def schedule(paths: Tensor, vp: VehicleParams, arrival_s: float | None = None) -> Schedule:
+    """The :class:`Schedule` of a fleet's paths ``(U, P, 3)`` (metres) under ``vp``: the speed
+    profile of :func:`speed_profile` to ``arrival_s`` (default: the middle of the intersection of
+    the arrival windows). Without limits (calm air, the paper's vehicle) every UAV flies one 3-D
+    speed, ``L_u / arrival``, whose horizontal part is each segment's ground speed."""
+    speeds = segment_speeds(paths, vp.for_batch())
+    early, late = arrival_window(speeds)
+    t_lo, t_hi = float(early.max()), float(late.min())
+    common = t_lo <= t_hi
+    if arrival_s is None:
+        arrival_s = 0.5 * (t_lo + t_hi) if common else t_lo
+    g = speed_profile(speeds, torch.full_like(early, float(arrival_s)))
+    return Schedule(g, speeds.h_m / g, early, late, float(arrival_s), common)
