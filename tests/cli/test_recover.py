@@ -61,6 +61,10 @@ def test_a_plan_killed_with_sigkill_is_recovered(tmp_path, rrd_verify):
     refused = rrd_verify(partial)  # as it stands: whole messages, no footer
     assert refused.returncode != 0 and "footer" in (refused.stdout + refused.stderr).lower()
     _, cost_rows = read_rows(partial, "cost/uav", SCALARS)
+    # Each entity's rows of a generation go out in one send; a kill between two entities' sends
+    # leaves some entities a send behind (the events of gen 90, the costs of gen 25 only), so the
+    # generations of the file need not be contiguous: the recovered file holds the same ones.
+    held = generations_written(partial)
     out = subprocess.run([sys.executable, "-m", "torchiso", "recover", str(partial)], env=env,
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
@@ -72,8 +76,8 @@ def test_a_plan_killed_with_sigkill_is_recovered(tmp_path, rrd_verify):
     accepted = rrd_verify(rrd)
     assert accepted.returncode == 0, accepted.stderr
     gens = timeline_values(rrd).tolist()
-    assert gens == list(range(1, len(gens) + 1)) and len(gens) >= max(flushed)
-    assert f"generations 1 to {len(gens)} ({len(gens)} logged)" in line
+    assert gens == held and set(flushed) <= set(gens) and gens[0] == 1
+    assert f"generations 1 to {gens[-1]} ({len(gens)} logged)" in line
     g_cost, rows = read_rows(rrd, "cost/uav", SCALARS)
     assert rows == cost_rows and g_cost.tolist() == list(range(1, len(rows) + 1))
 
