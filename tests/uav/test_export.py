@@ -39,14 +39,15 @@ def _ground(x, y):
 
 
 def _expected(frame):
-    """(command, frame, lat, lon, alt) per item, from the plan, independent of the writer."""
+    """(command, frame, lat, lon, alt) per navigation item, from the plan, independent of the
+    writer (the speed items: tests/uav/test_export_flight.py)."""
     out = []
     for u in range(2):
         p = PATHS[u]
         lat, lon, _ = ORIGIN.to_geodetic(p[:, 0], p[:, 1])
         home = _ground(*p[0, :2])
         ref = home if frame == 3 else 0.0
-        items = [(22, frame, lat[0], lon[0], max(p[0, 2], p[1, 2]) - ref), (178, 2, 0.0, 0.0, 0.0)]
+        items = [(22, frame, lat[0], lon[0], max(p[0, 2], p[1, 2]) - ref)]
         items += [(16, frame, lat[k], lon[k], p[k, 2] - ref) for k in range(1, len(p))]
         items.append((21, frame, lat[-1], lon[-1], _ground(*p[-1, :2]) - ref))
         out.append((items, (lat[0], lon[0], home)))
@@ -78,16 +79,19 @@ def test_plan_and_waypoints_read_back(tmp_path, mission_raw, frame, mav_frame):
     for u, (items, home) in enumerate(_expected(mav_frame)):
         # MAVSDK: mission items, integer degE7 coordinates, fence and rally
         data = mission_raw.import_qgroundcontrol_mission(str(out / f"uav{u}.plan"))
-        got = data.mission_items
-        assert len(got) == len(items) == 6
-        for it, (cmd, fr, lat, lon, alt) in zip(got, items, strict=False):
+        got = [it for it in data.mission_items if it.command != 178]
+        assert len(got) == len(items) == 5
+        for it, (cmd, fr, lat, lon, alt) in zip(got, items, strict=True):
             assert (it.command, it.frame) == (cmd, fr)
-            if cmd != 178:
-                assert abs(it.x * 1e-7 - lat) <= 1e-7 and abs(it.y * 1e-7 - lon) <= 1e-7
-                assert abs(it.z - alt) < 0.01
-        speed = next(it for it in got if it.command == 178)
-        assert speed.param1 == 1 and abs(speed.param2 - lengths[u] / 100.0) < 1e-4
-        assert math.isnan(got[2].param4)  # yaw: null in the file, NaN for the autopilot
+            assert abs(it.x * 1e-7 - lat) <= 1e-7 and abs(it.y * 1e-7 - lon) <= 1e-7
+            assert abs(it.z - alt) < 0.01
+        # each leg at the horizontal part of the UAV's one 3-D speed, L / T
+        speeds = [it for it in data.mission_items if it.command == 178]
+        assert speeds[0].param1 == 1 and data.mission_items[1].command == 178
+        d = np.diff(PATHS[u], axis=0)
+        first = lengths[u] / 100.0 * math.hypot(*d[0, :2]) / np.linalg.norm(d[0])
+        assert speeds[0].param2 == pytest.approx(first, abs=1e-5)
+        assert math.isnan(got[1].param4)  # yaw: null in the file, NaN for the autopilot
         fence = data.geofence_items
         assert sorted({f.command for f in fence}) == [
             5002,
@@ -100,15 +104,15 @@ def test_plan_and_waypoints_read_back(tmp_path, mission_raw, frame, mav_frame):
         # pymavlink: home line 0 (AMSL), then the same items
         w = mavwp.MAVWPLoader()
         w.load(str(out / f"uav{u}.waypoints"))
-        assert w.count() == len(items) + 1
+        assert w.count() == len(data.mission_items) + 1
         h = w.wp(0)
         assert (h.command, h.frame) == (16, 0)
         assert abs(h.x - home[0]) < 1e-7 and abs(h.y - home[1]) < 1e-7 and abs(h.z - home[2]) < 0.01
-        for k, (cmd, fr, lat, lon, alt) in enumerate(items, start=1):
-            wp = w.wp(k)
-            assert (wp.command, wp.frame, wp.seq) == (cmd, fr, k)
-            if cmd != 178:
-                assert abs(wp.x - lat) < 1e-7 and abs(wp.y - lon) < 1e-7 and abs(wp.z - alt) < 0.01
+        nav = [w.wp(k) for k in range(1, w.count()) if w.wp(k).command != 178]
+        assert [wp.seq for wp in (w.wp(k) for k in range(w.count()))] == list(range(w.count()))
+        for wp, (cmd, fr, lat, lon, alt) in zip(nav, items, strict=True):
+            assert (wp.command, wp.frame) == (cmd, fr)
+            assert abs(wp.x - lat) < 1e-7 and abs(wp.y - lon) < 1e-7 and abs(wp.z - alt) < 0.01
         for line in (out / f"uav{u}.waypoints").read_text().splitlines()[1:]:
             assert len(line.split("\t")) == 12
 

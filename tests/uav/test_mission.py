@@ -56,10 +56,11 @@ def test_a_registered_format_is_written_with_the_others(tmp_path, formats):
     lat, lon, _ = ORIGIN.to_geodetic(PATHS[1, :, 0], PATHS[1, :, 1])
     with open(tmp_path / "m" / "uav1.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
-    assert [int(r["command"]) for r in rows] == [22, 178, 16, 16, 16, 21]
+    # a speed item before each leg whose horizontal speed differs (the legs' slopes differ)
+    assert [int(r["command"]) for r in rows] == [22, 178, 16, 178, 16, 178, 16, 21]
     # take-off at the start, climbing to the first waypoint's altitude; the target's waypoint
     assert float(rows[0]["lat_deg"]) == lat[0] and float(rows[0]["alt_m"]) == 540.0
-    assert float(rows[4]["lon_deg"]) == lon[3] and float(rows[4]["alt_m"]) == 430.0
+    assert float(rows[6]["lon_deg"]) == lon[3] and float(rows[6]["alt_m"]) == 430.0
     # the mission's own formats are unchanged beside it
     alone = export_mission(PATHS, tmp_path / "n", origin=ORIGIN, arrival_time_s=100.0,
                            formats=["qgc-plan", "wpl", "geojson"])
@@ -139,8 +140,12 @@ def test_the_mission_holds_what_the_writers_write():
     lat, lon, _ = ORIGIN.to_geodetic(PATHS[0, :, 0], PATHS[0, :, 1])
     u = m.uavs[0]
     assert u.home == (lat[0], lon[0], 400.0)  # no terrain: the start is on the ground
-    assert u.speed_mps == lengths[0] / 100.0 and u.duration_s == pytest.approx(100.0, abs=1e-12)
-    assert [it.frame for it in u.items] == [3, 2, 3, 3, 3, 3]
+    assert u.speed_mps == pytest.approx(lengths[0] / 100.0, rel=1e-12)
+    assert u.duration_s == pytest.approx(100.0, abs=1e-12)
+    d = np.diff(PATHS[0], axis=0)
+    assert u.leg_speeds_mps == pytest.approx(lengths[0] / 100.0 * np.hypot(d[:, 0], d[:, 1])
+                                             / np.linalg.norm(d, axis=-1), rel=1e-12)
+    assert [it.frame for it in u.items] == [3, 2, 3, 2, 3, 2, 3, 3]
     assert u.items[0].params[6] == 120.25 and u.items[-1].params[6] == 30.0  # above home
     assert u.rally == ((lat[0], lon[0], 50.0),)
     assert u.track[2] == (lat[2], lon[2], 560.5)

@@ -1,15 +1,17 @@
 """The format-neutral mission of a fleet, built and validated once from a plan.
 
 Per UAV: the home (latitude, longitude, ground altitude above sea level), the ordered MAVLink
-items ``(command, frame, params[7])`` (take-off, ground speed, waypoints, land), the ground
-speed, the flown track and the rally points; for the fleet: the declared zones in latitude and
+items ``(command, frame, params[7])`` (take-off, ground speeds, waypoints, landing), the ground
+speed of every leg, the flown track and the rally points; for the fleet: the declared zones in latitude and
 longitude and the no-fly zones kept as exclusion fences. :func:`build_mission` checks
 everything a writer could trip on before any writer runs: the arguments, the geodesy (every
 written position comes back through :class:`~torchiso.uav.geo.GeoOrigin` to within
 :data:`ROUND_TRIP_TOLERANCE_M`), the ground under take-off, and the footprints a 2-D fence would
 forbid. A refusal is one :class:`ExportError` line naming the field and the value.
 
-Items, frames, fences and numbers: docs/MODEL.md, "Mission formats".
+The items fly as planned (:mod:`.flight`): each leg's horizontal ground speed, an acceptance
+radius per turn, a take-off and landing within the vehicle's envelope. Items, frames, fences and
+numbers: docs/MODEL.md, "Mission formats" and its "Flying as planned".
 """
 
 from __future__ import annotations
@@ -25,20 +27,36 @@ import numpy as np
 import torch
 
 from ..geo import GeoOrigin
+from ..vehicle import Envelope
 from ..zones import CircleZone, PolygonZone, Zone, ZoneSet, signed_area_m2
+from .flight import (
+    CMD_CHANGE_SPEED,
+    CMD_LAND,
+    CMD_LAND_START,
+    CMD_LOITER_TO_ALT,
+    CMD_TAKEOFF,
+    CMD_WAYPOINT,
+    FRAME_MISSION,
+    SPEED_TYPE_GROUND,
+    acceptance_radii,
+    airspeeds,
+    approach,
+    climb_angle_rad,
+    legs,
+    speed_runs,
+)
 
-__all__ = ["CMD_CHANGE_SPEED", "CMD_LAND", "CMD_TAKEOFF", "CMD_WAYPOINT", "FIRMWARE", "FRAME_GLOBAL",
-           "FRAME_MISSION", "FRAME_RELATIVE", "ROUND_TRIP_TOLERANCE_M", "VEHICLE", "ExportError",
-           "GeoZone", "Mission", "MissionItem", "UavMission", "build_mission", "mission_items"]
+__all__ = ["CMD_CHANGE_SPEED", "CMD_LAND", "CMD_LAND_START", "CMD_LOITER_TO_ALT", "CMD_TAKEOFF",
+           "CMD_WAYPOINT", "FIRMWARE", "FRAME_GLOBAL", "FRAME_MISSION", "FRAME_RELATIVE",
+           "ROUND_TRIP_TOLERANCE_M", "VEHICLE", "ExportError", "GeoZone", "Mission", "MissionItem",
+           "UavMission", "build_mission", "mission_items"]
 
 #: MAV_AUTOPILOT ids for QGC's ``firmwareType``.
 FIRMWARE = {"px4": 12, "ardupilot": 3}
 #: MAV_TYPE ids for QGC's ``vehicleType``.
 VEHICLE = {"fixed_wing": 1, "multirotor": 2}
 
-CMD_WAYPOINT, CMD_LAND, CMD_TAKEOFF, CMD_CHANGE_SPEED = 16, 21, 22, 178
-FRAME_GLOBAL, FRAME_MISSION, FRAME_RELATIVE = 0, 2, 3
-SPEED_TYPE_GROUND = 1
+FRAME_GLOBAL, FRAME_RELATIVE = 0, 3
 #: The farthest, metres, a written position may move through latitude/longitude and back.
 ROUND_TRIP_TOLERANCE_M = 1.0
 
@@ -60,7 +78,10 @@ class MissionItem(NamedTuple):
 class UavMission:
     """One UAV's mission. ``home``: latitude, longitude (degrees), ground altitude above sea level
     (metres); ``track``: latitude, longitude, altitude above sea level of each path point;
-    ``rally``: latitude, longitude, altitude above ``home``."""
+    ``rally``: latitude, longitude, altitude above ``home``. ``leg_speeds_mps``: the horizontal
+    ground speed commanded on each leg; ``duration_s`` the time they fly the path in (each leg's
+    horizontal length over its speed); ``speed_mps`` the mean speed along the track,
+    ``length_m / duration_s``."""
 
     name: str
     home: tuple[float, float, float]
@@ -70,6 +91,7 @@ class UavMission:
     duration_s: float
     track: tuple[tuple[float, float, float], ...]
     rally: tuple[tuple[float, float, float], ...]
+    leg_speeds_mps: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -143,23 +165,52 @@ def mission_items(
     lon_deg: np.ndarray,
     alt_m: np.ndarray,
     land_alt_m: float,
-    speed_mps: float,
+    speed_mps: float | Sequence[float],
     frame: int,
+    *,
+    acceptance_m: Sequence[float] | None = None,
+    takeoff: tuple[float, float, float, float] | None = None,
+    landing: tuple[float, float, float, float] | None = None,
 ) -> list[MissionItem]:
     """The items of one UAV's mission (docs/MODEL.md, "Mission formats"); ``lat/lon/alt`` of the
-    path points ``(P,)`` in the mission's altitude frame."""
+    path points ``(P,)`` in the mission's altitude frame. ``speed_mps``: the ground speed of every
+    leg ``(P - 1,)`` (or one for all): a speed item where it differs from the one in force;
+    ``acceptance_m``: the radius of the waypoints at points ``1 .. P - 1`` (default 0, the
+    autopilot's); ``takeoff``: a fixed-wing's climb-out end on the first leg ``(lat, lon, alt,
+    pitch_deg)`` (default a vertical take-off above the start); ``landing``: a fixed-wing's
+    loiter ``(lat, lon, alt, radius_m)`` before landing at the target (default a vertical
+    landing)."""
+    n_legs = len(lat_deg) - 1
+    speeds = np.broadcast_to(np.asarray(speed_mps, dtype=np.float64), (n_legs,))
+    radii = np.zeros(n_legs) if acceptance_m is None else np.asarray(acceptance_m, dtype=np.float64)
 
-    def at(command: int, k: int, alt: float) -> MissionItem:
-        return MissionItem(command, frame, (0.0, 0.0, 0.0, None, float(lat_deg[k]), float(lon_deg[k]),
-                                            float(alt)))
+    def at(command: int, lat: float, lon: float, alt: float, p1: float = 0.0, p2: float = 0.0,
+           p4: float | None = None) -> MissionItem:
+        return MissionItem(command, frame,
+                           (float(p1), float(p2), 0.0, p4, float(lat), float(lon), float(alt)))
+
+    def speed(v: float) -> MissionItem:
+        return MissionItem(CMD_CHANGE_SPEED, FRAME_MISSION, (float(SPEED_TYPE_GROUND), float(v), -1.0, 0.0,
+                                                             0.0, 0.0, 0.0))
 
     # take-off climbs to the higher of the start and the first waypoint (a first waypoint in a
     # valley below the launch site is reached after it, descending)
-    items = [at(CMD_TAKEOFF, 0, max(alt_m[0], alt_m[1])),
-             MissionItem(CMD_CHANGE_SPEED, FRAME_MISSION,
-                         (float(SPEED_TYPE_GROUND), float(speed_mps), -1.0, 0.0, 0.0, 0.0, 0.0))]
-    items += [at(CMD_WAYPOINT, k, alt_m[k]) for k in range(1, len(lat_deg))]
-    items.append(at(CMD_LAND, len(lat_deg) - 1, land_alt_m))
+    top = max(alt_m[0], alt_m[1])
+    if takeoff is None:
+        items = [at(CMD_TAKEOFF, lat_deg[0], lon_deg[0], top)]
+    else:
+        items = [at(CMD_TAKEOFF, takeoff[0], takeoff[1], takeoff[2], p1=takeoff[3])]
+    for k in range(n_legs):
+        # a DO item runs when the waypoint before it is reached: leg k's speed follows point k
+        if k == 0 or speeds[k] != speeds[k - 1]:
+            items.append(speed(speeds[k]))
+        items.append(at(CMD_WAYPOINT, lat_deg[k + 1], lon_deg[k + 1], alt_m[k + 1], p2=radii[k]))
+    if landing is not None:
+        items.append(at(CMD_LAND_START, lat_deg[-1], lon_deg[-1], 0.0))
+        items.append(MissionItem(CMD_LOITER_TO_ALT, frame, (1.0, float(landing[3]), 0.0, 1.0,
+                                                           float(landing[0]), float(landing[1]),
+                                                           float(landing[2]))))
+    items.append(at(CMD_LAND, lat_deg[-1], lon_deg[-1], land_alt_m))
     return items
 
 
@@ -229,23 +280,56 @@ def _fence_zone(z: Zone, origin: GeoOrigin) -> GeoZone:
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
 
-def _speeds(lengths: np.ndarray, speeds_mps: Sequence[float] | None,
-            arrival_time_s: float | None) -> np.ndarray:
-    n_uav = lengths.shape[0]
-    if (speeds_mps is None) == (arrival_time_s is None):
-        raise ExportError("speeds_mps / arrival_time_s: give exactly one")
+def _leg_speeds(p: np.ndarray, leg_speeds_mps: Any, speeds_mps: Sequence[float] | None,
+                arrival_time_s: float | None) -> np.ndarray:
+    """The planned horizontal ground speed of every leg ``(U, S)``: given, or from one 3-D speed
+    per UAV (given, or its path length over ``arrival_time_s``) whose horizontal part it is."""
+    n_uav, n_legs = p.shape[0], p.shape[1] - 1
+    if sum(x is not None for x in (leg_speeds_mps, speeds_mps, arrival_time_s)) != 1:
+        raise ExportError("leg_speeds_mps / speeds_mps / arrival_time_s: give exactly one")
+    d = np.diff(p, axis=1)
+    length = np.linalg.norm(d, axis=-1)  # (U, S)
+    if leg_speeds_mps is not None:
+        if isinstance(leg_speeds_mps, torch.Tensor):
+            leg_speeds_mps = leg_speeds_mps.detach().to("cpu", torch.float64).numpy()
+        g = np.asarray(leg_speeds_mps, dtype=np.float64)
+        if g.shape != (n_uav, n_legs):
+            raise ExportError(f"leg_speeds_mps: must have shape (U, S) = ({n_uav}, {n_legs}), got {g.shape}")
+        bad = ~(np.isfinite(g) & (g > 0))
+        if bad.any():
+            u, k = np.argwhere(bad)[0]
+            raise ExportError(f"leg_speeds_mps: must be finite and > 0, got {float(g[u, k])!r} at uav {u} "
+                              f"leg {k}")
+        return g
     if arrival_time_s is not None:
         if not (
             isinstance(arrival_time_s, (int, float)) and math.isfinite(arrival_time_s) and arrival_time_s > 0
         ):
             raise ExportError(f"arrival_time_s: must be > 0, got {arrival_time_s!r}")
-        return lengths / float(arrival_time_s)
-    speeds = np.asarray(speeds_mps, dtype=np.float64).reshape(-1)
-    if speeds.shape != (n_uav,):
-        raise ExportError(f"speeds_mps: need one per UAV ({n_uav}), got {speeds.shape[0]}")
-    if not np.all(np.isfinite(speeds) & (speeds > 0)):
-        raise ExportError(f"speeds_mps: must be finite and > 0, got {speeds.tolist()!r}")
-    return speeds
+        speeds = length.sum(-1) / float(arrival_time_s)
+    else:
+        speeds = np.asarray(speeds_mps, dtype=np.float64).reshape(-1)
+        if speeds.shape != (n_uav,):
+            raise ExportError(f"speeds_mps: need one per UAV ({n_uav}), got {speeds.shape[0]}")
+        if not np.all(np.isfinite(speeds) & (speeds > 0)):
+            raise ExportError(f"speeds_mps: must be finite and > 0, got {speeds.tolist()!r}")
+    horizontal = np.hypot(d[..., 0], d[..., 1])
+    # a vertical leg has no horizontal speed: keep the 3-D one in force there
+    part = np.where(length > 0, horizontal / np.where(length > 0, length, 1.0), 1.0)
+    return speeds[:, None] * np.where(horizontal > 0, part, 1.0)
+
+
+def _vehicles(vehicles: Sequence[Envelope | None] | None, n_uav: int,
+              vehicle: str) -> list[Envelope | None]:
+    envs = [None] * n_uav if vehicles is None else list(vehicles)
+    if len(envs) != n_uav:
+        raise ExportError(f"vehicles: need one per UAV ({n_uav}), got {len(envs)}")
+    for u, env in enumerate(envs):
+        if env is not None and not isinstance(env, Envelope):
+            raise ExportError(f"vehicles[{u}]: must be an Envelope or None, got {type(env).__name__}")
+        if env is not None and env.kind != vehicle:
+            raise ExportError(f"vehicles[{u}]: a {env.kind} envelope in a {vehicle} mission")
+    return envs
 
 
 def _names(names: Sequence[str] | None, n_uav: int) -> list[str]:
@@ -265,6 +349,7 @@ def build_mission(
     paths: Any,
     *,
     origin: GeoOrigin | None,
+    leg_speeds_mps: Any = None,
     speeds_mps: Sequence[float] | None = None,
     arrival_time_s: float | None = None,
     zones: Sequence[Zone] | None = None,
@@ -272,6 +357,7 @@ def build_mission(
     names: Sequence[str] | None = None,
     firmware: Literal["px4", "ardupilot"] = "px4",
     vehicle: Literal["multirotor", "fixed_wing"] = "multirotor",
+    vehicles: Sequence[Envelope | None] | None = None,
     terrain: Any = None,
     rally_m: Any = None,
     fence: bool = True,
@@ -295,7 +381,8 @@ def build_mission(
     if vehicle not in VEHICLE:
         raise ExportError(f"vehicle: must be one of {', '.join(VEHICLE)}, got {vehicle!r}")
     lengths = np.linalg.norm(np.diff(p, axis=1), axis=-1).sum(-1)  # (U,)
-    speeds = _speeds(lengths, speeds_mps, arrival_time_s)
+    planned = _leg_speeds(p, leg_speeds_mps, speeds_mps, arrival_time_s)  # (U, S)
+    envs = _vehicles(vehicles, n_uav, vehicle)
     names = _names(names, n_uav)
     zones = tuple(zones or ())
     rally = None
@@ -310,6 +397,7 @@ def build_mission(
     fenced = [_fence_zone(z, origin) if fence and z.kind == "no_fly" else None for z in zones]
 
     uavs = []
+    durations = np.empty(n_uav)
     for u in range(n_uav):
         if fence:
             breach = _fence_breaches(p[u], zones)
@@ -318,34 +406,46 @@ def build_mission(
                     f"zones: UAV {names[u]} crosses the footprint of no-fly {breach!r}, which a 2-D fence"
                     " forbids at every altitude; drop the zone from the fence or pass fence=False"
                 )
-        if max(p[u, 0, 2], p[u, 1, 2]) <= home_ground[u]:
+        top = max(p[u, 0, 2], p[u, 1, 2])
+        if top <= home_ground[u]:
             raise ExportError(
-                f"paths: UAV {names[u]} take-off altitude z={max(p[u, 0, 2], p[u, 1, 2]):.2f} m is not "
+                f"paths: UAV {names[u]} take-off altitude z={top:.2f} m is not "
                 f"above its start ground {home_ground[u]:.2f} m"
             )
         ref = home_ground[u] if frame == "relative" else 0.0
         mav_frame = FRAME_RELATIVE if frame == "relative" else FRAME_GLOBAL
+        h, slope, direction = legs(p[u])
+        commanded = speed_runs(h, planned[u])
+        env = envs[u]
+        air = airspeeds(h, slope, direction, commanded, env.wind_mps if env is not None else (0.0, 0.0))
+        radii = acceptance_radii(h, direction, air, vehicle, env)
+        takeoff = landing = None
+        if vehicle == "fixed_wing":
+            takeoff, landing = _fixed_wing_ends(origin, p[u], h, direction, air, env, float(home_ground[u]),
+                                                float(land_ground[u]), ref, names[u])
         alt = p[u, :, 2] - ref
-        items = mission_items(lat[u], lon[u], alt, float(land_ground[u] - ref), float(speeds[u]), mav_frame)
+        items = mission_items(lat[u], lon[u], alt, float(land_ground[u] - ref), commanded, mav_frame,
+                              acceptance_m=radii, takeoff=takeoff, landing=landing)
         points: tuple[tuple[float, float, float], ...] = ()
         if rally is not None:
             rlat, rlon = _geodetic(origin, rally[:, 0], rally[:, 1], "rally_m")
             # MAVLink rally altitudes are relative to home
             points = tuple((float(a), float(b), float(c - home_ground[u]))
                            for a, b, c in zip(rlat, rlon, rally[:, 2], strict=True))
+        durations[u] = float((h / commanded).sum())
         uavs.append(UavMission(
             name=names[u],
             home=(float(lat[u, 0]), float(lon[u, 0]), float(home_ground[u])),
             items=tuple(items),
-            speed_mps=float(speeds[u]),
+            speed_mps=float(lengths[u] / durations[u]),
             length_m=float(lengths[u]),
-            duration_s=float(lengths[u] / speeds[u]),
+            duration_s=float(durations[u]),
             track=tuple((float(lat[u, k]), float(lon[u, k]), float(p[u, k, 2])) for k in range(p.shape[1])),
             rally=points,
+            leg_speeds_mps=tuple(float(v) for v in commanded),
         ))
     geo_zones = tuple(_geo_zone(z, origin, known) for z, known in zip(zones, fenced, strict=True))
 
-    durations = lengths / speeds
     if n_uav > 1 and float(durations.max() - durations.min()) > 1e-3 * float(durations.max()):
         warnings.warn(
             f"speeds_mps: arrival times differ ({durations.min():.1f} s to {durations.max():.1f} s); "
@@ -356,3 +456,32 @@ def build_mission(
     return Mission(uavs=tuple(uavs), zones=geo_zones, fence=tuple(f for f in fenced if f is not None),
                    firmware=firmware,
                    vehicle=vehicle, ground_station=ground_station)
+
+
+def _fixed_wing_ends(origin: GeoOrigin, path: np.ndarray, h_m: np.ndarray, direction: np.ndarray,
+                     airspeed_mps: np.ndarray, env: Envelope | None, home_ground_m: float,
+                     land_ground_m: float, ref_m: float, name: str
+                     ) -> tuple[tuple[float, float, float, float], tuple[float, float, float, float] | None]:
+    """A fixed-wing's climb-out end on the first leg ``(lat, lon, alt, pitch_deg)`` and its landing
+    loiter ``(lat, lon, alt, radius_m)`` beyond the target (None for a target on the ground: the
+    last leg is then the approach); refused when the climb-out does not fit the first leg."""
+    # the climb-out joins the first leg where the leg's altitude is reached at the climb-out angle
+    angle = climb_angle_rad(env, airspeed_mps)
+    start_m = float(path[0, 2] - home_ground_m)  # the start's height above its launch site
+    slope = (path[1, 2] - path[0, 2]) / max(float(h_m[0]), 1e-9)
+    gain = math.tan(angle) - slope
+    run = start_m / gain if gain > 0 else math.inf
+    if run > h_m[0]:
+        raise ExportError(
+            f"paths: UAV {name} cannot climb out onto its first leg: at {math.degrees(angle):.1f} deg from "
+            f"{start_m:.1f} m below its start it needs {run:.0f} m, the leg is {h_m[0]:.0f} m"
+        )
+    end = path[0, :2] + direction[0] * run
+    lat, lon = _geodetic(origin, end[0], end[1], f"paths: UAV {name} climb-out end")
+    takeoff = (float(lat), float(lon), float(path[0, 2] + slope * run - ref_m), math.degrees(angle))
+    ap = approach(env, airspeed_mps, float(path[-1, 2] - land_ground_m))
+    if ap.height_m <= 0:
+        return takeoff, None
+    centre = path[-1, :2] + direction[-1] * ap.beyond_m
+    clat, clon = _geodetic(origin, centre[0], centre[1], f"paths: UAV {name} landing loiter")
+    return takeoff, (float(clat), float(clon), land_ground_m + ap.height_m - ref_m, ap.radius_m)
