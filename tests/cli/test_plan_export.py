@@ -2,6 +2,7 @@
 waypoint loader and MAVSDK's QGroundControl importer; a local plan cannot be exported."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -64,35 +65,42 @@ def test_plan_export_reads_back(tmp_path, capsys, mission_raw, frame, mav_frame)
         lat, lon, _ = ORIGIN.to_geodetic(p[:, 0], p[:, 1])
         home = _ground(p[0, 0])
         ref = home if mav_frame == 3 else 0.0
-        expected = [(22, mav_frame, lat[0], lon[0], max(p[0, 2], p[1, 2]) - ref), (178, 2, None, None, None)]
+        expected = [(22, mav_frame, lat[0], lon[0], max(p[0, 2], p[1, 2]) - ref)]
         expected += [(16, mav_frame, lat[k], lon[k], p[k, 2] - ref) for k in range(1, len(p))]
         expected.append((21, mav_frame, lat[-1], lon[-1], _ground(p[-1, 0]) - ref))
 
         data = mission_raw.import_qgroundcontrol_mission(str(out / f"uav{u + 1}.plan"))
-        items = data.mission_items
-        assert len(items) == len(expected) == 4 + 4  # take-off, speed, 4 waypoints, target, land
+        items = [it for it in data.mission_items if it.command != 178]
+        assert len(items) == len(expected) == 4 + 3  # take-off, 4 waypoints, target, land
         for it, (cmd, fr, la, lo, alt) in zip(items, expected, strict=True):
             assert (it.command, it.frame) == (cmd, fr)
-            if la is not None:
-                assert abs(it.x * 1e-7 - la) <= 1e-7 and abs(it.y * 1e-7 - lo) <= 1e-7
-                assert abs(it.z - alt) < 0.01
-        speed = items[1]
-        # ground speed that brings this UAV to its target at the fleet's common arrival time
-        assert speed.param1 == 1
-        # (MAVSDK's params are float32)
-        assert speed.param2 == pytest.approx(info["range_km"] * 1000.0 / arrival, rel=1e-6)
+            assert abs(it.x * 1e-7 - la) <= 1e-7 and abs(it.y * 1e-7 - lo) <= 1e-7
+            assert abs(it.z - alt) < 0.01
+        # ground speeds (horizontal, per leg) that bring this UAV to its target at the fleet's
+        # common arrival time: the file's own legs over its own speeds
+        speed, t, prev = None, 0.0, (lat[0], lon[0])
+        for a, b in zip(data.mission_items, data.mission_items[1:], strict=False):
+            if a.command == 178:
+                assert a.param1 == 1
+                speed = a.param2
+            if b.command == 16:
+                x0, y0, _ = ORIGIN.to_local(*prev)
+                x1, y1, _ = ORIGIN.to_local(b.x * 1e-7, b.y * 1e-7)
+                t += math.hypot(x1 - x0, y1 - y0) / speed
+                prev = (b.x * 1e-7, b.y * 1e-7)
+        # (MAVSDK's params are float32, its coordinates 1e-7 degree)
+        assert t == pytest.approx(arrival, rel=1e-5)
         assert [f.command for f in data.geofence_items] == [5004]  # the no-fly circle
 
         w = mavwp.MAVWPLoader()
         w.load(str(out / f"uav{u + 1}.waypoints"))
-        assert w.count() == len(expected) + 1  # line 0 is home, above sea level
+        assert w.count() == len(data.mission_items) + 1  # line 0 is home, above sea level
         h = w.wp(0)
         assert abs(h.x - lat[0]) < 1e-7 and abs(h.y - lon[0]) < 1e-7 and abs(h.z - home) < 0.01
-        for k, (cmd, fr, la, lo, alt) in enumerate(expected, start=1):
-            it = w.wp(k)
+        nav = [w.wp(k) for k in range(1, w.count()) if w.wp(k).command != 178]
+        for it, (cmd, fr, la, lo, alt) in zip(nav, expected, strict=True):
             assert (it.command, it.frame) == (cmd, fr)
-            if la is not None:
-                assert abs(it.x - la) < 1e-7 and abs(it.y - lo) < 1e-7 and abs(it.z - alt) < 0.01
+            assert abs(it.x - la) < 1e-7 and abs(it.y - lo) < 1e-7 and abs(it.z - alt) < 0.01
 
 
 def test_local_plan_cannot_be_exported(tmp_path, capsys):
