@@ -40,7 +40,7 @@ def _ground(x, y):
 
 def _expected(frame):
     """(command, frame, lat, lon, alt) per navigation item, from the plan, independent of the
-    writer (the speed items: tests/uav/test_export_flight.py)."""
+    writer (the speed items: tests/uav/test_export_legs.py)."""
     out = []
     for u in range(2):
         p = PATHS[u]

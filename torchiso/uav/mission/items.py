@@ -9,7 +9,7 @@ written position comes back through :class:`~torchiso.uav.geo.GeoOrigin` to with
 :data:`ROUND_TRIP_TOLERANCE_M`), the ground under take-off, and the footprints a 2-D fence would
 forbid. A refusal is one :class:`ExportError` line naming the field and the value.
 
-The items fly as planned (:mod:`.flight`): each leg's horizontal ground speed, an acceptance
+The items fly as planned (:mod:`.legs`): each leg's horizontal ground speed, an acceptance
 radius per turn, a take-off and landing within the vehicle's envelope. Items, frames, fences and
 numbers: docs/MODEL.md, "Mission formats" and its "Flying as planned".
 """
@@ -29,7 +29,7 @@ import torch
 from ..geo import GeoOrigin
 from ..vehicle import Envelope
 from ..zones import CircleZone, PolygonZone, Zone, ZoneSet, signed_area_m2
-from .flight import (
+from .legs import (
     CMD_CHANGE_SPEED,
     CMD_LAND,
     CMD_LAND_START,

@@ -17,7 +17,7 @@ mavwp = pytest.importorskip("pymavlink.mavwp")
 from torchiso.uav.geo import GeoOrigin  # noqa: E402
 from torchiso.uav.ground import ElevationGrid  # noqa: E402
 from torchiso.uav.mission import ExportError, export_mission, export_plan  # noqa: E402
-from torchiso.uav.mission.flight import (  # noqa: E402
+from torchiso.uav.mission.legs import (  # noqa: E402
     ACCEPTANCE_FLOOR_M,
     DEFAULT_BANK_DEG,
     SPEED_TOLERANCE_MPS,
