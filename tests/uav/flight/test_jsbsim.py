@@ -97,6 +97,17 @@ def test_a_headwind_still_arrives_on_time_and_a_tailwind_stays_above_stall():
     assert tail.arrival_time_s < calm.arrival_time_s - 1.0
 
 
+def test_a_diverging_flight_stops_in_one_line(monkeypatch):
+    from torchiso.uav.flight.jsbsim import autopilot
+
+    # an autopilot gone wrong: the surfaces at NaN make every force and the state NaN
+    monkeypatch.setattr(autopilot.Autopilot, "step",
+                        lambda self, s: autopilot.Commands(math.nan, math.nan, 0.0, 0.5))
+    with pytest.raises(FlightError, match="etrainer25: the state became non-finite") as err:
+        fly_mission(_mission(15.0)[:3], [15.0, 15.0], aircraft="etrainer25", origin=ORIGIN, dt=1 / 60)
+    assert "\n" not in str(err.value)
+
+
 def test_the_local_map_matches_the_geo_origin():
     plane = _Plane(ORIGIN)
     x = np.array([0.0, 1500.0, -8000.0, 20000.0, 3.0])
@@ -153,6 +164,7 @@ def _wpl(tmp_path, rows):
 
 
 def test_several_speed_items_and_acceptance_radii(tmp_path):
+    pytest.importorskip("pymavlink")
     lat, lon = ORIGIN.lat_deg, ORIGIN.lon_deg
     d = 0.01  # about 890 m of longitude
     f = _wpl(tmp_path, [
@@ -204,6 +216,7 @@ def test_bad_input_is_one_line_before_any_work(kwargs, message):
 
 
 def test_the_reader_refuses_what_it_cannot_fly_in_one_line(tmp_path):
+    pytest.importorskip("pymavlink")
     lat, lon = ORIGIN.lat_deg, ORIGIN.lon_deg
     cases = [
         ([(0, 16, 0, 0, 0, 0, lat, lon, 300), (0, 22, 0, 0, 0, 0, lat, lon, 600),

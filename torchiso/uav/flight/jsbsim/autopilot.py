@@ -94,9 +94,10 @@ class Autopilot:
         self.i_bank = _clip(self.i_bank + g.bank_ki * e_bank * dt, -0.3, 0.3)
         aileron = g.aileron_sign * (g.bank_kp * e_bank + self.i_bank - g.roll_rate_kd * s.p)
 
-        e_gamma = self.gamma_command(s, speed) - s.gamma
-        self.i_gamma = _clip(self.i_gamma + g.gamma_ki * e_gamma * dt, -0.2, 0.2)
-        theta_c = s.gamma + e_gamma + s.alpha * math.cos(s.phi) + self.i_gamma
+        gamma_c = self.gamma_command(s, speed)
+        self.i_gamma = _clip(self.i_gamma + g.gamma_ki * (gamma_c - s.gamma) * dt, -0.2, 0.2)
+        # the pitch that flies gamma_c at the present angle of attack, banked
+        theta_c = gamma_c + s.alpha * math.cos(s.phi) + self.i_gamma
         e_pitch = theta_c - s.theta
         self.i_pitch = _clip(self.i_pitch + g.pitch_ki * e_pitch * dt, -0.5, 0.5)
         # a positive elevator command pitches the nose down
