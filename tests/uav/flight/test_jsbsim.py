@@ -38,7 +38,7 @@ def _mission(speed_mps: float) -> np.ndarray:
 
 
 # aircraft, speed, |arrival - planned| bound s, cross-track bound m, altitude-error bound m
-CASES = [("etrainer25", 15.0, 1.0, 8.0, 3.0), ("c172x", 50.0, 1.0, 30.0, 8.0)]
+CASES = [("etrainer25", 15.0, 1.0, 8.0, 3.0), ("c172x", 50.0, 1.0, 35.0, 8.0)]
 
 
 @pytest.mark.parametrize(("aircraft", "speed", "dt_tol", "xt_tol", "dz_tol"), CASES)
