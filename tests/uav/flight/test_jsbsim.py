@@ -138,14 +138,15 @@ def test_the_reader_gives_back_what_the_export_wrote(tmp_path):
                       [[0.0, 300.0, 660.0], [800.0, 700.0, 655.0], [1700.0, 1300.0, 690.0]]])
     for frame in ("amsl", "relative"):
         out = tmp_path / frame
-        export_mission(paths, out, origin=ORIGIN, arrival_time_s=150.0, frame=frame, vehicle="fixed_wing",
+        export_mission(paths, out, origin=ORIGIN, arrival_time_s=150.0, frame=frame, vehicle="multirotor",
                        terrain=FlatGround(), formats=["wpl"])
         for u in range(2):
             m = legs_from_waypoints(out / f"uav{u}.waypoints", ORIGIN)
             np.testing.assert_allclose(m.waypoints_m, paths[u], atol=1.0)
-            length = np.linalg.norm(np.diff(paths[u], axis=0), axis=1).sum()
-            np.testing.assert_allclose(m.ground_speeds_mps, [length / 150.0] * 2, rtol=1e-6)
-            np.testing.assert_array_equal(m.acceptance_radius_m, 0.0)
+            # the horizontal part of the one 3-D speed L / T on each leg: back at T from the file
+            h = np.linalg.norm(np.diff(paths[u, :, :2], axis=0), axis=1)
+            assert (h / m.ground_speeds_mps).sum() == pytest.approx(150.0, abs=1e-3)
+            assert np.all(m.acceptance_radius_m[1:] > 0)
             assert m.home[2] == pytest.approx(300.0)
             assert m.land_alt_m == pytest.approx(300.0)
     # the default origin is the home: the take-off point is the local frame's (0, 0)
@@ -236,3 +237,20 @@ def test_the_reader_refuses_what_it_cannot_fly_in_one_line(tmp_path):
     with pytest.raises(FlightError, match="cannot read") as err:
         legs_from_waypoints(bad)
     assert "\n" not in str(err.value)
+
+
+def test_the_reader_flies_a_fixed_wing_export_from_its_climb_out_to_its_target(tmp_path):
+    pytest.importorskip("pymavlink")
+    from torchiso.uav.mission import export_mission
+
+    paths = np.array([[[0.0, 0.0, 330.0], [900.0, 200.0, 360.0], [1800.0, 900.0, 380.0]]])
+    export_mission(paths, tmp_path, origin=ORIGIN, arrival_time_s=120.0, vehicle="fixed_wing",
+                   terrain=FlatGround(), formats=["wpl"])
+    m = legs_from_waypoints(tmp_path / "uav0.waypoints", ORIGIN)
+    # the take-off ends on the first leg; the landing loiter after the target is not a leg
+    np.testing.assert_allclose(m.waypoints_m[1:], paths[0, 1:], atol=1.0)
+    first = m.waypoints_m[0] - paths[0, 0]
+    leg = paths[0, 1] - paths[0, 0]
+    assert 0 < first[:2] @ leg[:2] / (leg[:2] @ leg[:2]) < 1
+    assert abs(first[0] * leg[1] - first[1] * leg[0]) / np.linalg.norm(leg[:2]) < 1.0
+    assert m.land_alt_m == pytest.approx(300.0)

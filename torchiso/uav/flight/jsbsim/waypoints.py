@@ -2,7 +2,8 @@
 
 Item 0 is the home (latitude, longitude, ground altitude above sea level). The path starts at
 the take-off item (NAV_TAKEOFF, 22) and continues through each NAV_WAYPOINT (16) up to the landing
-(NAV_LAND, 21, not a leg: the landing is the descent at the last waypoint). A DO_CHANGE_SPEED
+(NAV_LAND, 21, or a fixed-wing's NAV_LOITER_TO_ALT, 31, before it: not legs, the landing is the
+descent after the last waypoint). A DO_CHANGE_SPEED
 (178) of ground speed (param1 = 1; param2 the speed, -1 for no change) applies from the waypoint
 before it onward, so leg ``k`` flies the last speed set before waypoint ``k + 1``. A waypoint's
 acceptance radius is its param2 (0: none). Altitudes in the global frame (0, 5) are above sea
@@ -23,7 +24,7 @@ from .errors import FlightError
 
 __all__ = ["MissionLegs", "legs_from_waypoints"]
 
-TAKEOFF, WAYPOINT, LAND, CHANGE_SPEED = 22, 16, 21, 178
+TAKEOFF, WAYPOINT, LAND, LOITER_TO_ALT, CHANGE_SPEED = 22, 16, 21, 31, 178
 #: MAV_FRAME ids whose altitude is above sea level, and above home.
 FRAMES_AMSL, FRAMES_RELATIVE = (0, 5), (3, 6)
 SPEED_GROUND = 1
@@ -62,7 +63,7 @@ def legs_from_waypoints(path: str | os.PathLike, origin: GeoOrigin | None = None
     home = (float(items[0].x), float(items[0].y), float(items[0].z))
     origin = GeoOrigin(*home) if origin is None else origin
     lat, lon, alt, radius, speed_at = [], [], [], [], []
-    speed, land_alt = None, float("nan")
+    speed, land_alt, legs_done = None, float("nan"), False
     # speed_at[k]: the speed set when waypoint k was reached, updated by the items after it
     for it in items[1:]:
         cmd, where = int(it.command), f"{str(path)!r} item {int(it.seq)}"
@@ -77,9 +78,9 @@ def legs_from_waypoints(path: str | os.PathLike, origin: GeoOrigin | None = None
             continue
         if cmd > NAV_LAST:
             continue  # DO_ and condition items other than the speed move nothing
-        if cmd not in (TAKEOFF, WAYPOINT, LAND):
+        if cmd not in (TAKEOFF, WAYPOINT, LAND, LOITER_TO_ALT):
             raise FlightError(f"path: {where}: navigation command {cmd} is not flown (take-off 22, "
-                              "waypoint 16, land 21)")
+                              "waypoint 16, loiter to altitude 31 and land 21)")
         frame = int(it.frame)
         if frame not in FRAMES_AMSL + FRAMES_RELATIVE:
             raise FlightError(f"path: {where}: frame {frame} is not flown (global 0/5, relative 3/6)")
@@ -87,6 +88,10 @@ def legs_from_waypoints(path: str | os.PathLike, origin: GeoOrigin | None = None
         if cmd == LAND:
             land_alt = z
             break
+        if cmd == LOITER_TO_ALT:
+            legs_done = True  # the landing approach: what follows is not a leg
+        if legs_done:
+            continue
         if cmd == TAKEOFF and lat:
             raise FlightError(f"path: {where}: a take-off after the first waypoint")
         lat.append(float(it.x))
