@@ -24,6 +24,7 @@ import torch
 from ..algorithms.registry import get_algorithm
 from ..core.io import check_writable, write_json_atomic
 from ..monitors.progress import ProgressBar
+from ..uav.flight.simulate import format_flight
 from ..uav.geo import require_pymap3d
 from ..uav.mission import check_export_dir, export_plan
 from ..uav.planner import Planner
@@ -49,6 +50,7 @@ from .common import (
     settings_of,
     validated,
 )
+from .fly import FlyOptions, add_flight_args, check_envelopes, fly
 from .signals import Stop, stopping
 
 # What defines a run; a resumed run takes them from its checkpoint.
@@ -77,6 +79,7 @@ def add_parser(sub) -> None:
                    help="mission altitudes above sea level (default) or relative to each UAV's home")
     p.add_argument("--firmware", choices=["px4", "ardupilot"], default="px4",
                    help="the autopilot named in the .plan files")
+    add_flight_args(p, "fly-")
     add_common(p)
 
 
@@ -134,6 +137,8 @@ class PlanOptions:
     export: str | None
     export_frame: str
     firmware: str
+    fly: int  # wind draws to fly the plan in the flight simulation (0: none)
+    fly_gust: float
     quiet: bool
     args: argparse.Namespace  # for the recording's properties
 
@@ -164,13 +169,16 @@ def read_options(args: argparse.Namespace) -> PlanOptions:
         validated("--export", args.export, lambda d: _check_export(sc, d))
     target = checkpoint_target(args, "generations")
     check_resumed_recording(args)
+    if args.fly:
+        check_envelopes(sc)
     return PlanOptions(
         scenario=sc, label=f"case {args.case}" if args.case else str(args.scenario), case=args.case,
         algorithm=args.algorithm, pop=args.pop, iters=args.iters, seed=args.seed,
         device=args.device, dtype=DTYPES[args.dtype], compile=args.compile, polish=args.polish,
         resumed=resumed, checkpoint=target, checkpoint_every=args.checkpoint_every,
         settings=settings_of(args, SETTINGS), out=args.out, rrd=args.rrd, export=args.export,
-        export_frame=args.export_frame, firmware=args.firmware, quiet=args.quiet, args=args)
+        export_frame=args.export_frame, firmware=args.firmware, fly=args.fly, fly_gust=args.fly_gust,
+        quiet=args.quiet, args=args)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -206,13 +214,26 @@ def run(args: argparse.Namespace) -> int:
                 bar.close()
         if checkpointer is not None:
             checkpointer.save()
+        flight = None
+        if opts.fly and error is None and result is not None and not result.interrupted:
+            flight = _fly(opts, result, rec)
     report_compile(planner.compile_stats)
     if checkpointer is not None and checkpointer.saved_at >= 0:
         print(f"wrote {checkpointer.path} (generation {checkpointer.saved_at}; continue with "
               f"--resume {checkpointer.path})")
     if error is not None:
         return _failed(opts, planner, result, error)
-    return _report(opts, result, stop)
+    return _report(opts, result, stop, flight)
+
+
+def _fly(opts: PlanOptions, result: Any, rec: Any) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Fly the plan ``opts.fly`` times (``--fly``; into the recording with ``--rrd``): the plan's
+    record and the flight's summary."""
+    record = plan_record(result, case=opts.case)
+    fo = FlyOptions(opts.scenario, result.paths.detach().double().cpu(),
+                    record["feasibility"]["arrival_time_s"], opts.fly, None, opts.fly_gust, opts.seed,
+                    0.1, opts.device or torch.device("cpu"), opts.dtype, opts.label)
+    return record, fly(fo, rec).to_dict()
 
 
 def _failed(opts: PlanOptions, planner: Planner, result: Any, error: str) -> int:
@@ -228,11 +249,16 @@ def _failed(opts: PlanOptions, planner: Planner, result: Any, error: str) -> int
     return 1
 
 
-def _report(opts: PlanOptions, result: Any, stop: Stop) -> int:
-    """The plan's tables, ``--out``, the recording's name, then the exit code: a stopped run's
-    signal code, 1 for a plan that violates its constraints, else the export's outcome."""
-    record = plan_record(result, case=opts.case)
+def _report(opts: PlanOptions, result: Any, stop: Stop,
+            flight: tuple[dict[str, Any], dict[str, Any]] | None = None) -> int:
+    """The plan's tables (and its flight's, with ``--fly``), ``--out``, the recording's name,
+    then the exit code: a stopped run's signal code, 1 for a plan that violates its constraints,
+    else the export's outcome."""
+    record = plan_record(result, case=opts.case) if flight is None else flight[0]
     print(format_plan(record))
+    if flight is not None:
+        record["flight"] = flight[1]
+        print(format_flight(flight[1]))
     if opts.out:
         write_json_atomic(opts.out, record)
         print(f"wrote {opts.out}")

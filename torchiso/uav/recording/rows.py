@@ -157,19 +157,7 @@ class PlanRows:
             # the ground the cost sees, on the problem's device and dtype
             return surface.height(x.to(problem.device, problem.dtype), y.to(problem.device, problem.dtype))
 
-        peaks = sc.cone_peaks
-        (x0, y0, _), (x1, y1, z1) = sc.space_box
-        starts = np.array([u.start for u in sc.uavs])
-        targets = np.array([u.target for u in sc.uavs])
-        sc_scene = scene(rec)
-        sc_scene.log_scene(
-            height, starts=starts, targets=targets, extent_m=(x0, x1, y0, y1),
-            peaks=np.array([[*p.center, p.height] for p in peaks]) if peaks else None)
-        if sc.zones:
-            bottom = float(surface.lowest_m)
-            sc_scene.log_zones(sc.zones, bottom, z1)
-        if sc.origin is not None:
-            sc_scene.log_geo_scene(sc.origin, starts=starts, targets=targets, zones=sc.zones)
+        scene(rec).log_scenario(sc, height, float(surface.lowest_m))
         opt = planner.optimizer
         rec.set_property("plan", {
             "scenario": sc.name or "custom", "algorithm": opt.name,

@@ -135,6 +135,22 @@ class PlanningScene:
         rec.style("cost/uav", [*names, "fleet total"], [*colors, (*TOTAL_COLOR, 255)],
                   widths=[1.5] * u + [3.0])
 
+    def log_scenario(self, sc: Any, height: Callable[[Any, Any], Any], lowest_m: float) -> None:
+        """Log a scenario's static scene: its ground through ``height`` (:meth:`log_scene`), its
+        zones drawn from ``lowest_m`` (:meth:`log_zones`) and, with a geographic origin, the map
+        view (:meth:`log_geo_scene`)."""
+        peaks = sc.cone_peaks
+        (x0, y0, _), (x1, y1, z1) = sc.space_box
+        starts = np.array([u.start for u in sc.uavs])
+        targets = np.array([u.target for u in sc.uavs])
+        self.log_scene(
+            height, starts=starts, targets=targets, extent_m=(x0, x1, y0, y1),
+            peaks=np.array([[*p.center, p.height] for p in peaks]) if peaks else None)
+        if sc.zones:
+            self.log_zones(sc.zones, lowest_m, z1)
+        if sc.origin is not None:
+            self.log_geo_scene(sc.origin, starts=starts, targets=targets, zones=sc.zones)
+
     def log_zones(self, zones: Sequence[Zone], bottom_m: float, top_m: float) -> None:
         """Log declared zones (:mod:`torchiso.uav.zones`) under ``/world/zones``: each outline at
         its floor and its ceiling (``bottom_m`` / ``top_m`` where it has none; AGL limits are
