@@ -255,7 +255,7 @@ def subparsers() -> dict[str, argparse.ArgumentParser]:
     return dict(sub.choices)
 
 
-REQUIRED = {"bbob": ["--out", "coco"]}
+REQUIRED = {"bbob": ["--out", "coco"], "fly": ["result.json"]}
 METAVAR = re.compile(r"[A-Z]+(\.[a-z]+)?")
 
 

@@ -64,9 +64,9 @@ def add_parser(sub) -> None:
                      help="the paper case planned (default: the result's)")
     src.add_argument("--scenario", default=None, help="the scenario file planned (TOML or JSON)")
     add_flight_args(p, "")
-    p.add_argument("--wind", type=non_negative_float, nargs=2, metavar=("SPEED_MPS", "FROM_DEG"),
-                   default=None, help="a steady wind: its speed and the bearing it blows from "
-                                      "(default: each UAV envelope's, else calm)")
+    p.add_argument("--wind", type=non_negative_float, nargs=2, metavar=("SPEED", "FROM"),
+                   default=None, help="a steady wind: its speed (m/s) and the bearing it blows from "
+                                      "(degrees; default: each UAV envelope's, else calm)")
     p.add_argument("--dt", type=step_s, default=0.1, help="the step, s (0.01 to 0.1)")
     p.add_argument("--rrd", default=None, help="record the planned and flown tracks to this .rrd file")
     add_common(p)
@@ -80,7 +80,7 @@ def add_flight_args(p: argparse.ArgumentParser, prefix: str) -> None:
                             "its summary (0: not)")
     else:
         p.add_argument("--draws", type=positive_int, default=1, metavar="K", help="wind draws flown")
-    p.add_argument(f"--{prefix}gust", type=non_negative_float, default=0.0, metavar="SIGMA_MPS",
+    p.add_argument(f"--{prefix}gust", type=non_negative_float, default=0.0, metavar="SIGMA",
                    help="gust intensity (m/s, per horizontal axis)")
 
 
@@ -152,7 +152,7 @@ def read_options(args: argparse.Namespace) -> FlyOptions:
     if args.wind is not None:
         speed, frm = args.wind
         if not frm < 360.0:
-            raise UsageError(f"torchiso fly: --wind: FROM_DEG must be in [0, 360) degrees, got {frm:g}")
+            raise UsageError(f"torchiso fly: --wind: FROM must be in [0, 360) degrees, got {frm:g}")
         wind = steady_wind(speed, frm)
     check_envelopes(sc)
     if args.out:
