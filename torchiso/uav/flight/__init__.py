@@ -1,3 +1,4 @@
-"""Flying plans: aircraft models that follow an exported or planned mission and report how the
-flight departs from the plan. ``torchiso.uav.flight.jsbsim`` flies a mission in the JSBSim flight
-dynamics model (``pip install "torchiso[sim]"``)."""
+"""Flying plans: a batched point-mass flight simulation of the fleet under wind and gusts
+(:mod:`.simulate`, with :mod:`.pointmass`, :mod:`.guidance` and :mod:`.wind`; ``docs/MODEL.md``,
+"Flight simulation"), and the JSBSim flight dynamics model flying an exported mission
+(:mod:`.jsbsim`, ``pip install "torchiso[sim]"``; "Flying a mission in JSBSim")."""
