@@ -36,14 +36,14 @@ LOW = Term("low", "a test penalty", "penalty", "m", "depth below 60 m above the 
            value=_low, report=Report("low_m", "m below 60 m AGL, summed"))
 
 
-def test_the_model_table_gives_the_fields_of_0_2():
+def test_the_model_table_gives_the_fields_of_0_2_and_the_envelope():
     assert C.PathTerms._fields == ("fuel", "angle", "height", "threat", "single", "length",
-                                   "collision", "no_fly")
+                                   "t_early", "t_late", "collision", "no_fly", "envelope")
     assert C.CostBreakdown._fields == ("fuel", "angle", "height", "threat", "single", "coop",
-                                       "t_lo", "t_hi", "total", "collision", "no_fly")
+                                       "t_lo", "t_hi", "total", "collision", "no_fly", "envelope")
     assert TERMS == ("fuel", "angle", "height", "threat")
     assert COST_TERMS.contribution_labels == ("fuel", "angle", "height", "threat", "coop")
-    cost = C.CostBreakdown(*(torch.tensor(float(i)) for i in range(11)))
+    cost = C.CostBreakdown(*(torch.tensor(float(i)) for i in range(12)))
     again = pickle.loads(pickle.dumps(cost))
     assert type(again) is C.CostBreakdown and again._asdict().keys() == cost._asdict().keys()
     assert "``no_fly``" in C.CostBreakdown.__doc__ and "eq. (5)" in C.PathTerms.__doc__
@@ -73,7 +73,7 @@ def test_a_new_term_is_one_row_and_its_function(planned):
     assert table.path_names == ("fuel", "angle", "height", "threat", "above")
     assert table.breakdown_type._fields == ("fuel", "angle", "height", "threat", "above", "single",
                                             "coop", "t_lo", "t_hi", "total", "collision", "no_fly",
-                                            "low")
+                                            "envelope", "low")
     base = planned.problem
     sc = base.scenario
     k = C.normalisation([u.start for u in sc.uavs], [u.target for u in sc.uavs],
@@ -115,7 +115,7 @@ def test_a_new_term_is_one_row_and_its_function(planned):
     assert rec["cost"]["units"]["above"] == "m above the top, summed"
     assert [u["cost"]["above_m"] for u in rec["uavs"]] == above.tolist()
     assert list(rec["uavs"][0]["cost"]) == ["single", "fuel_m", "angle_rad", "height_m", "threat",
-                                             "above_m", "collision_m", "no_fly_m", "low_m"]
+                                             "above_m", "collision_m", "no_fly_m", "envelope_m", "low_m"]
     line = next(x for x in format_plan(rec, table).splitlines() if x.startswith("Cost:"))
     assert f"| threat {rec['cost']['threat']:.4g} | above {rec['cost']['above']:.4g} m | coop" in line
     assert "above" not in format_plan(rec) and "low" not in line
@@ -124,9 +124,9 @@ def test_a_new_term_is_one_row_and_its_function(planned):
 def test_the_model_report_keeps_its_keys(planned):
     rec = plan_record(planned, case=1)
     assert list(rec["cost"]) == ["total", "fuel", "angle", "height", "threat", "coop", "collision",
-                                 "no_fly", "units"]
+                                 "no_fly", "envelope", "units"]
     assert list(rec["uavs"][0]["cost"]) == ["single", "fuel_m", "angle_rad", "height_m", "threat",
-                                             "collision_m", "no_fly_m"]
+                                             "collision_m", "no_fly_m", "envelope_m"]
     assert rec["cost"]["fuel"] == planned.cost.fuel.double().sum().item()
     assert rec["cost"]["collision"] == planned.cost.collision.sum().item()
     c = rec["cost"]

@@ -5,7 +5,10 @@ waypoints only. :func:`check_plan` re-checks a final plan densely, in float64: t
 every ``step`` metres along every segment (except within ``endpoint_radius`` of ``S`` and ``E``),
 the planning space up to :func:`space_tolerance`, the declared no-fly zones, the threat cones of
 eqs. (9)-(10), the time windows of eq. (11), one common arrival time reached at constant speeds in
-``[v_min, v_max]``, and the separation of the UAVs flying those schedules. The result is a dict of
+``[v_min, v_max]``, and the separation of the UAVs flying those schedules. With vehicle envelopes
+the windows and each leg's ground speed come from :func:`~torchiso.uav.vehicle.schedule`, and the
+envelope is checked at those speeds (every segment's path angle through the air, every turn's
+lead, the airspeeds against the lowest safe one). The result is a dict of
 plain Python values (JSON-ready) with an overall ``feasible`` flag and a ``violations`` list of
 one-line messages.
 
@@ -24,6 +27,7 @@ import torch
 from torch import Tensor
 
 from .scenario import Scenario
+from .vehicle import flown_margins, schedule, vehicle_params
 from .zones import ZoneSet
 
 __all__ = ["check_plan", "densify", "space_excess", "space_tolerance"]
@@ -35,6 +39,11 @@ SPACE_TOLERANCE_FLOOR_M = 1e-3
 # coordinates of the size of the space (offsets along S-E, clipping, interpolation), each rounding
 # by at most half an ulp of the extent; two ulps cover them (100 km: 1.6 cm; 500 m: the floor).
 SPACE_TOLERANCE_ULPS = 2
+# How far beyond the envelope a plan optimised in float32 may lie and still count as inside it:
+# the cost's zero crossings are interpolated between the airspeeds of its grid.
+ENVELOPE_TOLERANCE_DEG = 0.05
+ENVELOPE_TOLERANCE_MPS = 0.01
+ENVELOPE_TOLERANCE_M = 0.5
 
 
 def space_tolerance(space: tuple[float, float, float] | list[float]) -> Tensor:
@@ -77,13 +86,50 @@ def densify(path: Tensor, step: float) -> tuple[Tensor, Tensor]:
     return dense, torch.cat([seg.new_zeros(1), seg.cumsum(0)])
 
 
-def _position(dense: Tensor, arc: Tensor, s: Tensor) -> Tensor:
-    """Points at arc lengths ``s`` along a densified polyline (clamped to its ends)."""
-    s = s.clamp(0.0, float(arc[-1]))
-    i = torch.searchsorted(arc, s, right=True).clamp(1, arc.numel() - 1)
-    a0, a1 = arc[i - 1], arc[i]
-    w = ((s - a0) / (a1 - a0).clamp(min=1e-12)).unsqueeze(-1)
-    return dense[i - 1] + w * (dense[i] - dense[i - 1])
+def _scheduled(path: Tensor, leg_time_s: Tensor, t: Tensor) -> Tensor:
+    """Points of ``path (P, 3)`` at times ``t (T,)``, each leg flown in its ``leg_time_s (S,)`` at
+    a constant speed (clamped to the ends)."""
+    ends = torch.cat([leg_time_s.new_zeros(1), leg_time_s.cumsum(0)])
+    t = t.clamp(0.0, float(ends[-1]))
+    i = torch.searchsorted(ends, t, right=True).clamp(1, ends.numel() - 1)
+    w = ((t - ends[i - 1]) / leg_time_s[i - 1].clamp(min=1e-12)).clamp(0.0, 1.0).unsqueeze(-1)
+    return path[i - 1] + w * (path[i] - path[i - 1])
+
+
+def _check_envelope(u: int, path: Tensor, env: Any, ground_speed: Tensor, info: dict[str, Any],
+                    violations: list[str]) -> None:
+    """The envelope of UAV ``u`` at its scheduled speeds: every segment's climb or descent, every
+    turn's lead, every airspeed against the lowest safe one; the worst margins into ``info``."""
+    if env is None:
+        return
+    m = flown_margins(path, env, ground_speed)
+    angle = float(m.angle_margin_rad.min()) if m.angle_margin_rad.numel() else math.inf
+    turn = float(m.turn_margin_m.min()) if m.turn_margin_m.numel() else math.inf
+    low = env.lowest_airspeed_mps
+    air = float(m.airspeed_mps.min()) - low if low is not None else math.inf
+    info["envelope"] = {
+        "angle_margin_deg": math.degrees(angle) if math.isfinite(angle) else None,
+        "turn_margin_m": turn if math.isfinite(turn) else None,
+        "airspeed_margin_mps": air if math.isfinite(air) else None,
+        "airspeed_mps": [float(m.airspeed_mps.min()), float(m.airspeed_mps.max())],
+        "path_angle_deg": [math.degrees(float(m.gamma_rad.min())), math.degrees(float(m.gamma_rad.max()))],
+    }
+    if math.degrees(angle) < -ENVELOPE_TOLERANCE_DEG:
+        k = int(torch.argmin(m.angle_margin_rad))
+        violations.append(f"UAV {u + 1}: segment {k + 1} flies a path angle of "
+                          f"{math.degrees(float(m.gamma_rad[k])):.2f} deg at {float(m.airspeed_mps[k]):.1f} "
+                          f"m/s airspeed, {-math.degrees(angle):.2f} deg beyond its envelope")
+    if turn < -ENVELOPE_TOLERANCE_M:
+        k = int(torch.argmin(m.turn_margin_m))
+        violations.append(f"UAV {u + 1}: the turn at waypoint {k + 1} needs {-turn:.1f} m more leg "
+                          "than half the shorter adjacent leg at its turn radius")
+    if air < -ENVELOPE_TOLERANCE_MPS:
+        violations.append(f"UAV {u + 1}: flies {float(m.airspeed_mps.min()):.2f} m/s airspeed, below "
+                          f"its lowest safe airspeed {low:.2f} m/s")
+    high = env.max_airspeed_mps
+    if high is not None and float(m.airspeed_mps.max()) > high + ENVELOPE_TOLERANCE_MPS:
+        violations.append(f"UAV {u + 1}: flies {float(m.airspeed_mps.max()):.2f} m/s airspeed, above "
+                          f"max_airspeed_mps = {high}")
 
 
 def _ordered(zones: ZoneSet) -> tuple:
@@ -136,11 +182,9 @@ def check_plan(
     no_fly = ZoneSet(sc.no_fly_zones, "cpu", torch.float64)
     sites = ZoneSet(sc.threat_zones, "cpu", torch.float64)
     uavs: list[dict[str, Any]] = []
-    dense_paths = []
     for u in range(sc.n_uavs):
         p = paths[u]
         dense, arc = densify(p, step)
-        dense_paths.append((dense, arc))
         start, target = torch.tensor(sc.uavs[u].start), torch.tensor(sc.uavs[u].target)
         ends_ok = bool(
             torch.allclose(p[0], start.to(p), atol=1e-3)
@@ -201,6 +245,13 @@ def check_plan(
             if depth > 0:
                 warnings.append(f"UAV {u + 1}: enters threat site {z.name!r} by {depth:.1f} m")
 
+    envelopes = sc.envelopes
+    vp = vehicle_params(envelopes or (None,) * sc.n_uavs, sc.v_min, sc.v_max)
+    if envelopes is not None:
+        # the windows of the speeds each segment can be flown at (docs/MODEL.md, "Vehicle envelopes")
+        plan = schedule(paths, vp, arrival_time)
+        for u, i in enumerate(uavs):
+            i["window_s"] = [float(plan.t_early_s[u]), float(plan.t_late_s[u])]
     t_lo = max(i["window_s"][0] for i in uavs)
     t_hi = min(i["window_s"][1] for i in uavs)
     time_ok = t_lo <= t_hi
@@ -210,23 +261,36 @@ def check_plan(
         arrival = 0.5 * (t_lo + t_hi) if time_ok else t_lo
     else:
         arrival = float(arrival_time)
+    if envelopes is None:
+        # the paper's vehicle: one 3-D speed per UAV, each leg's ground speed its horizontal part
+        plan = schedule(paths, vp, arrival)
     speeds = [i["length_m"] / arrival for i in uavs]
     tol = 1e-9 * sc.v_max
-    speed_ok = all(sc.v_min - tol <= v <= sc.v_max + tol for v in speeds)
+    if envelopes is None:
+        speed_ok = all(sc.v_min - tol <= v <= sc.v_max + tol for v in speeds)
+        reach = f"needs speeds outside [{sc.v_min}, {sc.v_max}] m/s"
+    else:
+        slack = 1e-9 * arrival
+        speed_ok = all(i["window_s"][0] - slack <= arrival <= i["window_s"][1] + slack for i in uavs)
+        reach = "lies outside a UAV's window of the speeds its envelope holds"
     if not speed_ok:
-        violations.append(
-            f"fleet: arrival at {arrival:.1f} s needs speeds outside [{sc.v_min}, {sc.v_max}] m/s"
-        )
-    for i, v in zip(uavs, speeds, strict=True):
+        violations.append(f"fleet: arrival at {arrival:.1f} s {reach}")
+    for u, (i, v) in enumerate(zip(uavs, speeds, strict=True)):
         i["speed_mps"] = v
+        i["leg_speeds_mps"] = plan.ground_speed_mps[u].tolist()
+        i["leg_times_s"] = plan.leg_time_s[u].tolist()
+        if envelopes is not None:
+            _check_envelope(u, paths[u], envelopes[u], plan.ground_speed_mps[u], i, violations)
 
     sep_min, sep_pair, sep_time = math.inf, None, None
     if sc.n_uavs > 1:
-        dt = step / max(speeds)
+        # each leg at its scheduled ground speed: the fastest 3-D speed sets the time step
+        d = paths[:, 1:] - paths[:, :-1]
+        fastest = float((torch.linalg.vector_norm(d, dim=-1) / plan.leg_time_s).max())
+        dt = step / fastest
         t = torch.linspace(0.0, arrival, max(2, math.ceil(arrival / dt) + 1), dtype=torch.float64)
-        pos = torch.stack(
-            [_position(d, a, v * t) for (d, a), v in zip(dense_paths, speeds, strict=True)]
-        )  # (U, T, 3)
+        pos = torch.stack([_scheduled(paths[u], plan.leg_time_s[u], t) for u in range(sc.n_uavs)])
+        # (U, T, 3)
         dist = torch.linalg.vector_norm(pos[:, None] - pos[None, :], dim=-1)  # (U, U, T)
         iu = torch.triu_indices(sc.n_uavs, sc.n_uavs, 1)
         pair_d = dist[iu[0], iu[1]]  # (pairs, T)

@@ -38,6 +38,7 @@ from .cost import (
 )
 from .encoding import FreeEncoding, PlaneEncoding
 from .scenario import Scenario
+from .vehicle import vehicle_params
 from .zones import CircleZone, Zone, ZoneSet
 
 Encoding = PlaneEncoding | FreeEncoding
@@ -59,7 +60,8 @@ def cost_params(scenario: Scenario, device: torch.device, dtype: torch.dtype,
                 surface: Surface) -> CostParams:
     """The scenario's :class:`~torchiso.uav.cost.CostParams` on ``device``/``dtype``: the cones of
     eqs. (9)-(10) on the analytic terrain's peaks (none over elevation data) and the declared
-    zones as :class:`~torchiso.uav.zones.ZoneSet` s."""
+    zones as :class:`~torchiso.uav.zones.ZoneSet` s, the vehicle envelopes (if any UAV has one)
+    on the airspeed grid of :func:`~torchiso.uav.vehicle.vehicle_params`."""
     sc = scenario
     widest = max((p.height / sc.tan_theta for p in sc.cone_peaks), default=0.0)
     reach = widest + sc.d_t_min
@@ -86,6 +88,8 @@ def cost_params(scenario: Scenario, device: torch.device, dtype: torch.dtype,
         n_points=sc.n_points,
         threat_zones=ZoneSet(sites, device, dtype) if sites else None,
         no_fly=ZoneSet(no_fly, device, dtype) if no_fly else None,
+        vehicle=(None if sc.envelopes is None
+                 else vehicle_params(sc.envelopes, sc.v_min, sc.v_max, device=device, dtype=dtype)),
     )
 
 

@@ -1,6 +1,7 @@
 """What a plan reports: the layout of paper Tables 6/8/10 and the ``result.json`` record.
 
-Per UAV the range (path length, km) and the flight-time window ``[L / v_max, L / v_min]`` (s); for
+Per UAV the range (path length, km) and the flight-time window ``[L / v_max, L / v_min]`` (s;
+with a vehicle envelope the window of the speeds each segment holds, and the worst margins); for
 the fleet the intersection of the windows (eq. 11), the cost breakdown (eqs. 4-12) and the dense
 feasibility check (:func:`~torchiso.uav.feasibility.check_plan`). The cost's entries, their units
 and the terms on the text's cost line follow the table of the terms
@@ -41,16 +42,21 @@ def plan_record(result: PlanResult, *, run: int | None = None, case: int | None 
     uavs = []
     for u in range(sc.n_uavs):
         length = fuel[u].item()
+        checked = feasibility["uavs"][u]
+        # with envelopes the window of the speeds each segment holds (the dense check's schedule)
+        window = ([length / sc.v_max, length / sc.v_min] if sc.envelopes is None
+                  else list(checked["window_s"]))
         uavs.append({
             "id": u + 1,
             "waypoints_m": paths[u].tolist(),
             "range_km": length / 1000.0,
-            "time_window_s": [length / sc.v_max, length / sc.v_min],
+            "time_window_s": window,
             "safe_altitude_m": sc.uavs[u].safe_altitude,
             "cost": {
                 "single": _select(cost.single, run)[u].item(),
                 **{key: values[u].item() for key, values in per_uav},
             },
+            **({"envelope": checked["envelope"]} if "envelope" in checked else {}),
         })
     lo = max(w["time_window_s"][0] for w in uavs)
     hi = min(w["time_window_s"][1] for w in uavs)
@@ -159,6 +165,13 @@ def format_plan(record: dict[str, Any], terms: TermTable = COST_TERMS) -> str:
     else:
         lines.append("Feasibility: VIOLATED")
         lines.extend(f"  ! {v}" for v in feas.get("violations", []))
+    margins = [(u["id"], u["envelope"]) for u in record["uavs"] if "envelope" in u]
+    if margins:
+        lines.append("Vehicle envelope, worst margins (climb/descent, turn lead, airspeed over the "
+                     "lowest safe):")
+        lines.extend(f"  UAV {k}: {_margin(e['angle_margin_deg'], 'deg', 2)}, "
+                     f"{_margin(e['turn_margin_m'], 'm', 1)}, {_margin(e['airspeed_margin_mps'], 'm/s', 2)}"
+                     for k, e in margins)
     warnings = feas.get("warnings", [])
     if warnings:
         cones = sum("threat cone" in w for w in warnings)
@@ -171,6 +184,10 @@ def format_plan(record: dict[str, Any], terms: TermTable = COST_TERMS) -> str:
     if guard in ("truncated", "refused"):
         lines.append(f"Polish {guard}: {GUARD_OUTCOMES[guard]}")
     return "\n".join(lines)
+
+
+def _margin(value: float | None, unit: str, digits: int) -> str:
+    return "unlimited" if value is None else f"{value:+.{digits}f} {unit}"
 
 
 def straight_line_km(result: PlanResult) -> list[float]:

@@ -6,7 +6,7 @@ of one UAV's eq. (4) whatever the fleet size. :func:`contributions` splits it ba
 weighted terms of the table, ``w_i k_i J_i`` averaged over the UAVs and ``w5 J_coop``, which add
 up to the total on a path clear of the penalties.
 
-Speed. Only ``J_coop`` couples the UAVs and it needs only their lengths, so the co-evolution
+Speed. Only ``J_coop`` couples the UAVs and it needs only their arrival windows, so the co-evolution
 fitness (:func:`fleet_totals`) evaluates each individual's path once and the representatives'
 once, and combines sums and window extrema over the other UAVs (``O(U^2)`` per batch element, no
 ``U x N x U`` path tensor; ``docs/MODEL.md``, "Cost, eqs. (4)-(12)", "Co-evolution fitness").
@@ -20,7 +20,7 @@ import torch
 from torch import Tensor
 
 from ..ground.protocol import Surface
-from .coop import coop_cost, coop_from_windows
+from .coop import coop_from_windows
 from .params import CostParams
 from .path import path_terms
 from .terms import CostBreakdown, PathTerms
@@ -35,11 +35,24 @@ def evaluate(paths: Tensor, params: CostParams, surface: Surface, *,
     ``smooth``: see :func:`~torchiso.uav.cost.path.path_terms`."""
     table = params.terms
     terms = path_terms(paths, params, surface, uav_dim=-1, smooth=smooth)
-    coop, t_lo, t_hi = coop_cost(terms.length, params.v_min, params.v_max)
+    t_lo, t_hi = terms.t_early.amax(-1), terms.t_late.amin(-1)
+    coop = coop_from_windows(t_lo, t_hi, _narrowest(terms.length.amin(-1), terms, -1, params))
     total = terms.single.mean(-1) + table.weight(table.fleet[0], params.weights) * coop
     n = len(table.path)
-    # PathTerms is (path terms, single, length, penalties)
-    return table.breakdown_type(*terms[:n + 1], coop, t_lo, t_hi, total, *terms[n + 2:])
+    # PathTerms is (path terms, single, length, t_early, t_late, penalties)
+    return table.breakdown_type(*terms[:n + 1], coop, t_lo, t_hi, total, *terms[n + 4:])
+
+
+def _narrowest(shortest_m: Tensor, terms: PathTerms, dim: int | None, params: CostParams,
+               others: Tensor | None = None) -> Tensor:
+    """``T_min`` of eq. (12), the narrowest window: without envelopes the shortest length
+    ``shortest_m`` over ``(1 / v_min - 1 / v_max)`` as the paper writes it; with them the
+    narrowest of the windows ``terms`` (over ``dim``, or against ``others``, the narrowest of
+    the other UAVs')."""
+    if params.vehicle is None:
+        return shortest_m * (1.0 / params.v_min - 1.0 / params.v_max)
+    width = terms.t_late - terms.t_early
+    return width.amin(dim) if others is None else torch.minimum(others, width)
 
 
 def contributions(cost: CostBreakdown, params: CostParams) -> dict[str, Tensor]:
@@ -78,11 +91,15 @@ def fleet_totals(own: PathTerms, rep: PathTerms, params: CostParams) -> Tensor:
     cp = params
     u = cp.n_uavs
     single = (own.single + _others(rep.single, "sum").unsqueeze(-1)) / u
-    lo_o = _others(rep.length / cp.v_max, "max").unsqueeze(-1)
-    hi_o = _others(rep.length / cp.v_min, "min").unsqueeze(-1)
-    lmin_o = _others(rep.length, "min").unsqueeze(-1)
-    t_lo = torch.maximum(lo_o, own.length / cp.v_max)
-    t_hi = torch.minimum(hi_o, own.length / cp.v_min)
-    t_min = torch.minimum(lmin_o, own.length) * (1.0 / cp.v_min - 1.0 / cp.v_max)
+    lo_o = _others(rep.t_early, "max").unsqueeze(-1)
+    hi_o = _others(rep.t_late, "min").unsqueeze(-1)
+    t_lo = torch.maximum(lo_o, own.t_early)
+    t_hi = torch.minimum(hi_o, own.t_late)
+    if cp.vehicle is None:
+        lmin_o = _others(rep.length, "min").unsqueeze(-1)
+        t_min = _narrowest(torch.minimum(lmin_o, own.length), own, None, cp)
+    else:
+        width_o = _others(rep.t_late - rep.t_early, "min").unsqueeze(-1)
+        t_min = _narrowest(own.length, own, None, cp, width_o)
     w_coop = cp.terms.weight(cp.terms.fleet[0], cp.weights)
     return single + w_coop * coop_from_windows(t_lo, t_hi, t_min)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 from torch import Tensor
 
+from ..vehicle import VehicleParams
 from ..zones import ZoneSet
 from .penalty import NO_FLY_MARGIN_M
 from .table import Reference, TermTable
@@ -36,7 +37,9 @@ class CostParams:
     ``v_min``/``v_max`` (m/s), ``weights`` ``w1..w5``, ``clearance_m`` (the collision margin),
     ``n_points`` (points per path, ``n + 2``); the declared zones: ``threat_zones`` and ``no_fly``
     (:class:`~torchiso.uav.zones.ZoneSet` on the same device, or None) and ``no_fly_margin_m``;
-    ``terms`` the table of the terms (default :data:`~torchiso.uav.cost.terms.COST_TERMS`)."""
+    ``terms`` the table of the terms (default :data:`~torchiso.uav.cost.terms.COST_TERMS`);
+    ``vehicle`` the fleet's envelopes (:class:`~torchiso.uav.vehicle.VehicleParams`, one row per
+    UAV) or None when no UAV has one: then the windows of eqs. (11)-(12) are the paper's."""
 
     safe_alt: Tensor
     scale: Tensor
@@ -54,6 +57,7 @@ class CostParams:
     no_fly: ZoneSet | None = None
     no_fly_margin_m: float = NO_FLY_MARGIN_M
     terms: TermTable = COST_TERMS
+    vehicle: VehicleParams | None = None
 
     def __post_init__(self) -> None:
         names = self.terms.path_names
@@ -64,6 +68,8 @@ class CostParams:
             if row.weight_index is not None and not 0 <= row.weight_index < len(self.weights):
                 raise ValueError(f"weights: term {row.name!r} reads weight {row.weight_index}, "
                                  f"got {len(self.weights)} weights")
+        if self.vehicle is not None and self.vehicle.n_uavs != self.n_uavs:
+            raise ValueError(f"vehicle: expected {self.n_uavs} rows, one per UAV, got {self.vehicle.n_uavs}")
 
     @property
     def n_uavs(self) -> int:

@@ -10,7 +10,9 @@ and weighted in the table's order,
 
 each penalty the step-and-slope :func:`~torchiso.uav.cost.penalty.collision_penalty` of its depth
 (the smooth one with ``smooth=True``). ``J_coop`` couples the UAVs and is computed by
-:mod:`.fleet` from the lengths. Derivations: ``docs/MODEL.md``, "Cost, eqs. (4)-(12)".
+:mod:`.fleet` from each path's arrival window: eq. (11), or with vehicle envelopes the window of
+the speeds each segment can be flown at ("Vehicle envelopes"). Derivations: ``docs/MODEL.md``,
+"Cost, eqs. (4)-(12)".
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ from __future__ import annotations
 from torch import Tensor
 
 from ..ground.protocol import Surface
+from ..vehicle import arrival_window, envelope_depth
+from .coop import time_windows
 from .params import CostParams
 from .penalty import SMOOTH_MARGIN_M, collision_penalty, smooth_collision_penalty
 from .samples import _sampled, waypoint_clearance
@@ -79,7 +83,11 @@ def path_terms(
     if cp.threat_zones is not None or cp.no_fly is not None:
         zones = (cp.threat_zones, cp.no_fly, cp.no_fly_margin_m)
     thr, col, no_fly = _sampled(paths, cp.samples, None, cones, surface, margin, zones)
-    inputs = TermInputs(paths, agl, safe, thr, col, no_fly, margin, zones, surface)
+    envelope_m, windows = None, None
+    if cp.vehicle is not None:
+        envelope_m, speeds = envelope_depth(paths, cp.vehicle.for_batch(uav, uav_dim))
+        windows = arrival_window(speeds)
+    inputs = TermInputs(paths, agl, safe, thr, col, no_fly, margin, zones, surface, envelope_m)
     # w_i k_i J_i added in the table's order, left to right, as eq. (4) is written: for the
     # model's table the same floating-point operations as the sum written out
     w = cp.weights
@@ -97,4 +105,6 @@ def path_terms(
         if applies is None or applies(inputs):
             single = single + penalty(depth)
     n = len(table.path_plan)
-    return table.path_type(*values[:n], single, values[table.length_index], *values[n:])
+    length = values[table.length_index]
+    t_early, t_late = time_windows(length, cp.v_min, cp.v_max) if windows is None else windows
+    return table.path_type(*values[:n], single, length, t_early, t_late, *values[n:])

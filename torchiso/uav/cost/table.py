@@ -32,7 +32,7 @@ __all__ = ["Kind", "Reference", "Report", "Term", "TermInputs", "TermTable"]
 Kind = Literal["path", "fleet", "penalty"]
 
 #: Field names the result types use besides the terms' own.
-RESERVED = ("single", "length", "t_lo", "t_hi", "total")
+RESERVED = ("single", "length", "t_early", "t_late", "t_lo", "t_hi", "total")
 
 
 class Reference(NamedTuple):
@@ -54,7 +54,9 @@ class TermInputs(NamedTuple):
     (``safth``, broadcasting against ``(*batch,)``); the one pass over the samples of eq. (8),
     each ``(*batch,)``: ``threat`` (cones and threat sites, m), ``underground_m`` (depth below
     ``margin_m`` metres above the ground) and ``no_fly_m`` (depth in no-fly zones plus their
-    margin); ``zones`` (threat sites, no-fly zones, margin) or None; the ``surface``."""
+    margin); ``zones`` (threat sites, no-fly zones, margin) or None; the ``surface``; with vehicle
+    envelopes ``envelope_m (*batch,)`` the depth beyond them
+    (:func:`~torchiso.uav.vehicle.envelope_depth`), else None."""
 
     paths: Tensor
     agl_m: Tensor
@@ -65,6 +67,7 @@ class TermInputs(NamedTuple):
     margin_m: float
     zones: Zones | None
     surface: Surface
+    envelope_m: Tensor | None = None
 
 
 @dataclass(frozen=True)
@@ -161,7 +164,8 @@ class TermTable:
     Derived (attributes): ``path``, ``fleet``, ``penalty`` (rows by kind), ``path_names``,
     ``penalty_names``, ``contribution_labels`` (the path and fleet terms, in the order of the
     contributions), the result types ``path_type`` (fields: the path terms, ``single``,
-    ``length``, the penalties) and ``breakdown_type`` (the path terms, ``single``, the fleet term,
+    ``length``, ``t_early``, ``t_late``, the penalties) and ``breakdown_type`` (the path terms,
+    ``single``, the fleet term,
     ``t_lo``, ``t_hi``, ``total``, the penalties), and ``length_index`` (of ``length`` in
     ``path``).
     """
@@ -188,11 +192,13 @@ class TermTable:
         self.contribution_labels = tuple(r.display for r in self.path + self.fleet)
         coop = self.fleet[0].name
         self.path_type = _named_tuple(
-            "PathTerms", (*self.path_names, "single", "length", *self.penalty_names),
+            "PathTerms", (*self.path_names, "single", "length", "t_early", "t_late",
+                          *self.penalty_names),
             f"Single-path terms, all of shape ``(*batch,)``: the raw {_listed(self.path)}; "
             f"``single`` = ``sum_i w_i k_i J_i`` over them plus each penalty's "
             f":func:`~torchiso.uav.cost.penalty.collision_penalty`; ``length`` = ``{length}`` "
-            f"(path length, m, read by the time windows); the penalties' depths: "
+            f"(path length, m); ``t_early``/``t_late`` the path's arrival window (s, eq. 11, or "
+            f"from the vehicle envelope's speeds per segment); the penalties' depths: "
             f"{_listed(self.penalty)}.")
         self.breakdown_type = _named_tuple(
             "CostBreakdown",

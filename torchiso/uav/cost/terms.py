@@ -3,7 +3,8 @@
 Path terms (``w_i k_i J_i`` per UAV): fuel, eq. (5); angle, eq. (6); height, eq. (7), the free
 waypoints' height above the terrain against ``safth``; threat, eqs. (8)-(10), the cones and the
 declared threat sites at the ``m`` samples per segment. The fleet term: coop, eqs. (11)-(12).
-The penalties (constraints, not in eq. 4): collision with the terrain (§1.2) and the no-fly zones.
+The penalties (constraints, not in eq. 4): collision with the terrain (§1.2), the no-fly zones and
+the vehicle envelope (``docs/MODEL.md``, "Vehicle envelopes").
 The normalisers are the ``k_i`` of eq. (4), "by the range of their values" (``docs/MODEL.md``,
 "Cost, eqs. (4)-(12)": the reference each stands for, and why the threat's is per segment).
 
@@ -52,6 +53,14 @@ def _has_no_fly(s: TermInputs) -> bool:
     return s.zones is not None and s.zones[1] is not None
 
 
+def _envelope(s: TermInputs) -> Tensor:
+    return s.paths.new_zeros(s.paths.shape[:-2]) if s.envelope_m is None else s.envelope_m
+
+
+def _has_envelope(s: TermInputs) -> bool:
+    return s.envelope_m is not None
+
+
 def _k_fuel(r: Reference) -> float:
     # fuel >= L0, so k1 J_fuel >= 1
     return 1.0 / r.l0_m
@@ -94,6 +103,11 @@ COST_TERMS = TermTable((
     Term("no_fly", "a constraint", "penalty", "m", "depth inside no-fly zones plus their margin, "
          "summed likewise", value=_no_fly, applies=_has_no_fly,
          report=Report("no_fly_m", "m inside no-fly zones plus the margin, summed likewise")),
+    Term("envelope", "a constraint, the vehicle envelope", "penalty", "m", "height climbed or "
+         "descended beyond the envelope's limits plus the turns' lead shortfall (0 for a flyable "
+         "path, or without an envelope)", value=_envelope, applies=_has_envelope,
+         report=Report("envelope_m", "m beyond the vehicle envelope: height past the climb and "
+                                     "descent limits plus turn lead shortfall, summed")),
 ))
 
 PathTerms = COST_TERMS.path_type

@@ -33,6 +33,7 @@ from ..ground import (
     Terrain,
     load_terrain,
 )
+from ..vehicle import Envelope, VehicleError
 from ..zones import CircleZone, PolygonZone, Zone, ZoneError, load_zones
 from .cases import PAPER_SPACE, default_safe_altitudes
 from .checks import ScenarioError, fail, integer, number, table, vector
@@ -60,11 +61,12 @@ _TOP_KEYS = {
     "zones",
     "threats",
     "no_fly",
+    "vehicle",
 }
 _TERRAIN_KEYS = set(PAPER_COEFFICIENTS) | {"peaks", "source"}
 _RASTER_KEYS = {"source", "path", "georef", "bounds_m", "band"}
 _PEAK_KEYS = {"height", "center", "slope_km"}
-_UAV_KEYS = {"start", "target", "safe_altitude", "start_geo", "target_geo"}
+_UAV_KEYS = {"start", "target", "safe_altitude", "start_geo", "target_geo", "vehicle"}
 _GEO_POINT_KEYS = {"lat_deg", "lon_deg", "alt_m", "agl_m"}
 _ZONE_KEYS = {"center", "center_geo", "radius_m", "polygon", "holes", "floor_m", "ceiling_m",
               "altitude_ref", "name"}
@@ -116,6 +118,10 @@ def from_dict(cls: type[Scenario], data: Mapping[str, Any], *,
         raise fail("uavs", "need at least 1 UAV", list(raw_uavs))
     z_max = kw.get("space", PAPER_SPACE)[2]
     defaults = default_safe_altitudes(len(raw_uavs), z_max)
+    fleet_vehicle, fleet_envelope = None, None
+    if "vehicle" in data:
+        fleet_vehicle = _vehicle_table("vehicle", data["vehicle"])
+        fleet_envelope = _envelope("vehicle", fleet_vehicle)
     uavs = []
     for u, raw in enumerate(raw_uavs):
         raw = table(f"uavs[{u}]", raw, _UAV_KEYS)
@@ -130,7 +136,12 @@ def from_dict(cls: type[Scenario], data: Mapping[str, Any], *,
             else:
                 ends.append(_geo_point(f"uavs[{u}].{geo_key}", raw[geo_key], origin, terrain))
         h = raw.get("safe_altitude", defaults[u])
-        uavs.append(UAV(ends[0], ends[1], number(f"uavs[{u}].safe_altitude", h)))  # type: ignore[arg-type]
+        vehicle = fleet_envelope
+        if "vehicle" in raw:
+            # the UAV's keys over the fleet's, key by key
+            own = _vehicle_table(f"uavs[{u}].vehicle", raw["vehicle"])
+            vehicle = _envelope(f"uavs[{u}].vehicle", {**(fleet_vehicle or {}), **own})
+        uavs.append(UAV(ends[0], ends[1], number(f"uavs[{u}].safe_altitude", h), vehicle))  # type: ignore[arg-type]
     return cls(uavs=tuple(uavs), **kw)
 
 
@@ -181,6 +192,14 @@ def to_dict(scenario: Scenario) -> dict[str, Any]:
             for u in scenario.uavs
         ],
     }
+    envelopes = [u.vehicle for u in scenario.uavs]
+    if envelopes[0] is not None and all(e == envelopes[0] and e.source == envelopes[0].source
+                                        for e in envelopes):
+        out["vehicle"] = envelopes[0].to_dict()
+    else:
+        for table_, env in zip(out["uavs"], envelopes, strict=True):
+            if env is not None:
+                table_["vehicle"] = env.to_dict()
     if scenario.origin is not None:
         o = scenario.origin
         out["origin"] = {"lat_deg": o.lat_deg, "lon_deg": o.lon_deg, "alt_m": o.alt_m}
@@ -191,6 +210,21 @@ def to_dict(scenario: Scenario) -> dict[str, Any]:
         if tables:
             out[key] = tables
     return out
+
+
+def _vehicle_table(name: str, raw: Any) -> Mapping[str, Any]:
+    if not isinstance(raw, Mapping):
+        raise fail(name, "must be a table (the keys of docs/MODEL.md, \"Vehicle envelopes\")", raw)
+    return raw
+
+
+def _envelope(name: str, raw: Mapping[str, Any]) -> Envelope:
+    """The :class:`~torchiso.uav.vehicle.Envelope` of a ``vehicle`` table, its errors prefixed
+    with ``name.`` (``uavs[2].vehicle.stall_speed_mps: ...``)."""
+    try:
+        return Envelope.from_dict(raw)
+    except VehicleError as err:
+        raise ScenarioError(f"{name}.{err}") from None
 
 
 def _terrain_from_dict(raw: Any, origin: GeoOrigin | None, base_dir: str | Path | None,

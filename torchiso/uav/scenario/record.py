@@ -18,11 +18,14 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
+import numpy as np
 import torch
 
 from ...core.messages import plain
 from ..geo import WARN_DISTANCE_M, GeoOrigin
 from ..ground import Ground, GroundError, Peak, Terrain
+from ..vehicle import Envelope, VehicleError
+from ..vehicle.segments import AIRSPEED_GRID
 from ..zones import CircleZone, PolygonZone, Zone, ZoneSet, distance_to_box_m
 from .cases import PAPER_SPACE, PAPER_WEIGHTS, default_safe_altitudes, paper_ends
 from .checks import ScenarioError, fail, integer, number, vector
@@ -50,14 +53,62 @@ def reach_problem(zone: Zone, low: Sequence[float], high: Sequence[float], margi
             "(check its coordinates)")
 
 
+def climb_reach_m(env: Envelope, v_min: float, v_max: float, horizontal_m: float) -> tuple[float, float]:
+    """The most height ``(up, down)`` metres a path of ``horizontal_m`` horizontal metres can
+    gain or lose within ``env`` at the airspeeds ``[v_min, v_max]``: the steepest slope over the
+    ground any airspeed of the model's grid holds, facing the whole wind (``docs/MODEL.md``,
+    "Vehicle envelopes", Validation). ``inf`` where a limit is not given or the wind allows any."""
+    a = np.linspace(v_min, v_max, AIRSPEED_GRID)
+    w = env.wind_speed_mps
+    out = []
+    for limit in (env.climb, env.descent):
+        if limit is None:
+            out.append(math.inf)
+            continue
+        gamma = limit.angle_rad(a)
+        # the slope over the ground is a sin(gamma) / g, g at least a cos(gamma) - w against the wind
+        over = a * np.cos(gamma) - w
+        slope = np.where(over > 0, a * np.sin(gamma) / np.maximum(over, 1e-300), math.inf)
+        out.append(float(slope.max()) * horizontal_m)
+    return out[0], out[1]
+
+
+def _validate_envelope(name: str, uav: UAV, v_min: float, v_max: float, n_waypoints: int,
+                       space: Sequence[float]) -> None:
+    """Refuse an envelope no plan of this scenario can satisfy, naming it ``name``."""
+    env = uav.vehicle
+    if not isinstance(env, Envelope):
+        raise fail(name, "must be an Envelope or None", env)
+    try:
+        lo, hi = env.airspeed_range(v_min, v_max)
+    except VehicleError as err:
+        raise ScenarioError(f"{name}: {err}") from None
+    if env.wind_speed_mps >= lo:
+        raise fail(f"{name}.wind_speed_mps", f"must be below the lowest airspeed commanded, "
+                   f"{plain(lo)} m/s (it could not hold every heading against the wind)",
+                   env.wind_speed_mps)
+    # the longest horizontal distance n + 1 legs can fly inside the space: each at most its diagonal
+    reach = (n_waypoints + 1) * math.hypot(space[0], space[1])
+    up, down = climb_reach_m(env, lo, hi, reach)
+    dz = uav.target[2] - uav.start[2]
+    for key, need, most in (("climb", dz, up), ("descent", -dz, down)):
+        if need > most:
+            raise fail(f"{name}.{key}", f"the target lies {abs(dz):.1f} m {'above' if dz > 0 else 'below'}"
+                       f" its start, more than the {most:.1f} m the limit allows over the longest "
+                       f"path {n_waypoints + 1} legs can fly in the space ({reach / 1000:.1f} km)",
+                       getattr(env, key).to_dict())
+
+
 @dataclass(frozen=True)
 class UAV:
-    """One UAV: start ``S`` and target ``E`` (metres) and its safe altitude (metres above
-    terrain, ``safth`` of eq. 7)."""
+    """One UAV: start ``S`` and target ``E`` (metres), its safe altitude (metres above
+    terrain, ``safth`` of eq. 7) and its flight envelope (None: the paper's vehicle, any speed of
+    ``[v_min, v_max]`` on any segment, in calm air)."""
 
     start: tuple[float, float, float]
     target: tuple[float, float, float]
     safe_altitude: float
+    vehicle: Envelope | None = None
 
 
 @dataclass(frozen=True)
@@ -183,6 +234,8 @@ class Scenario:
                 raise fail(
                     f"uavs[{u}].safe_altitude", f"must be in [0, {plain(space[2])}] m", uav.safe_altitude
                 )
+            if uav.vehicle is not None:
+                _validate_envelope(f"uavs[{u}].vehicle", uav, v_min, v_max, self.n_waypoints, space)
         margin = zone_margin_m(space)
         for k, z in enumerate(self.zones):
             problem = reach_problem(z, low, high, margin)
@@ -311,6 +364,12 @@ class Scenario:
         """The peaks the threat cones of eqs. (9)-(10) stand on: the analytic terrain's (Table 4
         by default); none over elevation data, where threats are declared as zones."""
         return self.terrain.cone_peaks
+
+    @property
+    def envelopes(self) -> tuple[Envelope | None, ...] | None:
+        """Each UAV's flight envelope, or None when no UAV has one (the paper's vehicle)."""
+        found = tuple(u.vehicle for u in self.uavs)
+        return None if all(e is None for e in found) else found
 
     @property
     def threat_zones(self) -> tuple[Zone, ...]:

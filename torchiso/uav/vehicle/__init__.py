@@ -3,11 +3,13 @@ path's segments and turns, batched (:mod:`.segments`). ``docs/MODEL.md``, "Vehic
 
 from .envelope import KINDS, STALL_MARGIN, Envelope, Limit, VehicleError
 from .segments import (
+    FlownMargins,
     Schedule,
     SegmentSpeeds,
     VehicleParams,
     arrival_window,
     envelope_depth,
+    flown_margins,
     schedule,
     segment_speeds,
     speed_profile,
@@ -15,6 +17,6 @@ from .segments import (
     vehicle_params,
 )
 
-__all__ = ["KINDS", "STALL_MARGIN", "Envelope", "Limit", "Schedule", "SegmentSpeeds",
-           "VehicleError", "VehicleParams", "arrival_window", "envelope_depth", "schedule",
+__all__ = ["KINDS", "STALL_MARGIN", "Envelope", "FlownMargins", "Limit", "Schedule", "SegmentSpeeds",
+           "VehicleError", "VehicleParams", "arrival_window", "envelope_depth", "flown_margins", "schedule",
            "segment_speeds", "speed_profile", "turn_lead_shortfall", "vehicle_params"]

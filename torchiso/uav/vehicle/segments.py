@@ -24,8 +24,9 @@ from torch import Tensor
 
 from .envelope import GRAVITY_MPS2, Envelope
 
-__all__ = ["AIRSPEED_GRID", "Schedule", "SegmentSpeeds", "VehicleParams", "arrival_window", "envelope_depth",
-           "schedule", "segment_speeds", "speed_profile", "turn_lead_shortfall", "vehicle_params"]
+__all__ = ["AIRSPEED_GRID", "FlownMargins", "Schedule", "SegmentSpeeds", "VehicleParams", "arrival_window",
+           "envelope_depth", "flown_margins", "schedule", "segment_speeds", "speed_profile",
+           "turn_lead_shortfall", "vehicle_params"]
 
 #: Airspeeds per UAV the envelope is evaluated at (the range's ends included).
 AIRSPEED_GRID = 17
@@ -247,3 +248,45 @@ def schedule(paths: Tensor, vp: VehicleParams, arrival_s: float | None = None) -
         arrival_s = 0.5 * (t_lo + t_hi) if common else t_lo
     g = speed_profile(speeds, torch.full_like(early, float(arrival_s)))
     return Schedule(g, speeds.h_m / g, early, late, float(arrival_s), common)
+
+
+class FlownMargins(NamedTuple):
+    """One UAV's envelope at the speeds it flies: per segment ``(S,)`` the ``airspeed_mps``, the
+    path angle through the air ``gamma_rad`` and its margin ``angle_margin_rad`` against the
+    steepest climb and descent there (negative: beyond); per interior point ``(P - 2,)``
+    ``turn_margin_m``, half the shorter adjacent leg less the turn's lead ``R tan(dpsi / 2)``."""
+
+    airspeed_mps: Tensor
+    gamma_rad: Tensor
+    angle_margin_rad: Tensor
+    turn_margin_m: Tensor
+
+
+def flown_margins(path: Tensor, env: Envelope | None, ground_speed_mps: Tensor) -> FlownMargins:
+    """The :class:`FlownMargins` of ``path (P, 3)`` (metres) flown at the horizontal ground speeds
+    ``ground_speed_mps (S,)`` under ``env`` (None: no limit, calm air): the airspeed of eq. (V1)
+    solved for ``a``, ``a^2 = (g - w_par)^2 + w_perp^2 + (s g)^2``, and the limits read from the
+    envelope's own tables at it (not the grid of :class:`VehicleParams`)."""
+    env = Envelope() if env is None else env
+    path = path.to(torch.float64)
+    h, slope, u = _legs(path)
+    g = ground_speed_mps.to(path)
+    w = path.new_tensor(env.wind_mps)
+    w_par = (u * w).sum(-1)
+    w_perp = u[:, 0] * w[1] - u[:, 1] * w[0]
+    a = torch.sqrt((g - w_par) ** 2 + w_perp ** 2 + (slope * g) ** 2)
+    gamma = torch.asin((slope * g / a).clamp(-1.0, 1.0))
+    grid = a.numpy()
+    margin = torch.full_like(a, math.inf)
+    if env.climb is not None:
+        margin = torch.minimum(margin, torch.from_numpy(env.climb.angle_rad(grid)) - gamma)
+    if env.descent is not None:
+        margin = torch.minimum(margin, torch.from_numpy(env.descent.angle_rad(grid)) + gamma)
+    turns = torch.full((max(path.shape[0] - 2, 0),), math.inf, dtype=torch.float64)
+    if path.shape[0] > 2 and (env.max_bank_deg is not None or env.min_turn_radius_m is not None):
+        cross = u[:-1, 0] * u[1:, 1] - u[:-1, 1] * u[1:, 0]
+        dpsi = torch.atan2(cross, (u[:-1] * u[1:]).sum(-1)).abs()
+        fast = torch.maximum(a[:-1], a[1:])
+        radius = torch.tensor([env.turn_radius_m(float(v)) for v in fast], dtype=torch.float64)
+        turns = 0.5 * torch.minimum(h[:-1], h[1:]) - radius * torch.tan(0.5 * dpsi)
+    return FlownMargins(a, gamma, margin, turns)
