@@ -107,14 +107,29 @@ def test_an_envelope_no_plan_can_satisfy_is_refused(fleet, uav, message):
     assert str(err.value).startswith(message) and "\n" not in str(err.value)
 
 
-def test_the_cli_refuses_it_in_one_line_with_exit_2(tmp_path, capsys):
-    import json
+BAD_TOML = """
+v_min = 12.0
+v_max = 18.0
+space = [30000.0, 30000.0, 1000.0]
+n_waypoints = 4
 
-    bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps(_data(stall_speed_mps=10.0)))
-    assert main(["plan", "--scenario", str(bad), "--iters", "1", "--pop", "2"]) == 2
+[vehicle]
+stall_speed_mps = 10.0
+
+[[uavs]]
+start = [0.0, 0.0, 100.0]
+target = [20000.0, 0.0, 150.0]
+"""
+
+
+def test_the_cli_refuses_it_in_one_line_with_exit_2(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(BAD_TOML)
+    out = tmp_path / "r.json"
+    assert main(["plan", "--scenario", str(bad), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "v_min: below the lowest safe airspeed" in err
+    assert err.splitlines() == [err] and "v_min: below the lowest safe airspeed 13 m/s" in err
+    assert not out.exists()
 
 
 # --- segments against hand computations ---------------------------------------------------------
