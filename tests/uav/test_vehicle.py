@@ -289,3 +289,24 @@ def test_check_plan_flags_the_envelope_and_gives_the_schedule(fleet):
         assert "envelope" not in u
         assert sum(u["leg_times_s"]) == pytest.approx(paper["arrival_time_s"])
         assert len(u["leg_speeds_mps"]) == base.n_points - 1
+
+
+def test_the_report_and_result_json_carry_the_margins_and_the_depth(fleet):
+    from torchiso.uav.planner import plan
+    from torchiso.uav.report import format_plan, plan_record
+
+    base, with_env = fleet
+    result = plan(with_env, "gwo", 8, 3, seed=0)
+    rec = plan_record(result)
+    for u, checked in zip(rec["uavs"], rec["feasibility"]["uavs"], strict=True):
+        assert u["cost"]["envelope_m"] >= 0.0
+        assert u["envelope"] == checked["envelope"]
+        assert u["time_window_s"] == checked["window_s"]
+        assert set(u["envelope"]) >= {"angle_margin_deg", "turn_margin_m", "airspeed_margin_mps"}
+    text = format_plan(rec)
+    assert "Vehicle envelope, worst margins" in text
+    first = rec["uavs"][0]["envelope"]
+    assert f"UAV 1: {first['angle_margin_deg']:+.2f} deg, {first['turn_margin_m']:+.1f} m" in text
+    paper = plan_record(plan(base, "gwo", 8, 3, seed=0))
+    assert "envelope" not in paper["uavs"][0] and paper["uavs"][0]["cost"]["envelope_m"] == 0.0
+    assert "Vehicle envelope" not in format_plan(paper)

@@ -27,7 +27,7 @@ import torch
 from torch import Tensor
 
 from .scenario import Scenario
-from .vehicle import flown_margins, schedule, vehicle_params
+from .vehicle import Envelope, flown_margins, schedule, vehicle_params
 from .zones import ZoneSet
 
 __all__ = ["check_plan", "densify", "space_excess", "space_tolerance"]
@@ -96,7 +96,7 @@ def _scheduled(path: Tensor, leg_time_s: Tensor, t: Tensor) -> Tensor:
     return path[i - 1] + w * (path[i] - path[i - 1])
 
 
-def _check_envelope(u: int, path: Tensor, env: Any, ground_speed: Tensor, info: dict[str, Any],
+def _check_envelope(u: int, path: Tensor, env: Envelope | None, ground_speed: Tensor, info: dict[str, Any],
                     violations: list[str]) -> None:
     """The envelope of UAV ``u`` at its scheduled speeds: every segment's climb or descent, every
     turn's lead, every airspeed against the lowest safe one; the worst margins into ``info``."""

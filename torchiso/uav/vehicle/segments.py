@@ -266,7 +266,8 @@ def flown_margins(path: Tensor, env: Envelope | None, ground_speed_mps: Tensor) 
     """The :class:`FlownMargins` of ``path (P, 3)`` (metres) flown at the horizontal ground speeds
     ``ground_speed_mps (S,)`` under ``env`` (None: no limit, calm air): the airspeed of eq. (V1)
     solved for ``a``, ``a^2 = (g - w_par)^2 + w_perp^2 + (s g)^2``, and the limits read from the
-    envelope's own tables at it (not the grid of :class:`VehicleParams`)."""
+    envelope's own tables at it (not the grid of :class:`VehicleParams`). On the CPU, in float64:
+    the dense check's, one UAV at a time."""
     env = Envelope() if env is None else env
     path = path.to(torch.float64)
     h, slope, u = _legs(path)
