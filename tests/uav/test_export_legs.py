@@ -19,7 +19,9 @@ from torchiso.uav.ground import ElevationGrid  # noqa: E402
 from torchiso.uav.mission import ExportError, export_mission, export_plan  # noqa: E402
 from torchiso.uav.mission.legs import (  # noqa: E402
     ACCEPTANCE_FLOOR_M,
+    CLIMB_OUT_HEIGHT_M,
     DEFAULT_BANK_DEG,
+    LOITER_RADIUS_MIN_M,
     SPEED_TOLERANCE_MPS,
 )
 from torchiso.uav.vehicle import Envelope, Limit, schedule, vehicle_params  # noqa: E402
@@ -189,13 +191,28 @@ def test_a_fixed_wing_takes_off_and_lands_within_its_envelope(tmp_path, mission_
         assert got[0].param1 == pytest.approx(takeoff.param1, abs=1e-5)
 
 
-def test_refusals_write_nothing(tmp_path):
+def test_a_first_leg_too_steep_to_join_is_reached_by_a_climbing_loiter_over_the_start(tmp_path):
+    pytest.importorskip("pymavlink")
+    from pymavlink import mavwp
+
     steep = PATHS.copy()
     steep[0, 1, 2] = 700.0  # a first leg climbing 240 m in 900 m: steeper than the climb-out
+    export_mission(steep, tmp_path, origin=ORIGIN, arrival_time_s=300.0, vehicle="fixed_wing",
+                   terrain=FLAT, formats=["wpl"])
+    loader = mavwp.MAVWPLoader()
+    loader.load(str(tmp_path / "uav0.waypoints"))
+    items = [loader.wp(i) for i in range(loader.count())]
+    assert [int(it.command) for it in items[1:3]] == [22, 31]  # take-off, then the loiter
+    takeoff, loiter = items[1], items[2]
+    assert takeoff.z == pytest.approx(GROUND_M + CLIMB_OUT_HEIGHT_M)
+    x, y, z = ORIGIN.to_local(np.array([loiter.x]), np.array([loiter.y]), np.array([loiter.z]))
+    np.testing.assert_allclose([x[0], y[0], z[0]], steep[0, 0], atol=1.0)  # over the start, at it
+    assert loiter.param1 == 1.0 and loiter.param4 == 1.0  # heading required, exit on the tangent
+    assert loiter.param2 >= LOITER_RADIUS_MIN_M
+
+
+def test_refusals_write_nothing(tmp_path):
     plan = _schedule(PATHS, None)
-    with pytest.raises(ExportError, match="^paths: UAV uav0 cannot climb out onto its first leg"):
-        export_mission(steep, tmp_path / "a", origin=ORIGIN, arrival_time_s=300.0, vehicle="fixed_wing",
-                       terrain=FLAT)
     with pytest.raises(ExportError, match=r"^leg_speeds_mps: must have shape \(U, S\) = \(2, 5\)"):
         export_mission(PATHS, tmp_path / "a", origin=ORIGIN, leg_speeds_mps=plan.ground_speed_mps[:, :3])
     bad = plan.ground_speed_mps.numpy().copy()

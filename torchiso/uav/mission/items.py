@@ -30,6 +30,7 @@ from ..geo import GeoOrigin
 from ..vehicle import Envelope
 from ..zones import CircleZone, PolygonZone, Zone, ZoneSet, signed_area_m2
 from .legs import (
+    CLIMB_OUT_HEIGHT_M,
     CMD_CHANGE_SPEED,
     CMD_LAND,
     CMD_LAND_START,
@@ -43,6 +44,7 @@ from .legs import (
     approach,
     climb_angle_rad,
     legs,
+    loiter_radius_m,
     speed_runs,
 )
 
@@ -171,6 +173,7 @@ def mission_items(
     acceptance_m: Sequence[float] | None = None,
     takeoff: tuple[float, float, float, float] | None = None,
     landing: tuple[float, float, float, float] | None = None,
+    climb_loiter: tuple[float, float, float, float] | None = None,
 ) -> list[MissionItem]:
     """The items of one UAV's mission (docs/MODEL.md, "Mission formats"); ``lat/lon/alt`` of the
     path points ``(P,)`` in the mission's altitude frame. ``speed_mps``: the ground speed of every
@@ -179,7 +182,8 @@ def mission_items(
     autopilot's); ``takeoff``: a fixed-wing's climb-out end on the first leg ``(lat, lon, alt,
     pitch_deg)`` (default a vertical take-off above the start); ``landing``: a fixed-wing's
     loiter ``(lat, lon, alt, radius_m)`` before landing at the target (default a vertical
-    landing)."""
+    landing); ``climb_loiter``: a fixed-wing's loiter ``(lat, lon, alt, radius_m)`` over its
+    start, climbing to it after the take-off, when a straight climb-out cannot meet its first leg."""
     n_legs = len(lat_deg) - 1
     speeds = np.broadcast_to(np.asarray(speed_mps, dtype=np.float64), (n_legs,))
     radii = np.zeros(n_legs) if acceptance_m is None else np.asarray(acceptance_m, dtype=np.float64)
@@ -200,6 +204,11 @@ def mission_items(
         items = [at(CMD_TAKEOFF, lat_deg[0], lon_deg[0], top)]
     else:
         items = [at(CMD_TAKEOFF, takeoff[0], takeoff[1], takeoff[2], p1=takeoff[3])]
+    if climb_loiter is not None:
+        # heading required (param1), exit on the tangent towards the first waypoint (param4)
+        items.append(MissionItem(CMD_LOITER_TO_ALT, frame, (1.0, float(climb_loiter[3]), 0.0, 1.0,
+                                                           float(climb_loiter[0]), float(climb_loiter[1]),
+                                                           float(climb_loiter[2]))))
     for k in range(n_legs):
         # a DO item runs when the waypoint before it is reached: leg k's speed follows point k
         if k == 0 or speeds[k] != speeds[k - 1]:
@@ -419,13 +428,15 @@ def build_mission(
         env = envs[u]
         air = airspeeds(h, slope, direction, commanded, env.wind_mps if env is not None else (0.0, 0.0))
         radii = acceptance_radii(h, direction, air, vehicle, env)
-        takeoff = landing = None
+        takeoff = landing = climb_loiter = None
         if vehicle == "fixed_wing":
-            takeoff, landing = _fixed_wing_ends(origin, p[u], h, direction, air, env, float(home_ground[u]),
-                                                float(land_ground[u]), ref, names[u])
+            takeoff, landing, climb_loiter = _fixed_wing_ends(
+                origin, p[u], h, direction, air, env, float(home_ground[u]), float(land_ground[u]), ref,
+                names[u])
         alt = p[u, :, 2] - ref
         items = mission_items(lat[u], lon[u], alt, float(land_ground[u] - ref), commanded, mav_frame,
-                              acceptance_m=radii, takeoff=takeoff, landing=landing)
+                              acceptance_m=radii, takeoff=takeoff, landing=landing,
+                              climb_loiter=climb_loiter)
         points: tuple[tuple[float, float, float], ...] = ()
         if rally is not None:
             rlat, rlon = _geodetic(origin, rally[:, 0], rally[:, 1], "rally_m")
@@ -461,27 +472,35 @@ def build_mission(
 def _fixed_wing_ends(origin: GeoOrigin, path: np.ndarray, h_m: np.ndarray, direction: np.ndarray,
                      airspeed_mps: np.ndarray, env: Envelope | None, home_ground_m: float,
                      land_ground_m: float, ref_m: float, name: str
-                     ) -> tuple[tuple[float, float, float, float], tuple[float, float, float, float] | None]:
-    """A fixed-wing's climb-out end on the first leg ``(lat, lon, alt, pitch_deg)`` and its landing
-    loiter ``(lat, lon, alt, radius_m)`` beyond the target (None for a target on the ground: the
-    last leg is then the approach); refused when the climb-out does not fit the first leg."""
+                     ) -> tuple[tuple[float, float, float, float], tuple[float, float, float, float] | None,
+                                tuple[float, float, float, float] | None]:
+    """A fixed-wing's take-off ``(lat, lon, alt, pitch_deg)``: the climb-out's end on the first
+    leg, or, where a straight climb-out cannot meet that leg (it climbs nearly as steeply), a
+    climb-out of :data:`~.legs.CLIMB_OUT_HEIGHT_M` along it and a climbing loiter over the start
+    ``(lat, lon, alt, radius_m)``; and its landing loiter ``(lat, lon, alt, radius_m)`` beyond the
+    target (None for a target on the ground: the last leg is then the approach)."""
     # the climb-out joins the first leg where the leg's altitude is reached at the climb-out angle
     angle = climb_angle_rad(env, airspeed_mps)
     start_m = float(path[0, 2] - home_ground_m)  # the start's height above its launch site
     slope = (path[1, 2] - path[0, 2]) / max(float(h_m[0]), 1e-9)
     gain = math.tan(angle) - slope
     run = start_m / gain if gain > 0 else math.inf
-    if run > h_m[0]:
-        raise ExportError(
-            f"paths: UAV {name} cannot climb out onto its first leg: at {math.degrees(angle):.1f} deg from "
-            f"{start_m:.1f} m below its start it needs {run:.0f} m, the leg is {h_m[0]:.0f} m"
-        )
-    end = path[0, :2] + direction[0] * run
-    lat, lon = _geodetic(origin, end[0], end[1], f"paths: UAV {name} climb-out end")
-    takeoff = (float(lat), float(lon), float(path[0, 2] + slope * run - ref_m), math.degrees(angle))
+    climb_loiter = None
+    if run <= h_m[0]:
+        end = path[0, :2] + direction[0] * run
+        lat, lon = _geodetic(origin, end[0], end[1], f"paths: UAV {name} climb-out end")
+        takeoff = (float(lat), float(lon), float(path[0, 2] + slope * run - ref_m), math.degrees(angle))
+    else:
+        height = min(CLIMB_OUT_HEIGHT_M, start_m)
+        end = path[0, :2] + direction[0] * (height / math.tan(angle))
+        lat, lon = _geodetic(origin, end[0], end[1], f"paths: UAV {name} climb-out end")
+        takeoff = (float(lat), float(lon), home_ground_m + height - ref_m, math.degrees(angle))
+        radius = loiter_radius_m(env, airspeed_mps)
+        slat, slon = _geodetic(origin, path[0, 0], path[0, 1], f"paths: UAV {name} climb loiter")
+        climb_loiter = (float(slat), float(slon), float(path[0, 2] - ref_m), radius)
     ap = approach(env, airspeed_mps, float(path[-1, 2] - land_ground_m))
     if ap.height_m <= 0:
-        return takeoff, None
+        return takeoff, None, climb_loiter
     centre = path[-1, :2] + direction[-1] * ap.beyond_m
     clat, clon = _geodetic(origin, centre[0], centre[1], f"paths: UAV {name} landing loiter")
-    return takeoff, (float(clat), float(clon), land_ground_m + ap.height_m - ref_m, ap.radius_m)
+    return takeoff, (float(clat), float(clon), land_ground_m + ap.height_m - ref_m, ap.radius_m), climb_loiter

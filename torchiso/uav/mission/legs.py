@@ -8,7 +8,8 @@ Speeds: maximal runs of legs flown at one commanded horizontal ground speed ``v 
 of the turn radius ``R`` (the envelope's, else :data:`DEFAULT_BANK_DEG` of bank) at the faster
 adjacent leg's airspeed, at least :data:`ACCEPTANCE_FLOOR_M`, at most half the shorter adjacent
 leg; a multirotor :data:`MULTIROTOR_ACCEPTANCE_M`. A fixed-wing climbs out at its climb limit
-(else :data:`TAKEOFF_PITCH_DEG`) onto its first leg and lands from a loiter down to the height of
+(else :data:`TAKEOFF_PITCH_DEG`) onto its first leg (or, where that leg climbs nearly as steeply,
+climbs in a loiter over its start) and lands from a loiter down to the height of
 a glide (:data:`GLIDE_SLOPE_DEG` within the descent limit) along a straight approach.
 docs/MODEL.md, "Mission formats", "Flying as planned".
 """
@@ -46,6 +47,9 @@ TAKEOFF_PITCH_DEG = 10.0
 #: The glide slope of the final approach, degrees, at most the descent limit (PX4's default
 #: landing slope).
 GLIDE_SLOPE_DEG = 5.0
+#: The climb-out's height above the launch site before a climbing loiter over the start, m (where
+#: a straight climb-out cannot meet the first leg).
+CLIMB_OUT_HEIGHT_M = 30.0
 #: The smallest landing loiter radius, metres (the floor of PX4's loiter radius).
 LOITER_RADIUS_MIN_M = 25.0
 #: The landing loiter's radius over the tightest turn radius: room for gusts.
@@ -152,14 +156,20 @@ def climb_angle_rad(envelope: Envelope | None, airspeed_mps: np.ndarray) -> floa
     return math.radians(TAKEOFF_PITCH_DEG) if limit is None else limit
 
 
+def loiter_radius_m(envelope: Envelope | None, airspeed_mps: np.ndarray) -> float:
+    """A loiter's radius: :data:`LOITER_MARGIN` times the tightest turn at the fastest airspeed
+    flown, at least :data:`LOITER_RADIUS_MIN_M`."""
+    return max(LOITER_MARGIN * float(turn_radius_m(np.array([airspeed_mps.max()]), envelope)[0]),
+               LOITER_RADIUS_MIN_M)
+
+
 def approach(envelope: Envelope | None, airspeed_mps: np.ndarray, height_m: float) -> Approach:
     """The landing of a fixed-wing arriving ``height_m`` above its landing ground at the airspeeds
     it flew: a loiter of :data:`LOITER_MARGIN` times its tightest turn (at least
     :data:`LOITER_RADIUS_MIN_M`) whose exit tangent leads :data:`APPROACH_RADII` radii back to the
     target down a glide of :data:`GLIDE_SLOPE_DEG` within the descent limit; it starts no higher
     than the arrival."""
-    radius = max(LOITER_MARGIN * float(turn_radius_m(np.array([airspeed_mps.max()]), envelope)[0]),
-                 LOITER_RADIUS_MIN_M)
+    radius = loiter_radius_m(envelope, airspeed_mps)
     beyond = APPROACH_RADII * radius
     tangent = math.sqrt(beyond * beyond - radius * radius)
     slope = math.radians(GLIDE_SLOPE_DEG)

@@ -3,7 +3,8 @@
 Item 0 is the home (latitude, longitude, ground altitude above sea level). The path starts at
 the take-off item (NAV_TAKEOFF, 22) and continues through each NAV_WAYPOINT (16) up to the landing
 (NAV_LAND, 21, or a fixed-wing's NAV_LOITER_TO_ALT, 31, before it: not legs, the landing is the
-descent after the last waypoint). A DO_CHANGE_SPEED
+descent after the last waypoint); a NAV_LOITER_TO_ALT right after the take-off is a climb over the
+start, where the legs then begin. A DO_CHANGE_SPEED
 (178) of ground speed (param1 = 1; param2 the speed, -1 for no change) applies from the waypoint
 before it onward, so leg ``k`` flies the last speed set before waypoint ``k + 1``. A waypoint's
 acceptance radius is its param2 (0: none). Altitudes in the global frame (0, 5) are above sea
@@ -88,6 +89,10 @@ def legs_from_waypoints(path: str | os.PathLike, origin: GeoOrigin | None = None
         if cmd == LAND:
             land_alt = z
             break
+        if cmd == LOITER_TO_ALT and len(lat) == 1 and not any(r for r in radius):
+            # a climbing loiter over the start after the take-off: the legs start at its centre
+            lat[0], lon[0], alt[0] = float(it.x), float(it.y), z
+            continue
         if cmd == LOITER_TO_ALT:
             legs_done = True  # the landing approach: what follows is not a leg
         if legs_done:
