@@ -32,6 +32,21 @@ def test_saved_and_loaded_planner_continues_bit_for_bit(algorithm):
     assert resumed.evaluations == whole.evaluations
 
 
+def test_a_state_saved_before_the_envelope_penalty_resumes_bit_for_bit():
+    sc = Scenario.paper_case(1)
+    whole = Planner(sc, "gwo", 8, 12, seed=3).run()
+    first = Planner(sc, "gwo", 8, 12, seed=3)
+    for _ in range(5):
+        first.step()
+    state = reloaded(first.state_dict())
+    del state["last"]["envelope"]  # as a checkpoint of 0.2 holds it
+    second = Planner(sc, "gwo", 8, 12, seed=3)
+    second.load_state_dict(state)
+    assert torch.equal(second.cost.envelope, torch.zeros_like(second.cost.single))
+    resumed = second.run()
+    assert torch.equal(resumed.paths, whole.paths) and torch.equal(resumed.history, whole.history)
+
+
 @pytest.mark.parametrize(("other", "needle"), [
     (dict(problem=Scenario.paper_case(2)), "another scenario"),
     (dict(algorithm="gwo"), "algorithm 'iso'"),

@@ -332,8 +332,13 @@ class Planner(Observable):
         self._history = [h.to(device).clone() for h in state_dict["history"]]
         self._uav_history = [h.to(device).clone() for h in state_dict["uav_history"]]
         last = state_dict["last"]
-        self._last = None if last is None else self.problem.params.terms.breakdown_type(
-            **{k: v.to(device).clone() for k, v in last.items()})
+        if last is not None:
+            terms = self.problem.params.terms
+            # a state saved before a penalty row was added lacks its depth: 0 (it was not charged)
+            last = {**{name: torch.zeros_like(last["single"]) for name in terms.penalty_names}, **last}
+            self._last = terms.breakdown_type(**{k: v.to(device).clone() for k, v in last.items()})
+        else:
+            self._last = None
 
     def run(self) -> PlanResult:
         """Run to ``iters`` generations (from where a loaded state left off). A request on
