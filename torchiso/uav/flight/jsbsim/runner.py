@@ -31,8 +31,9 @@ from .route import Route, track_errors
 __all__ = ["FlightError", "FlightResult", "fly_mission"]
 
 FT = 0.3048
-_A, _F = 6378137.0, 1.0 / 298.257223563  # WGS 84
-_E2 = _F * (2.0 - _F)
+#: How far (radians of latitude or longitude, about 25 m) the aircraft moves before the local
+#: map's linearisation is taken anew.
+RELINEARISE_RAD = 4e-6
 
 
 @dataclass(frozen=True)
@@ -66,34 +67,31 @@ class FlightResult:
         return math.isfinite(self.arrival_time_s)
 
 
-def _ecef(lat: float, lon: float, h: float) -> tuple[float, float, float]:
-    s, c = math.sin(lat), math.cos(lat)
-    n = _A / math.sqrt(1.0 - _E2 * s * s)
-    return (n + h) * c * math.cos(lon), (n + h) * c * math.sin(lon), (n * (1.0 - _E2) + h) * s
-
-
 class _Plane:
-    """Geodetic -> the local map of a :class:`GeoOrigin` (east/north on its tangent plane)."""
+    """Geodetic -> the local map of a :class:`GeoOrigin`: its own ``to_local`` (pymap3d) at a
+    point and the map's first-order change around it, taken anew once the aircraft is
+    :data:`RELINEARISE_RAD` away (about 1 s of flight): the flat-map error between is the second
+    order of that distance over the Earth's radius, far below a micrometre."""
 
     def __init__(self, origin: GeoOrigin) -> None:
-        lat0, lon0 = math.radians(origin.lat_deg), math.radians(origin.lon_deg)
-        self.h0 = origin.alt_m
-        self.o = _ecef(lat0, lon0, self.h0)
-        sl, cl, so, co = math.sin(lat0), math.cos(lat0), math.sin(lon0), math.cos(lon0)
-        self.e = (-so, co, 0.0)
-        self.n = (-sl * co, -sl * so, cl)
-        self.u = (cl * co, cl * so, sl)
+        self.origin = origin
+        self.at: tuple[float, float] | None = None
 
-    def _enu(self, lat: float, lon: float, h: float) -> tuple[float, float, float]:
-        p = _ecef(lat, lon, h)
-        d = (p[0] - self.o[0], p[1] - self.o[1], p[2] - self.o[2])
-        dot = lambda v: v[0] * d[0] + v[1] * d[1] + v[2] * d[2]  # noqa: E731
-        return dot(self.e), dot(self.n), dot(self.u)
+    def _exact(self, lat: float, lon: float) -> tuple[float, float]:
+        x, y, _ = self.origin.to_local(math.degrees(lat), math.degrees(lon), warn_beyond_m=None)
+        return float(x), float(y)
 
     def xy(self, lat_rad: float, lon_rad: float) -> tuple[float, float]:
-        _, _, up = self._enu(lat_rad, lon_rad, self.h0)
-        e, n, _ = self._enu(lat_rad, lon_rad, self.h0 - up)
-        return e, n
+        if self.at is None or max(abs(lat_rad - self.at[0]), abs(lon_rad - self.at[1])) > RELINEARISE_RAD:
+            self.at = (lat_rad, lon_rad)
+            self.xy0 = self._exact(lat_rad, lon_rad)
+            d = RELINEARISE_RAD
+            north, east = self._exact(lat_rad + d, lon_rad), self._exact(lat_rad, lon_rad + d)
+            self.jac = ((north[0] - self.xy0[0]) / d, (east[0] - self.xy0[0]) / d,
+                        (north[1] - self.xy0[1]) / d, (east[1] - self.xy0[1]) / d)
+        dlat, dlon = lat_rad - self.at[0], lon_rad - self.at[1]
+        j = self.jac
+        return self.xy0[0] + j[0] * dlat + j[1] * dlon, self.xy0[1] + j[2] * dlat + j[3] * dlon
 
 
 def _array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.ndarray:
