@@ -144,16 +144,27 @@ def commands(v: LegView, state: State, ground_mps: Tensor, wind_mps: Tensor, ste
     w_perp = u[..., 0] * steady_mps[..., 1] - u[..., 1] * steady_mps[..., 0]
     feed = torch.sqrt((g_cmd - w_par) ** 2 + w_perp ** 2 + (slope * g_cmd) ** 2)
     error = g_cmd - speed
+    va = state.airspeed_mps.clamp(min=0.5)
+    climb = at_airspeed(frame.climb_rad, frame, va)
+    descent = at_airspeed(frame.descent_rad, frame, va)
     limit = gains.speed_integral_limit_mps
-    speed_integral = (speed_integral + gains.speed_integral_gain * error * dt_s).clamp(-limit, limit)
+    unclipped = feed + gains.speed_gain * error + speed_integral
+    # the integral holds while the speed cannot follow (as an autopilot's throttle integrator
+    # stops at saturation): at idle in a dive steeper than the glide, at full power in a climb
+    # steeper than power holds, or with the command at an airspeed limit. Winding on, it would
+    # fly the aircraft slow after a dive to make up the time gained, which an autopilot does not
+    idle = frame.fixed_wing & (state.gamma_rad < -descent)
+    full = frame.fixed_wing & (state.gamma_rad > climb)
+    hold = (((error < 0) & (idle | (unclipped <= frame.lowest_mps)))
+            | ((error > 0) & (full | (unclipped >= frame.highest_mps))))
+    speed_integral = torch.where(
+        hold, speed_integral,
+        (speed_integral + gains.speed_integral_gain * error * dt_s).clamp(-limit, limit))
     airspeed_cmd = feed + gains.speed_gain * error + speed_integral
     airspeed_cmd = torch.minimum(torch.maximum(airspeed_cmd, frame.lowest_mps), frame.highest_mps)
     # altitude: the leg's climb rate plus the altitude error's, as a path angle through the air
     climb_rate = slope * along_speed - gains.altitude_gain * z_err - wind_mps[..., 2]
-    va = state.airspeed_mps.clamp(min=0.5)
     gamma_cmd = torch.asin((climb_rate / va).clamp(-1.0, 1.0))
-    climb = at_airspeed(frame.climb_rad, frame, va)
-    descent = at_airspeed(frame.descent_rad, frame, va)
     margin = gains.speed_margin_mps
     # away from the airspeed limits a fixed-wing trades speed for height; at them it cannot
     below_top = ((frame.highest_mps - va) / margin).clamp(0.0, 1.0)
