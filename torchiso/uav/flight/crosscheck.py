@@ -87,13 +87,14 @@ def simulate_mission(waypoints_m: Any, ground_speeds_mps: Any, envelope: Envelop
                     planned_arrival_s=planned_arrival_s, record_every_s=0.1)
 
 
-def track_gap_m(flown: jsb.FlightResult, sim: FlightResult, skip_s: float = 20.0) -> float:
+def track_gap_m(flown: jsb.FlightResult, sim: FlightResult, skip_s: float = 20.0, uav: int = 0) -> float:
     """The largest horizontal distance between JSBSim's track and the simulation's (its first
-    draw and UAV) at JSBSim's record times from ``skip_s`` to the earlier arrival (NaN if none)."""
-    end = min(flown.arrival_time_s, float(sim.arrival_s[0, 0]))
+    draw, UAV ``uav``) at JSBSim's record times from ``skip_s`` to the earlier arrival (NaN if
+    none)."""
+    end = min(flown.arrival_time_s, float(sim.arrival_s[0, uav]))
     keep = (flown.t_s >= skip_s) & (flown.t_s <= end)
     if not keep.any() or sim.times_s is None or sim.track_m is None:
         return float("nan")
-    t, xy, ts = flown.t_s[keep], sim.track_m[:, 0, 0, :2].numpy(), sim.times_s.numpy()  # xy (T, 2)
+    t, xy, ts = flown.t_s[keep], sim.track_m[:, 0, uav, :2].numpy(), sim.times_s.numpy()  # xy (T, 2)
     return float(np.hypot(np.interp(t, ts, xy[:, 0]) - flown.x_m[keep],
                           np.interp(t, ts, xy[:, 1]) - flown.y_m[keep]).max())
