@@ -8,7 +8,8 @@ For the Jacksboro example (GWO, 50 x 100, as `torchiso plan` runs it) it plans f
 without the `[vehicle]` table, with it (calm air), with it and a 5 m/s wind from the west (the
 plan made for that wind), and flies each plan's exported missions (read back with pymavlink) in
 JSBSim on etrainer25, torchiso's small fixed-wing, in calm air and in that wind; and every plan
-in the batched torch simulation, `--draws` gust draws of 1 m/s. Per flight: the spread of the
+in the batched torch simulation on etrainer25's own climb and glide, once without gusts and
+`--draws` times with gusts of 1 m/s. Per flight: the spread of the
 arrival errors (each UAV's arrival less the time its legs are planned to take from where its
 flight starts: the take-off is timed by the ground station, the rest by the plan), the lowest
 clearance over the DEM, the deepest no-fly entry, the largest cross-track error and the lowest
@@ -30,6 +31,7 @@ import torch
 
 from torchiso.uav import Scenario
 from torchiso.uav.flight.jsbsim import FlightError, fly_mission, legs_from_waypoints
+from torchiso.uav.flight.jsbsim.envelopes import ENVELOPES, measured_envelope
 from torchiso.uav.flight.simulate import fly_plan
 from torchiso.uav.geo import GeoOrigin
 from torchiso.uav.mission import export_plan
@@ -109,11 +111,15 @@ def summarise(sc: Scenario | None, rows: list) -> dict:
 
 def fly_batched(sc: Scenario, paths: torch.Tensor, wind: tuple[float, float], draws: int,
                 envelopes: list) -> dict:
-    r = fly_plan(sc, paths, draws=draws, wind_mps=wind, gust_mps=1.0, seed=0, envelopes=envelopes)
+    """The batched simulation on the aircraft's own climb and glide (the planning envelope keeps
+    a margin inside them): one flight without gusts (JSBSim's conditions) and ``draws`` with."""
+    physical = [measured_envelope("etrainer25", 0.0)] * sc.n_uavs
+    steady = fly_plan(sc, paths, wind_mps=wind, envelopes=envelopes, airframe_envelopes=physical)
+    r = fly_plan(sc, paths, draws=draws, wind_mps=wind, gust_mps=1.0, seed=0, envelopes=envelopes,
+                 airframe_envelopes=physical)
     spread = r.spread_s
-    return {"median_s": float(spread.median()), "p95_s": float(spread.quantile(0.95)),
-            "max_s": float(spread.max()), "clearance_m": float(r.min_clearance_m.min()),
-            "no_fly_m": float(r.zone_depth_m.max()), "min_airspeed_mps": float(r.min_airspeed_mps.min())}
+    return {"steady_s": float(steady.spread_s[0]), "median_s": float(spread.median()),
+            "p95_s": float(spread.quantile(0.95)), "max_s": float(spread.max())}
 
 
 def jacksboro(draws: int, seed: int) -> None:
@@ -130,8 +136,8 @@ def jacksboro(draws: int, seed: int) -> None:
           "1 m/s gusts")
     print("| plan | cost | steepest descent | flown in | JSBSim spread of arrival errors s | "
           "JSBSim errors s (UAV 1-4) | cross-track max m | lowest clearance m | no-fly depth m | "
-          "lowest airspeed m/s | batched spread median / p95 / max s |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "lowest airspeed m/s | batched spread s, no gusts | with 1 m/s gusts: median / p95 / max s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, sc in variants.items():
         t0 = time.perf_counter()
         r = plan(sc, "gwo", 50, 100, seed=seed)
@@ -145,7 +151,7 @@ def jacksboro(draws: int, seed: int) -> None:
             errs = ", ".join(f"{e:+.1f}" for e in j["errors_s"])
             print(f"| {name} | {float(r.cost.total):.4f} | {steepest_descent_deg(paths):.1f}° | {air_name} | "
                   f"{j['spread_s']:.1f} | {errs} | {j['xtrack_m']:.1f} | {j['clearance_m']:.1f} | "
-                  f"{j['no_fly_m']:.1f} | {j['min_airspeed_mps']:.1f} | "
+                  f"{j['no_fly_m']:.1f} | {j['min_airspeed_mps']:.1f} | {b['steady_s']:.1f} | "
                   f"{b['median_s']:.1f} / {b['p95_s']:.1f} / {b['max_s']:.1f} |", flush=True)
             for line in j["lost"]:
                 print(f"<!-- {name}, {air_name}: lost in JSBSim: {line} -->", flush=True)
@@ -153,11 +159,11 @@ def jacksboro(draws: int, seed: int) -> None:
 
 
 def case3(seed: int) -> None:
-    from torchiso.uav.flight.jsbsim.envelopes import ENVELOPES
-
     c172 = ENVELOPES["c172x"]
     base = Scenario.paper_case(3)
-    origin = GeoOrigin(36.0, -84.0, 0.0)  # any: the case is in a local frame
+    # any origin (the case is in a local frame), the paths 500 m higher over flat ground at 400 m:
+    # the case's starts lie on its ground at 0 m
+    origin, lift_m, ground_m = GeoOrigin(36.6, -84.25, 400.0), 500.0, 400.0
     print("\nPaper case 3, GWO 50 x 100; JSBSim c172x, local waypoints at the schedule's speeds")
     print("| plan | cost | coop | steepest climb / descent | JSBSim spread of arrival errors s | "
           "cross-track max m | lowest airspeed m/s |")
@@ -166,8 +172,9 @@ def case3(seed: int) -> None:
         r = plan(sc, "gwo", 50, 100, seed=seed)
         paths = r.paths.detach().double()
         plan_ = schedule(paths, vehicle_params([c172] * sc.n_uavs, sc.v_min, sc.v_max))
-        rows = [fly_mission(paths[u].numpy(), plan_.ground_speed_mps[u].numpy(), aircraft="c172x",
-                            origin=origin, ground_elevation_m=-50.0, dt=1 / 60)
+        lifted = paths.numpy() + np.array([0.0, 0.0, lift_m])
+        rows = [fly_mission(lifted[u], plan_.ground_speed_mps[u].numpy(), aircraft="c172x",
+                            origin=origin, ground_elevation_m=ground_m, dt=1 / 60)
                 for u in range(sc.n_uavs)]
         s = summarise(None, rows)
         d = paths[:, 1:] - paths[:, :-1]

@@ -131,3 +131,11 @@ def test_the_envelopes_keep_their_margin_inside_what_was_measured():
                                    MARGIN_DEG, atol=1e-9)
         assert env.lowest_airspeed_mps > env.stall_speed_mps
         assert env.source.startswith("measured in JSBSim")
+
+
+def test_the_jacksboro_example_flies_etrainer25s_measured_envelope():
+    from torchiso.uav import Scenario
+    from torchiso.uav.flight.jsbsim.envelopes import ENVELOPES
+
+    sc = Scenario.from_file(Path(__file__).resolve().parents[3] / "examples" / "jacksboro.toml")
+    assert all(u.vehicle == ENVELOPES["etrainer25"] for u in sc.uavs)  # the source text aside

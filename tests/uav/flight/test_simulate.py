@@ -251,3 +251,9 @@ def test_fly_plan_flies_a_scenario_with_its_envelopes(planned):
     slow = fly_plan(sc, paths, envelopes=[small_uav(15.0)] * 2, arrival_s=calm.planned_arrival_s + 20)
     assert slow.planned_arrival_s == pytest.approx(calm.planned_arrival_s + 20)
     assert (slow.arrival_s - calm.arrival_s).min() > 15.0
+    # the schedule of the planning envelope, the climb and glide of the aircraft's own
+    own = fly_plan(sc, paths, envelopes=[small_uav(15.0)] * 2, airframe_envelopes=[small_uav(15.0)] * 2,
+                   arrival_s=calm.planned_arrival_s + 20)
+    assert torch.equal(own.arrival_s, slow.arrival_s)
+    with pytest.raises(ValueError, match=r"^airframe_envelopes: need one per UAV \(2\), got 1$"):
+        fly_plan(sc, paths, airframe_envelopes=[small_uav(15.0)])

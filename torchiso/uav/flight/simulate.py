@@ -238,13 +238,16 @@ def simulate(paths: Tensor, frame: Airframe, ground_speed_mps: Tensor, *, draws:
 def fly_plan(scenario: Any, paths: Tensor, *, draws: int = 1, wind_mps: Sequence[float] | None = None,
              gust_mps: float = 0.0, seed: int = 0, dt_s: float = 0.1, arrival_s: float | None = None,
              device: torch.device | str = "cpu", dtype: torch.dtype = torch.float64,
-             envelopes: Sequence[Envelope | None] | None = None, **options: Any) -> FlightResult:
+             envelopes: Sequence[Envelope | None] | None = None,
+             airframe_envelopes: Sequence[Envelope | None] | None = None, **options: Any) -> FlightResult:
     """Fly a scenario's plan ``paths (U, P, 3)`` (metres) as its export commands it: each UAV's
     envelope (``scenario.uavs[u].vehicle``, or ``envelopes``; None: the paper's vehicle), the
     ground speeds of :func:`~torchiso.uav.vehicle.segments.schedule` to the common arrival
     ``arrival_s`` (default the schedule's), over the scenario's ground and no-fly zones.
-    ``wind_mps``: the steady wind ``(east, north)`` (default: each envelope's). ``options`` go to
-    :func:`simulate`."""
+    ``wind_mps``: the steady wind ``(east, north)`` (default: each envelope's);
+    ``airframe_envelopes``: the aircraft's own limits where they differ from the planning ones (a
+    planning envelope kept inside them by a control margin), for its climb and glide (default
+    ``envelopes``). ``options`` go to :func:`simulate`."""
     if envelopes is None:
         envelopes = [getattr(u, "vehicle", None) for u in scenario.uavs]
     if len(envelopes) != scenario.n_uavs:
@@ -254,7 +257,10 @@ def fly_plan(scenario: Any, paths: Tensor, *, draws: int = 1, wind_mps: Sequence
         raise ValueError(f"paths: must have shape ({scenario.n_uavs}, P, 3), got {tuple(paths.shape)}")
     vp = vehicle_params(envelopes, scenario.v_min, scenario.v_max, device=device, dtype=dtype)
     plan = schedule(paths, vp, arrival_s)
-    frame = airframes(envelopes, scenario.v_min, scenario.v_max, device=device, dtype=dtype)
+    physical = envelopes if airframe_envelopes is None else airframe_envelopes
+    if len(physical) != scenario.n_uavs:
+        raise ValueError(f"airframe_envelopes: need one per UAV ({scenario.n_uavs}), got {len(physical)}")
+    frame = airframes(physical, scenario.v_min, scenario.v_max, device=device, dtype=dtype)
     wind = vp.wind_mps if wind_mps is None else torch.as_tensor(wind_mps, device=device, dtype=dtype)
     zones = ZoneSet(scenario.no_fly_zones, device, dtype) if scenario.no_fly_zones else None
     return simulate(paths, frame, plan.ground_speed_mps, draws=draws, wind_mps=wind, gust_mps=gust_mps,
