@@ -12,6 +12,7 @@ the tracks 1.3 and 4.7 m.
 """
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
