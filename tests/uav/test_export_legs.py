@@ -58,6 +58,8 @@ def _legs(items):
     the waypoints) and the index of each speed item among the legs."""
     points, speeds, changes, v = [(items[0].x, items[0].y)], [], [], None
     for it in items[1:]:
+        if it.command == 178 and it.param1 == 0:
+            continue  # a fixed-wing's airspeed after each ground speed (its own test)
         if it.command == 178:
             assert it.param1 == 1  # ground speed
             v = it.param2
@@ -95,7 +97,7 @@ def test_speeds_and_arrival_from_the_files(tmp_path, mission_raw, vehicle, envel
                 assert np.abs(planned[u, a:b + 1] - joined).max() > SPEED_TOLERANCE_MPS
         # the .plan carries the same items
         got = mission_raw.import_qgroundcontrol_mission(str(tmp_path / f"uav{u}.plan")).mission_items
-        written = [it.param2 for it in got if it.command == 178]
+        written = [it.param2 for it in got if it.command == 178 and it.param1 == 1]
         assert written == pytest.approx(speeds[changes].tolist(), abs=1e-5)
 
 
@@ -111,6 +113,23 @@ def _lead(paths, u, k, airspeed):
     psi = np.arctan2(d[:, 1], d[:, 0])
     turn = abs((psi[k] - psi[k - 1] + math.pi) % (2 * math.pi) - math.pi)
     return airspeed, turn, np.hypot(d[:, 0], d[:, 1])
+
+
+def test_a_fixed_wing_is_commanded_the_airspeed_of_each_run_after_its_ground_speed(tmp_path):
+    plan = _schedule(PATHS, FIXED_WING)
+    export_mission(PATHS, tmp_path, origin=ORIGIN, leg_speeds_mps=plan.ground_speed_mps.numpy(),
+                   vehicle="fixed_wing", vehicles=[FIXED_WING] * 2, terrain=FLAT)
+    for u in range(2):
+        items = _read(tmp_path / f"uav{u}.waypoints")
+        h, speeds, changes = _legs(items)
+        speed_items = [it for it in items if it.command == 178]
+        assert [int(it.param1) for it in speed_items] == [1, 0] * len(changes)
+        d = np.diff(PATHS[u], axis=0)
+        slope = d[:, 2] / np.hypot(d[:, 0], d[:, 1])
+        air = speeds * np.sqrt(1.0 + slope ** 2)  # calm air: the ground speed along the slope
+        for k, (a, b) in enumerate(zip(changes, [*changes[1:], len(h)], strict=True)):
+            t = h[a:b] / speeds[a:b]
+            assert speed_items[2 * k + 1].param2 == pytest.approx((air[a:b] * t).sum() / t.sum(), rel=1e-5)
 
 
 @pytest.mark.parametrize("envelope", [None, FIXED_WING])

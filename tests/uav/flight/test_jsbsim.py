@@ -222,8 +222,8 @@ def test_the_reader_refuses_what_it_cannot_fly_in_one_line(tmp_path):
     cases = [
         ([(0, 16, 0, 0, 0, 0, lat, lon, 300), (0, 22, 0, 0, 0, 0, lat, lon, 600),
           (0, 16, 0, 0, 0, 0, lat, lon + 0.01, 600)], "sets no ground speed (DO_CHANGE_SPEED) before its"),
-        ([(0, 16, 0, 0, 0, 0, lat, lon, 300), (2, 178, 0, 15.0, -1, 0, 0, 0, 0),
-          (0, 16, 0, 0, 0, 0, lat, lon + 0.01, 600)], "DO_CHANGE_SPEED of speed type 0"),
+        ([(0, 16, 0, 0, 0, 0, lat, lon, 300), (2, 178, 2, 15.0, -1, 0, 0, 0, 0),
+          (0, 16, 0, 0, 0, 0, lat, lon + 0.01, 600)], "DO_CHANGE_SPEED of speed type 2"),
         ([(0, 16, 0, 0, 0, 0, lat, lon, 300), (0, 22, 0, 0, 0, 0, lat, lon, 600)], "has 1 waypoints"),
         ([(0, 16, 0, 0, 0, 0, lat, lon, 300), (10, 16, 0, 0, 0, 0, lat, lon, 600)], "frame 10 is not flown"),
         ([(0, 16, 0, 0, 0, 0, lat, lon, 300), (0, 17, 0, 0, 0, 0, lat, lon, 600)], "navigation command 17"),

@@ -38,6 +38,7 @@ from .legs import (
     CMD_TAKEOFF,
     CMD_WAYPOINT,
     FRAME_MISSION,
+    SPEED_TYPE_AIRSPEED,
     SPEED_TYPE_GROUND,
     acceptance_radii,
     airspeeds,
@@ -45,6 +46,7 @@ from .legs import (
     climb_angle_rad,
     legs,
     loiter_radius_m,
+    run_airspeeds,
     speed_runs,
 )
 
@@ -174,6 +176,7 @@ def mission_items(
     takeoff: tuple[float, float, float, float] | None = None,
     landing: tuple[float, float, float, float] | None = None,
     climb_loiter: tuple[float, float, float, float] | None = None,
+    airspeed_mps: Sequence[float] | None = None,
 ) -> list[MissionItem]:
     """The items of one UAV's mission (docs/MODEL.md, "Mission formats"); ``lat/lon/alt`` of the
     path points ``(P,)`` in the mission's altitude frame. ``speed_mps``: the ground speed of every
@@ -183,7 +186,9 @@ def mission_items(
     pitch_deg)`` (default a vertical take-off above the start); ``landing``: a fixed-wing's
     loiter ``(lat, lon, alt, radius_m)`` before landing at the target (default a vertical
     landing); ``climb_loiter``: a fixed-wing's loiter ``(lat, lon, alt, radius_m)`` over its
-    start, climbing to it after the take-off, when a straight climb-out cannot meet its first leg."""
+    start, climbing to it after the take-off, when a straight climb-out cannot meet its first leg;
+    ``airspeed_mps``: a fixed-wing's airspeed per leg ``(P - 1,)``, commanded by an airspeed item
+    after each ground speed item."""
     n_legs = len(lat_deg) - 1
     speeds = np.broadcast_to(np.asarray(speed_mps, dtype=np.float64), (n_legs,))
     radii = np.zeros(n_legs) if acceptance_m is None else np.asarray(acceptance_m, dtype=np.float64)
@@ -193,9 +198,9 @@ def mission_items(
         return MissionItem(command, frame,
                            (float(p1), float(p2), 0.0, p4, float(lat), float(lon), float(alt)))
 
-    def speed(v: float) -> MissionItem:
-        return MissionItem(CMD_CHANGE_SPEED, FRAME_MISSION, (float(SPEED_TYPE_GROUND), float(v), -1.0, 0.0,
-                                                             0.0, 0.0, 0.0))
+    def speed(v: float, kind: int = SPEED_TYPE_GROUND) -> MissionItem:
+        return MissionItem(CMD_CHANGE_SPEED, FRAME_MISSION, (float(kind), float(v), -1.0, 0.0, 0.0, 0.0,
+                                                             0.0))
 
     # take-off climbs to the higher of the start and the first waypoint (a first waypoint in a
     # valley below the launch site is reached after it, descending)
@@ -213,6 +218,8 @@ def mission_items(
         # a DO item runs when the waypoint before it is reached: leg k's speed follows point k
         if k == 0 or speeds[k] != speeds[k - 1]:
             items.append(speed(speeds[k]))
+            if airspeed_mps is not None:
+                items.append(speed(airspeed_mps[k], SPEED_TYPE_AIRSPEED))
         items.append(at(CMD_WAYPOINT, lat_deg[k + 1], lon_deg[k + 1], alt_m[k + 1], p2=radii[k]))
     if landing is not None:
         items.append(at(CMD_LAND_START, lat_deg[-1], lon_deg[-1], 0.0))
@@ -436,7 +443,9 @@ def build_mission(
         alt = p[u, :, 2] - ref
         items = mission_items(lat[u], lon[u], alt, float(land_ground[u] - ref), commanded, mav_frame,
                               acceptance_m=radii, takeoff=takeoff, landing=landing,
-                              climb_loiter=climb_loiter)
+                              climb_loiter=climb_loiter,
+                              airspeed_mps=run_airspeeds(h, commanded, air) if vehicle == "fixed_wing"
+                              else None)
         points: tuple[tuple[float, float, float], ...] = ()
         if rally is not None:
             rlat, rlon = _geodetic(origin, rally[:, 0], rally[:, 1], "rally_m")

@@ -31,7 +31,7 @@ __all__ = ["ACCEPTANCE_FLOOR_M", "DEFAULT_BANK_DEG", "GLIDE_SLOPE_DEG", "MULTIRO
 CMD_WAYPOINT, CMD_LAND, CMD_TAKEOFF, CMD_LOITER_TO_ALT = 16, 21, 22, 31
 CMD_CHANGE_SPEED, CMD_LAND_START = 178, 189
 FRAME_MISSION = 2
-SPEED_TYPE_GROUND = 1
+SPEED_TYPE_AIRSPEED, SPEED_TYPE_GROUND = 0, 1
 
 #: A leg keeps the speed in force while its planned ground speed is within this, m/s.
 SPEED_TOLERANCE_MPS = 0.05
@@ -98,6 +98,21 @@ def speed_runs(h_m: np.ndarray, ground_mps: np.ndarray,
                 break
             j, speed = j + 1, cand
         out[i:j] = speed
+        i = j
+    return out
+
+
+def run_airspeeds(h_m: np.ndarray, commanded_mps: np.ndarray, airspeed_mps: np.ndarray) -> np.ndarray:
+    """The airspeed commanded on each leg ``(S,)``: over each run of legs at one ground speed,
+    the time-weighted mean of its legs' airspeeds (a fixed-wing's autopilot holds an airspeed)."""
+    out = np.empty(len(h_m))
+    i = 0
+    while i < len(h_m):
+        j = i + 1
+        while j < len(h_m) and commanded_mps[j] == commanded_mps[i]:
+            j += 1
+        t = h_m[i:j] / commanded_mps[i:j]
+        out[i:j] = float((airspeed_mps[i:j] * t).sum() / t.sum()) if t.sum() > 0 else airspeed_mps[i]
         i = j
     return out
 

@@ -28,7 +28,7 @@ __all__ = ["MissionLegs", "legs_from_waypoints"]
 TAKEOFF, WAYPOINT, LAND, LOITER_TO_ALT, CHANGE_SPEED = 22, 16, 21, 31, 178
 #: MAV_FRAME ids whose altitude is above sea level, and above home.
 FRAMES_AMSL, FRAMES_RELATIVE = (0, 5), (3, 6)
-SPEED_GROUND = 1
+SPEED_AIR, SPEED_GROUND = 0, 1
 #: MAV_CMD ids below this one are navigation commands (they move the vehicle).
 NAV_LAST = 95
 
@@ -69,9 +69,11 @@ def legs_from_waypoints(path: str | os.PathLike, origin: GeoOrigin | None = None
     for it in items[1:]:
         cmd, where = int(it.command), f"{str(path)!r} item {int(it.seq)}"
         if cmd == CHANGE_SPEED:
+            if int(it.param1) == SPEED_AIR:
+                continue  # a fixed-wing's airspeed beside its ground speed: the autopilot holds the latter
             if int(it.param1) != SPEED_GROUND:
                 raise FlightError(f"path: {where}: DO_CHANGE_SPEED of speed type {it.param1:g}; only "
-                                  f"ground speed ({SPEED_GROUND}) is flown")
+                                  f"ground speed ({SPEED_GROUND}) is flown, airspeed ({SPEED_AIR}) read past")
             if it.param2 > 0:
                 speed = float(it.param2)
                 if speed_at:
