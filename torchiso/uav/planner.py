@@ -265,7 +265,8 @@ class Planner(Observable):
         return self.cost.total
 
     def _after_generation(self, coevolution: CoEvolution) -> None:
-        self._last = self.problem.breakdown(self.best_x)
+        # the representatives' terms, which the next round's fitness reuses
+        self._last = coevolution.problem.representatives_breakdown(self.best_x)
         self._history.append(self._last.total)
         self._uav_history.append(self._last.single)
         self._run_generation_hooks()

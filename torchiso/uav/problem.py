@@ -19,6 +19,7 @@ and its API: docs/MODEL.md, "Cost, eqs. (4)-(12)".
 from __future__ import annotations
 
 import copy
+from typing import Any
 
 import torch
 from torch import Tensor
@@ -31,11 +32,13 @@ from .cost import (
     PathTerms,
     Surface,
     contributions,
+    coop_from_windows,
     evaluate,
     fleet_totals,
     normalisation,
     path_terms,
 )
+from .cost.fleet import _narrowest
 from .encoding import FreeEncoding, PlaneEncoding
 from .scenario import Scenario
 from .vehicle import vehicle_params
@@ -93,6 +96,27 @@ def cost_params(scenario: Scenario, device: torch.device, dtype: torch.dtype,
     )
 
 
+def fleet_breakdown(terms: PathTerms, params: CostParams) -> CostBreakdown:
+    """The fleet cost of eq. (4) of one fleet from its single-path terms ``(*batch, U)``: the
+    steps of :func:`~torchiso.uav.cost.evaluate` after its :func:`~torchiso.uav.cost.path_terms`,
+    so the same bits."""
+    table = params.terms
+    t_lo, t_hi = terms.t_early.amax(-1), terms.t_late.amin(-1)
+    coop = coop_from_windows(t_lo, t_hi, _narrowest(terms.length.amin(-1), terms, -1, params))
+    total = terms.single.mean(-1) + table.weight(table.fleet[0], params.weights) * coop
+    n = len(table.path)
+    # PathTerms is (path terms, single, length, t_early, t_late, penalties)
+    return table.breakdown_type(*terms[:n + 1], coop, t_lo, t_hi, total, *terms[n + 4:])
+
+
+def _key(x: Tensor) -> tuple[Any, ...] | None:
+    """What identifies the values of ``x`` while ``x`` is alive: its memory, layout and version
+    (a fresh view of the same chunk has the same key; inference tensors have no version: None)."""
+    if x.is_inference():
+        return None
+    return (x.data_ptr(), x.shape, x.stride(), x.dtype, x.device, x._version)
+
+
 class PlanningProblem:
     """A scenario on ``device``/``dtype``: its surface, cost parameters and encoding.
 
@@ -117,9 +141,11 @@ class PlanningProblem:
             raise ValueError("encoding: built for another scenario")
         self.surface = self.encoding.surface(self.device, dtype)
         self.params = cost_params(scenario, self.device, dtype, self.surface)
-        self._fleet_kernel = self.fleet_fitness
+        self._population_kernel = self.population_terms
         # the representatives of the running round and their terms and fitness (see fitness)
         self._round: tuple[Tensor, int, PathTerms, Tensor] | None = None
+        # the first round's terms of the candidates scored alone, kept for their second call
+        self._alone: dict[tuple[Any, ...], tuple[Tensor, PathTerms]] = {}
 
     # --- shapes -------------------------------------------------------------------------------
     @property
@@ -188,12 +214,17 @@ class PlanningProblem:
         ``x``; ``smooth``: see :meth:`evaluate`)."""
         return self.breakdown(x, smooth=smooth).total
 
+    def population_terms(self, x: Tensor, *, smooth: bool = False) -> PathTerms:
+        """Single-path terms of the candidates ``x (*batch, U, N, D)``, ``(*batch, U, N)`` each
+        (the decoding's terrain heights under the waypoints serve eq. 7 too)."""
+        paths, ground = self._decoded(x, population=True)
+        return path_terms(paths, self.params, self.surface, uav_dim=-2, ground=ground, smooth=smooth)
+
     def single_costs(self, x: Tensor) -> Tensor:
         """Each individual's single-path cost (eq. 4 without ``J_coop``), ``x (*batch, U, N, D)``
         -> ``(*batch, U, N)``."""
         self._check("x", x)
-        paths, ground = self._decoded(x, population=True)
-        return path_terms(paths, self.params, self.surface, uav_dim=-2, ground=ground).single
+        return self.population_terms(x).single
 
     def fleet_fitness(self, x: Tensor, representatives: Tensor, *, smooth: bool = False,
                       rep_terms: PathTerms | None = None) -> Tensor:
@@ -203,9 +234,7 @@ class PlanningProblem:
         ``rep_terms`` (:meth:`representative_terms` of ``representatives``) saves evaluating the
         representatives again when several calls share them."""
         self._check("x", x)
-        # the decoding's terrain heights under the waypoints serve eq. (7) too
-        paths, ground = self._decoded(x, population=True)
-        own = path_terms(paths, self.params, self.surface, uav_dim=-2, ground=ground, smooth=smooth)
+        own = self.population_terms(x, smooth=smooth)
         if rep_terms is None:
             rep_terms = self.representative_terms(representatives, smooth=smooth)
         return fleet_totals(own, rep_terms, self.params)
@@ -214,35 +243,65 @@ class PlanningProblem:
         """One evaluation round of co-evolution (the
         :class:`~torchiso.problems.cooperative.CooperativeProblem` call): ``x (*batch, U, N, D)``
         -> (:meth:`fleet_fitness` against ``representatives (*batch, U, D)``, their own
-        :meth:`representatives_fitness`). The representatives' terms are computed once for all the
-        calls given the same tensor (the chunks of a round). ``representatives=None``, the first
-        round: each individual's :meth:`single_costs` (its path alone), and ``None``."""
+        :meth:`representatives_fitness`). ``representatives=None``, the first round: each
+        individual's :meth:`single_costs` (its path alone), and ``None``.
+
+        No path is evaluated twice in a round: the candidates' terms of a first-round call are
+        kept for the call that scores the same tensor against the representatives, and the
+        representatives' terms for every call given the same tensor (the chunks of a round, and
+        :meth:`representatives_breakdown` of the round before)."""
+        self._check("x", x)
         if representatives is None:
-            return self.single_costs(x), None
-        # the same tensor, unchanged since (its version counter; inference tensors have none)
+            own = self._population_kernel(x)
+            key = _key(x)
+            if key is not None:
+                self._alone[key] = (x, own)  # x held: its memory cannot be reused while kept
+            return own.single, None
+        kept = self._alone.pop(_key(x), None) if self._alone else None
+        if kept is None:
+            self._alone.clear()  # a new round: what the first round kept is stale
+            own = self._population_kernel(x)
+        else:
+            own = kept[1]
+        rep, f_rep = self._representatives(representatives)
+        return fleet_totals(own, rep, self.params), f_rep
+
+    def _representatives(self, representatives: Tensor) -> tuple[PathTerms, Tensor]:
+        """The terms and fitness of ``representatives``, computed once for the same tensor."""
         version = -1 if representatives.is_inference() else representatives._version
         cached = self._round
         if cached is None or cached[0] is not representatives or cached[1] != version or version < 0:
+            self._check("representatives", representatives)
             rep = self.representative_terms(representatives)
             cached = (representatives, version, rep, self.representatives_fitness(rep))
             self._round = cached
-        return self._fleet_kernel(x, representatives, rep_terms=cached[2]), cached[3]
+        return cached[2], cached[3]
+
+    def representatives_breakdown(self, representatives: Tensor) -> CostBreakdown:
+        """The fleet cost of eq. (4) of ``representatives (*batch, U, D)``, equal to
+        :meth:`breakdown` bit for bit, from the terms that the next round's :meth:`fitness`
+        against the same tensor then reuses (the planner's history: one evaluation of the
+        representatives a generation)."""
+        return fleet_breakdown(self._representatives(representatives)[0], self.params)
 
     def compiled(self, enabled: bool = True) -> PlanningProblem:
-        """This problem with :meth:`fitness` running its per-candidate part through
-        ``torch.compile`` (:func:`~torchiso.core.compile.maybe_compile`; other float bits, see
-        there); a shallow copy sharing the surface and parameters. ``enabled=False``: ``self``."""
+        """This problem with :meth:`fitness` evaluating the candidates' terms
+        (:meth:`population_terms`) through ``torch.compile``
+        (:func:`~torchiso.core.compile.maybe_compile`; other float bits, see there): one graph
+        for every round, the first included; a shallow copy sharing the surface and parameters.
+        ``enabled=False``: ``self``."""
         if not enabled:
             return self
         twin = copy.copy(self)
-        twin._fleet_kernel = maybe_compile(self.fleet_fitness, True)
+        twin._population_kernel = maybe_compile(self.population_terms, True)
         twin._round = None
+        twin._alone = {}
         return twin
 
     @property
     def compile_stats(self) -> CompileStats | None:
         """What compiling the fitness cost so far (a :meth:`compiled` problem), else ``None``."""
-        return getattr(self._fleet_kernel, "compile_stats", None)
+        return getattr(self._population_kernel, "compile_stats", None)
 
     def representative_terms(self, representatives: Tensor, *, smooth: bool = False) -> PathTerms:
         """Single-path terms of ``representatives (*batch, U, D)``, ``(*batch, U)`` each."""
@@ -266,4 +325,4 @@ class PlanningProblem:
                 f"D={self.dim}, {self.device}, {str(self.dtype).replace('torch.', '')})")
 
 
-__all__ = ["TERMS", "PlanningProblem", "cost_params"]
+__all__ = ["TERMS", "PlanningProblem", "cost_params", "fleet_breakdown"]
