@@ -14,6 +14,7 @@ from collections.abc import Sequence
 import torch
 
 from . import random
+from .shapes import broadcast_shapes
 
 Bound = float | int | Sequence[float] | torch.Tensor
 
@@ -56,7 +57,7 @@ class Box:
         if dim < 1:
             raise ValueError(f"dim must be >= 1, got {dim}")
         try:
-            shape = torch.broadcast_shapes(
+            shape = broadcast_shapes(
                 lo.shape if lo.ndim else (1,), hi.shape if hi.ndim else (1,),
                 (*tuple(batch_shape), dim),
             )

@@ -143,7 +143,7 @@ class PlanningProblem:
         self.params = cost_params(scenario, self.device, dtype, self.surface)
         self._population_kernel = self.population_terms
         # the representatives of the running round and their terms and fitness (see fitness)
-        self._round: tuple[Tensor, int, PathTerms, Tensor] | None = None
+        self._round: tuple[Tensor, int, Tensor, PathTerms, Tensor] | None = None
         # the first round's terms of the candidates scored alone, kept for their second call
         self._alone: dict[tuple[Any, ...], tuple[Tensor, PathTerms]] = {}
 
@@ -267,15 +267,22 @@ class PlanningProblem:
         return fleet_totals(own, rep, self.params), f_rep
 
     def _representatives(self, representatives: Tensor) -> tuple[PathTerms, Tensor]:
-        """The terms and fitness of ``representatives``, computed once for the same tensor."""
+        """The terms and fitness of ``representatives``, computed once for the same values."""
         version = -1 if representatives.is_inference() else representatives._version
         cached = self._round
-        if cached is None or cached[0] is not representatives or cached[1] != version or version < 0:
-            self._check("representatives", representatives)
+        if cached is not None and cached[0] is representatives and cached[1] == version >= 0:
+            return cached[3], cached[4]
+        self._check("representatives", representatives)
+        if (cached is not None and cached[2].shape == representatives.shape
+                and torch.equal(cached[2], representatives)):
+            # no part found a better best: the same values in the same batch, the same bits
+            rep, f_rep = cached[3], cached[4]
+        else:
             rep = self.representative_terms(representatives)
-            cached = (representatives, version, rep, self.representatives_fitness(rep))
-            self._round = cached
-        return cached[2], cached[3]
+            f_rep = self.representatives_fitness(rep)
+        # a copy of the values: the caller's tensor may change in place
+        self._round = (representatives, version, representatives.clone(), rep, f_rep)
+        return rep, f_rep
 
     def representatives_breakdown(self, representatives: Tensor) -> CostBreakdown:
         """The fleet cost of eq. (4) of ``representatives (*batch, U, D)``, equal to
