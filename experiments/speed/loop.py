@@ -5,9 +5,10 @@ for the two trees, so that the load of the machine falls on both alike. A proces
 torchiso, then times the work of one run: ``torchiso plan --case 3`` (the CLI, its report
 included; ``--mode cli``) or ``Planner.run`` alone (``--mode planner``, for large populations).
 The candidates' single-path terms (``path_terms`` over a population, what a fused kernel
-replaces) are timed inside the run; the rest of a generation is everything else (representatives,
-history, the optimizer's step, the glue). Threads: as the CLI runs (torch's default) unless
-``--threads`` sets ``OMP_NUM_THREADS``.
+replaces) are timed inside the run; the rest of a generation is everything else, of which the
+optimizer's ``ask`` and ``tell`` (its step and best tracking), the decoding of the candidates and
+the planner's history (the representatives' cost) are timed too. Threads: as the CLI runs
+(torch's default) unless ``--threads`` sets ``OMP_NUM_THREADS``.
 
     python experiments/speed/loop.py --before /work/main --repeats 7
     python experiments/speed/loop.py --before /work/main --mode planner --pop 100000 --iters 3
@@ -38,6 +39,7 @@ def child(args: argparse.Namespace) -> None:
 
     import torchiso.uav.problem as problem_module
     from torchiso.cli.main import main
+    from torchiso.core.optimizer import Optimizer
     from torchiso.uav.planner import Planner
     from torchiso.uav.scenario import Scenario
 
@@ -54,6 +56,22 @@ def child(args: argparse.Namespace) -> None:
         return out
 
     problem_module.path_terms = timed
+    # where the rest goes: the optimizer's step, the decoding, the planner's history
+    parts = {"ask_s": (Optimizer, "ask"), "tell_s": (Optimizer, "tell"),
+             "decode_s": (problem_module.PlanningProblem, "_decoded"),
+             "history_s": (Planner, "_after_generation")}
+    for key, (owner, name) in parts.items():
+        spent[key] = 0.0
+        inner = getattr(owner, name)
+
+        def wrapped(*a, _inner=inner, _key=key, **k):  # type: ignore[no-untyped-def]
+            start = time.perf_counter()
+            try:
+                return _inner(*a, **k)
+            finally:
+                spent[_key] += time.perf_counter() - start
+
+        setattr(owner, name, wrapped)
     start = time.perf_counter()
     if args.mode == "cli":
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
@@ -65,8 +83,10 @@ def child(args: argparse.Namespace) -> None:
     else:
         Planner(Scenario.paper_case(args.case), args.algorithm, args.pop, args.iters, seed=0).run()
     seconds = time.perf_counter() - start
-    print(json.dumps({"seconds": seconds, "fitness_s": spent["fitness"],
-                      "population_calls": spent["calls"], "threads": torch.get_num_threads()}))
+    spent["tell_s"] -= spent["history_s"]  # the planner's history runs as a hook of tell
+    print(json.dumps({"seconds": seconds, "fitness_s": spent.pop("fitness"),
+                      "population_calls": spent.pop("calls"), "threads": torch.get_num_threads(),
+                      **spent}))
 
 
 def measure(tree: str, args: argparse.Namespace) -> dict[str, float]:
@@ -109,8 +129,10 @@ def main() -> None:
         fit = statistics.median(r["fitness_s"] for r in rs)
         rest = statistics.median(r["seconds"] - r["fitness_s"] for r in rs)
         med[name] = (total, fit, rest)
+        split = ", ".join(f"{k[:-2]} {1e3 * statistics.median(r[k] for r in rs) / gens:.2f}"
+                          for k in ("ask_s", "tell_s", "decode_s", "history_s"))
         print(f"{name:6s} median {total:.3f} s: {1e3 * total / gens:.2f} ms/generation = "
-              f"fitness {1e3 * fit / gens:.2f} + rest {1e3 * rest / gens:.2f}")
+              f"fitness {1e3 * fit / gens:.2f} + rest {1e3 * rest / gens:.2f} (of which {split})")
     b, a = med["before"], med["after"]
     print(f"before / after: whole {b[0] / a[0]:.2f}x, fitness {b[1] / a[1]:.2f}x, "
           f"rest {b[2] / a[2]:.2f}x ({args.mode}, case {args.case}, {args.pop} x {args.iters}, "

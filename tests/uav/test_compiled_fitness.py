@@ -37,3 +37,21 @@ def test_compiled_fleet_fitness_equals_eager(dtype, device):
     tol = dict(rtol=1e-5, atol=1e-6) if dtype == torch.float32 else dict(rtol=1e-10, atol=1e-12)
     torch.testing.assert_close(compiled, eager, **tol)
     torch._dynamo.reset()
+
+
+def test_a_compiled_planner_compiles_one_graph_for_every_round(device):
+    from torchiso.uav.planner import Planner
+
+    torch._dynamo.reset()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        p = Planner(Scenario.paper_case(3), "gwo", 10, 3, seed=0, device=device, compile=True)
+        p.run()
+    if any("running eagerly" in str(w.message) for w in caught):
+        pytest.skip("torch.compile has no working backend here")
+    # the first round (candidates alone, then against partners) and the later ones share it
+    assert p.compile_stats.graphs == 1
+    x, reps = p.population(), p.best_x
+    compiled, eager = p.coevolution.problem.fitness(x, reps)[0], p.problem.fitness(x, reps)[0]
+    torch.testing.assert_close(compiled, eager, rtol=1e-5, atol=1e-6)
+    torch._dynamo.reset()

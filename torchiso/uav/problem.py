@@ -299,6 +299,9 @@ class PlanningProblem:
         ``enabled=False``: ``self``."""
         if not enabled:
             return self
+        # one eager evaluation first fills the lazy caches (the encoding's geometry): a graph
+        # traced while they fill guards on their being empty, and the next call compiles again
+        self.population_terms(self.bounds()[0].unsqueeze(-2))
         twin = copy.copy(self)
         twin._population_kernel = maybe_compile(self.population_terms, True)
         twin._round = None

@@ -1,0 +1,108 @@
+"""Each path is evaluated once an evaluation round: the first round's candidates once for their
+scores alone and against the representatives, the representatives once for the planner's history
+and the next round, with the bits of evaluating them anew."""
+
+import itertools
+
+import pytest
+import torch
+
+import torchiso.uav.problem as problem_module
+from torchiso.uav import PlanningProblem, Scenario
+from torchiso.uav.planner import Planner
+
+
+class Counted:
+    """``path_terms`` of the problem module, counting its calls by the shape of the batch."""
+
+    def __init__(self, monkeypatch):
+        self.population = self.fleet = 0
+        inner = problem_module.path_terms
+
+        def counted(paths, *args, **kwargs):
+            if kwargs.get("uav_dim", -1) == -2:
+                self.population += 1
+            else:
+                self.fleet += 1
+            return inner(paths, *args, **kwargs)
+
+        monkeypatch.setattr(problem_module, "path_terms", counted)
+
+
+def _population(pr, shape, seed):
+    """Random candidates ``(*runs, U, N, D)`` for ``shape = (*runs, N)``."""
+    lo, hi = pr.bounds()
+    g = torch.Generator().manual_seed(seed)
+    u = torch.rand((*shape[:-1], pr.n_uavs, shape[-1], lo.shape[-1]), generator=g, dtype=pr.dtype)
+    return lo[:, None] + (hi - lo)[:, None] * u
+
+
+@pytest.mark.parametrize("case", [1, 2, 3])
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_representatives_breakdown_is_the_breakdown_bit_for_bit(case, dtype):
+    pr = PlanningProblem(Scenario.paper_case(case), dtype=dtype)
+    reps = _population(pr, (4, 1), seed=case)[..., 0, :]  # (4 runs, U, D)
+    got, want = pr.representatives_breakdown(reps), pr.breakdown(reps)
+    assert got._fields == want._fields
+    for name, a, b in zip(got._fields, got, want, strict=True):
+        assert torch.equal(a, b), name
+
+
+def test_a_round_evaluates_each_path_once(monkeypatch):
+    pr = PlanningProblem(Scenario.paper_case(3))
+    fresh = PlanningProblem(pr.scenario)  # no caches: every call evaluates anew
+    x, y = _population(pr, (2, 9), seed=1), _population(pr, (2, 9), seed=2)  # (2 runs, U, 9, D)
+    reps, best = x[..., 3, :].clone(), x[..., 5, :].clone()
+    calls = Counted(monkeypatch)
+    alone, _ = pr.fitness(x, None)
+    f, f_reps = pr.fitness(x, reps)  # the candidates' terms of the first call
+    first = (calls.population, calls.fleet)
+    # the history of the round's best, then the next round against it: the best once
+    cost = pr.representatives_breakdown(best)
+    g, g_best = pr.fitness(y, best)
+    second = (calls.population, calls.fleet)
+    # the same values in a new tensor (no part improved): the same terms, not evaluated again
+    h_best = pr.fitness(y, best.clone())[1]
+    third = (calls.population, calls.fleet)
+    assert (first, second, third) == ((1, 1), (2, 2), (3, 2))
+    assert torch.equal(alone, fresh.single_costs(x))
+    assert torch.equal(f, fresh.fleet_fitness(x, reps))
+    assert torch.equal(f_reps, fresh.representatives_fitness(fresh.representative_terms(reps)))
+    assert torch.equal(cost.total, fresh.breakdown(best).total)
+    assert torch.equal(g, fresh.fleet_fitness(y, best))
+    assert torch.equal(h_best, g_best)
+
+
+def test_what_changed_in_place_is_evaluated_anew(monkeypatch):
+    pr = PlanningProblem(Scenario.paper_case(3))
+    fresh = PlanningProblem(pr.scenario)
+    x = _population(pr, (7,), seed=3)
+    reps = x[..., 0, :].clone()
+    pr.fitness(x, None)
+    x[..., 1, :] = x[..., 2, :]  # the candidates moved after their first-round call
+    assert torch.equal(pr.fitness(x, reps)[0], fresh.fleet_fitness(x, reps))
+    reps[..., 0, 0] += 1.0  # the representatives moved in place
+    assert torch.equal(pr.fitness(x, reps)[1],
+                       fresh.representatives_fitness(fresh.representative_terms(reps)))
+    # chunks of one round, each a fresh view: each chunk's terms kept for its second call
+    y = _population(pr, (10,), seed=4)
+    calls = Counted(monkeypatch)
+    for c in (y[..., :5, :], y[..., 5:, :]):
+        pr.fitness(c, None)
+    parts = [pr.fitness(c, reps)[0] for c in (y[..., :5, :], y[..., 5:, :])]
+    assert calls.population == 2
+    assert torch.equal(torch.cat(parts, -1), torch.cat(
+        [fresh.fleet_fitness(c, reps) for c in (y[..., :5, :], y[..., 5:, :])], -1))
+
+
+def test_a_generation_evaluates_the_candidates_and_the_new_best_once(monkeypatch):
+    calls = Counted(monkeypatch)
+    p = Planner(Scenario.paper_case(3), "gwo", 12, 4, seed=0)
+    seen = []
+    p.register_generation_hook(lambda q: seen.append((calls.population, calls.fleet)))
+    p.run()
+    # the first round: the candidates, the best-alone partners, the best; then two a generation
+    # (the candidates, the new best: none when no part found a better one)
+    assert seen[0] == (1, 2)
+    for (pop0, fleet0), (pop1, fleet1) in itertools.pairwise(seen):
+        assert pop1 - pop0 == 1 and fleet1 - fleet0 in (0, 1)
