@@ -10,7 +10,9 @@ over the scenario's ground (``Surface.height``), the deepest entry into a no-fly
 (:meth:`~torchiso.uav.zones.ZoneSet.penetration`) and the lowest and highest airspeed. The loop
 ends when every aircraft has arrived (read every ``check_every`` steps, one host sync each) or at
 ``max_time_s``. The fleet's arrival spread is ``max - min`` over the UAVs of a draw; its
-distribution over the draws is the summary's. ``docs/MODEL.md``, "Flight simulation".
+distribution over the draws is the summary's. A flight may start from a :class:`Start` (the
+aircraft where another flight left them, :attr:`FlightResult.end`) and run for a set time: how a
+mission flies one stretch after another. ``docs/MODEL.md``, "Flight simulation".
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import torch
 from torch import Tensor
@@ -31,10 +33,19 @@ from .guidance import DEFAULT_GAINS, Gains, commands, leg_table, view
 from .pointmass import Airframe, State, airframes, step
 from .wind import Gusts
 
-__all__ = ["DT_RANGE_S", "FlightResult", "fly_plan", "format_flight", "simulate"]
+__all__ = ["DT_RANGE_S", "FlightResult", "Start", "fly_plan", "format_flight", "simulate"]
 
 #: The steps allowed, s (100 Hz to 10 Hz).
 DT_RANGE_S = (0.01, 0.1)
+
+
+class Start(NamedTuple):
+    """Where a flight begins ``(K, U)``: the aircraft's ``state``, the ``leg`` each flies and its
+    ground speed integral ``integral_mps``."""
+
+    state: State
+    leg: Tensor
+    integral_mps: Tensor
 
 
 @dataclass(frozen=True)
@@ -44,7 +55,7 @@ class FlightResult:
     ``min_clearance_m`` (above the ground), ``zone_depth_m`` (deepest no-fly zone entry, 0
     outside), ``min_airspeed_mps``, ``max_airspeed_mps``; ``planned_arrival_s`` the plan's common
     arrival; ``times_s (T,)`` and ``track_m (T, R, U, 3)`` the positions of the first ``R`` draws
-    where recorded (else None); ``dt_s``, ``steps`` flown."""
+    where recorded (else None); ``dt_s``, ``steps`` flown; ``end`` the aircraft after the last step."""
 
     arrival_s: Tensor
     max_cross_track_m: Tensor
@@ -58,6 +69,7 @@ class FlightResult:
     steps: int
     times_s: Tensor | None = None
     track_m: Tensor | None = None
+    end: Start | None = None
 
     @property
     def arrived(self) -> Tensor:
@@ -130,13 +142,14 @@ def simulate(paths: Tensor, frame: Airframe, ground_speed_mps: Tensor, *, draws:
              dt_s: float = 0.1, max_time_s: float | None = None, planned_arrival_s: float | None = None,
              surface: Surface | None = None, zones: ZoneSet | None = None, gains: Gains = DEFAULT_GAINS,
              record_every_s: float | None = None, record_draws: int = 1,
-             check_every: int = 50) -> FlightResult:
+             check_every: int = 50, start: Start | None = None) -> FlightResult:
     """Fly ``paths (U, P, 3)`` (metres, on the device and dtype of the simulation) at the
     horizontal ground speeds ``(U, S)`` of each leg, ``draws`` times, in the steady wind
     ``wind_mps`` (``(east, north)`` m/s, broadcastable to ``(K, U, 2)``) plus gusts of intensity
     ``gust_mps`` (seeded by ``seed``). ``surface`` and ``zones`` (no-fly) give the clearance and
     zone metrics (0 without). ``record_every_s`` keeps the positions of the first
-    ``record_draws`` draws at that period. Default ``max_time_s``: 1.5 x the plan's arrival + 120 s."""
+    ``record_draws`` draws at that period. Default ``max_time_s``: 1.5 x the plan's arrival + 120 s.
+    ``start``: the aircraft to fly from (default on the first waypoint, along the first leg)."""
     _check(dt_s, draws, gust_mps, check_every)
     device, dtype = paths.device, paths.dtype
     u_n, p_n = paths.shape[:2]
@@ -166,6 +179,11 @@ def simulate(paths: Tensor, frame: Airframe, ground_speed_mps: Tensor, *, draws:
                   torch.zeros(shape, device=device, dtype=dtype))
     state = state._replace(airspeed_mps=torch.minimum(torch.maximum(
         state.airspeed_mps, frame.lowest_mps), frame.highest_mps))
+    integral = torch.zeros(shape, device=device, dtype=dtype)
+    if start is not None:
+        state = State(*(t.to(device, dtype).expand(*shape, *t.shape[2:]).clone() for t in start.state))
+        leg = start.leg.to(device).expand(shape).clone()
+        integral = start.integral_mps.to(device, dtype).expand(shape).clone()
 
     nan = torch.full(shape, math.nan, device=device, dtype=dtype)
     arrival = nan.clone()
@@ -175,7 +193,6 @@ def simulate(paths: Tensor, frame: Airframe, ground_speed_mps: Tensor, *, draws:
     clear_min = torch.full(shape, math.inf, device=device, dtype=dtype)
     v_min, v_max = state.airspeed_mps.clone(), state.airspeed_mps.clone()
     arrived = torch.zeros(shape, dtype=torch.bool, device=device)
-    integral = torch.zeros_like(cross_max)
     last = p_n - 2
     n_max = max(1, math.ceil(max_time_s / dt_s))
     every = None if record_every_s is None else max(1, round(record_every_s / dt_s))
@@ -232,7 +249,7 @@ def simulate(paths: Tensor, frame: Airframe, ground_speed_mps: Tensor, *, draws:
         arrival, cross_max, alt_max, clear_min, zone_max, v_min, v_max, float(planned_arrival_s),
         float(dt_s), n,
         None if every is None else torch.tensor(rec_t, dtype=torch.float64),
-        None if every is None else torch.stack(rec_p))
+        None if every is None else torch.stack(rec_p), Start(state, leg, integral))
 
 
 def fly_plan(scenario: Any, paths: Tensor, *, draws: int = 1, wind_mps: Sequence[float] | None = None,
