@@ -243,7 +243,7 @@ def add_checkpoint_args(p: argparse.ArgumentParser, unit: str) -> None:
 # Default spacing of periodic checkpoints: a checkpoint of case 3 at 10^4 individuals per UAV
 # (5.1 MB) takes 0.03-0.05 s to write on one CPU core, where a generation takes 0.85 s; every
 # 100 generations costs nothing measurable and loses at most 100 generations to a hard kill.
-CHECKPOINT_EVERY = {"generations": 100, "records": 1}
+CHECKPOINT_EVERY = {"generations": 100, "records": 1, "decisions": 1}
 
 
 def settings_of(args: argparse.Namespace, names: Sequence[str]) -> dict[str, Any]:

@@ -1,5 +1,6 @@
 """The ``torchiso`` command line: ``plan`` (Tables 6/8/10), ``fly`` (a plan in the flight simulation),
-``compare`` (§3.3), ``bench`` (Table 3), ``bbob``, ``recover`` (a recording cut by a hard kill).
+``mission`` (fly, meet events, re-plan: a closed loop), ``compare`` (§3.3), ``bench`` (Table 3),
+``bbob``, ``recover`` (a recording cut by a hard kill).
 
 One module per command. Bad arguments end with one line naming the argument and its value, and
 exit code 2, before any work starts. Under torchrun, ``plan`` and ``compare`` shard their
@@ -17,11 +18,12 @@ from collections.abc import Sequence
 
 from .._version import __version__
 from ..workflows import distributed
-from . import bbob, bench, compare, fly, plan, recover
+from . import bbob, bench, compare, fly, mission, plan, recover
 from .common import Parser, UsageError, quiet_rank
 from .signals import Abort
 
-COMMANDS = {"bench": bench, "plan": plan, "fly": fly, "compare": compare, "bbob": bbob, "recover": recover}
+COMMANDS = {"bench": bench, "plan": plan, "fly": fly, "mission": mission, "compare": compare, "bbob": bbob,
+            "recover": recover}
 
 
 def build_parser(*, defaults: bool = True) -> argparse.ArgumentParser:

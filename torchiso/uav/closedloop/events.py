@@ -30,7 +30,8 @@ from ..scenario.record import reach_problem, zone_margin_m
 from ..zones import Zone, ZoneSet
 from .world import World
 
-__all__ = ["EVENT_KINDS", "Event", "EventError", "Events", "default_end_s", "read_events"]
+__all__ = ["EVENT_KINDS", "Event", "EventError", "Events", "default_end_s", "events_from_dict", "read_events",
+           "read_raw"]
 
 #: The kinds of event and the keys each takes besides ``kind``, ``at_s``, ``known_s``.
 EVENT_KINDS: dict[str, set[str]] = {
@@ -248,16 +249,20 @@ def events_from_dict(data: Mapping[str, Any], scenario: Scenario) -> Events:
     return Events(events, end_s)
 
 
-def read_events(path: str | Path, scenario: Scenario) -> Events:
-    """Read and check an events file (TOML) for ``scenario``; :class:`EventError` in one line."""
+def read_raw(path: str | Path) -> dict[str, Any]:
+    """The parsed TOML of an events file; :class:`EventError` in one line."""
     p = Path(path)
     try:
         with open(p, "rb") as fh:
-            data = _toml_module().load(fh)
+            return _toml_module().load(fh)
     except FileNotFoundError:
-        raise EventError(f"{str(p)!r}: the file does not exist") from None
+        raise EventError("the file does not exist") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise EventError(f"{str(p)!r}: cannot be read ({type(exc).__name__})") from None
+        raise EventError(f"cannot be read ({type(exc).__name__})") from None
     except ValueError as exc:  # tomllib.TOMLDecodeError
-        raise EventError(f"{str(p)!r}: not valid TOML ({str(exc).splitlines()[0]})") from None
-    return events_from_dict(data, scenario)
+        raise EventError(f"not valid TOML ({str(exc).splitlines()[0]})") from None
+
+
+def read_events(path: str | Path, scenario: Scenario) -> Events:
+    """Read and check an events file (TOML) for ``scenario``; :class:`EventError` in one line."""
+    return events_from_dict(read_raw(path), scenario)

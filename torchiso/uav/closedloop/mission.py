@@ -120,7 +120,8 @@ class Mission:
         self.lost: dict[int, float] = {}
         self.arrived: dict[int, float] = {}
         self.ended: dict[int, float] = {}
-        self.plans: list[FlownPlan] = []
+        self.plans: list[FlownPlan] = []  # every plan as made
+        self._in_force: FlownPlan | None = None  # the rows of the last still flying
         self.decisions: list[dict[str, Any]] = []
         self.stretches: list[dict[str, Any]] = []
         self.routes: list[list[Tensor]] = [[torch.tensor(u.start, dtype=torch.float64)]
@@ -133,11 +134,12 @@ class Mission:
     def _event_list(self, indices: set[int]) -> list[Event]:
         return [e for e in self.events if e.index in indices]
 
-    def world(self) -> World:
-        """What the fleet knows now."""
+    def world(self, learned: set[int] | None = None) -> World:
+        """What the fleet knows now (or after learning the events ``learned``)."""
         w = World.of(self.scenario)
         zones, targets, wind = [], list(w.targets), None
-        for e in sorted(self._event_list(self.learned), key=lambda e: (e.known_s, e.index)):
+        known = self.learned if learned is None else learned
+        for e in sorted(self._event_list(known), key=lambda e: (e.known_s, e.index)):
             if e.zone is not None:
                 zones.append(e.zone)
             elif e.kind == "move_target":
@@ -145,6 +147,13 @@ class Mission:
             elif e.kind == "wind":
                 wind = e.wind
         return World(self.scenario, tuple(zones), tuple(targets), wind)
+
+    def world_of(self, plan: int) -> World:
+        """What the fleet knew when it made plan ``plan`` (0: the scenario)."""
+        for d in self.decisions:
+            if d["index"] == plan:
+                return self.world(set(d["known"]))
+        return World.of(self.scenario)
 
     def wind_mps(self) -> tuple[float, float]:
         """The steady wind blowing now (the last wind event that happened, else the envelope's)."""
@@ -155,7 +164,9 @@ class Mission:
 
     @property
     def plan(self) -> FlownPlan:
-        return self.plans[-1]
+        """The plan in force: the rows of the last plan made whose UAVs still fly."""
+        assert self._in_force is not None
+        return self._in_force
 
     @property
     def done(self) -> bool:
@@ -179,6 +190,7 @@ class Mission:
         uavs = tuple(range(sc.n_uavs))
         plan = _plan_of(World.of(sc), uavs, paths, 0.0, 0, "planned", ("planned",) * len(uavs))
         self.plans = [plan]
+        self._in_force = plan
         # the first step from the starts, along the first legs (simulate's own start)
         self._stretch(self.dt_s, first=True)
         self._apply()
@@ -205,7 +217,7 @@ class Mission:
     def _keep(self, keep: list[int]) -> None:
         assert self.state is not None
         self.state = self.state.select(keep)
-        self.plans[-1] = self.plan.select(keep)
+        self._in_force = self.plan.select(keep)
 
     def fly(self, t_to: float) -> None:
         """Fly the plan in force to mission time ``t_to`` (stopping at each event that happens)."""
@@ -255,6 +267,7 @@ class Mission:
         self.learned |= {e.index for e in news}
         k = len(self.decisions) + 1
         entry = {"index": k, "known_s": self.t_s, "events": [e.index for e in news],
+                 "known": sorted(self.learned),
                  "labels": [e.label for e in news], "policy": self.policy}
         if self.policy == "none" or self.state is None or not self.state.uavs:
             self.decisions.append({**entry, "status": "kept", "switch_s": self.t_s})
@@ -280,6 +293,7 @@ class Mission:
                         for a, b in zip(out.actions, plan.actions, strict=True))
         new = _plan_of(world, st.uavs, out.paths, self.t_s, k, out.status, actions)
         self.plans.append(new)
+        self._in_force = new
         self.state = dataclasses.replace(st, start=Start(st.start.state, torch.zeros_like(st.start.leg),
                                                          st.start.integral_mps))
         self.decisions.append({**entry, "switch_s": self.t_s, **out.to_dict(), "actions": list(actions),
@@ -338,6 +352,7 @@ class Mission:
             "arrived": {str(k): v for k, v in self.arrived.items()},
             "ended": {str(k): v for k, v in self.ended.items()},
             "plans": [p.to_dict() for p in self.plans], "decisions": list(self.decisions),
+            "in_force": None if self._in_force is None else self._in_force.to_dict(),
             "stretches": list(self.stretches), "routes": [[t.clone() for t in r] for r in self.routes],
             "state": None if self.state is None else self.state.to_dict(), "first_plan": self.first_plan}
 
@@ -348,6 +363,7 @@ class Mission:
         self.arrived = {int(k): float(v) for k, v in d["arrived"].items()}
         self.ended = {int(k): float(v) for k, v in d["ended"].items()}
         self.plans = [FlownPlan.from_dict(p) for p in d["plans"]]
+        self._in_force = None if d["in_force"] is None else FlownPlan.from_dict(d["in_force"])
         self.decisions = list(d["decisions"])
         self.stretches = list(d["stretches"])
         self.routes = [list(r) for r in d["routes"]]
