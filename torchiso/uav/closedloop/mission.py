@@ -321,9 +321,10 @@ class Mission:
             return False
         saved = self.state_dict()
         try:
-            upcoming = [t for e in self.events for t in (e.at_s, e.known_s) if t > self.t_s + 1e-9
-                        and (e.index not in self.applied or e.index not in self.learned)]
-            self.fly(min([self.events.end_s, *upcoming]))
+            if not self._newly_known():  # what became known while the last re-plan ran comes first
+                upcoming = [t for e in self.events for t in (e.at_s, e.known_s) if t > self.t_s + 1e-9
+                            and (e.index not in self.applied or e.index not in self.learned)]
+                self.fly(min([self.events.end_s, *upcoming]))
             self.decide(stop)
         except _Stopped:
             self.load_state_dict(saved)
