@@ -128,7 +128,9 @@ class Mission:
                                            for u in scenario.uavs]
         self.state: FleetState | None = None
         self.first_plan: dict[str, Any] | None = None
-        self.on_replan: list[Callable[[Mission, Replan, Planner | None], None]] = []
+        #: ``hook(mission, replan, inputs)`` after each re-plan, ``inputs`` what it was given
+        #: (``world``, ``state``, ``current``, ``routes``, ``wind_mps``, ``seed``)
+        self.on_replan: list[Callable[[Mission, Replan, dict[str, Any]], None]] = []
 
     # --- what is known and in force -------------------------------------------------------------
     def _event_list(self, indices: set[int]) -> list[Event]:
@@ -299,7 +301,8 @@ class Mission:
         self.decisions.append({**entry, "switch_s": self.t_s, **out.to_dict(), "actions": list(actions),
                                "arrival_s": new.arrival_s})
         for hook in self.on_replan:
-            hook(self, out, None)
+            hook(self, out, {"world": world, "state": st, "current": plan.paths, "routes": routes,
+                             "wind_mps": wind, "seed": self.seed + k})
 
     def _route(self, u: int, row: int) -> Tensor:
         """The points UAV ``u`` has flown through: its route so far, the waypoints of the plan in
