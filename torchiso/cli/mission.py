@@ -219,8 +219,9 @@ def format_summary(s: dict[str, Any]) -> str:
                  + ("" if s["all_survivors_arrived"] else " (not all arrived)"))
     entries = s["zone_entries_after_known"]
     inside = ", ".join(f"UAV {z['uav']} {z['zone']!r} {z['seconds_inside']:.0f} s" for z in entries)
-    lines.append(f"Zone entries after the fleet knew: {s['zone_entries_total']}"
-                 + (f" ({inside})" if entries else ""))
+    lines.append(f"Zone entries after the fleet knew: {s['zone_entries_total']} "
+                 f"({s['no_fly_entries']} no-fly)"
+                 + (f": {inside}" if entries else ""))
     lines.append(f"Least separation {num(s['min_separation_m'])} m, least clearance "
                  f"{num(s['min_clearance_m'])} m")
     return "\n".join(lines)

@@ -109,7 +109,7 @@ def test_the_mission_reacts_to_each_event_and_is_deterministic(scenario, events)
     # UAV 1 lands at its moved target
     t, p = m.tracks()[0]
     assert torch.linalg.vector_norm(p[-1, :2] - torch.tensor([11000.0, 1500.0], dtype=p.dtype)) < 60.0
-    assert s["zone_entries_total"] == 0
+    assert s["zone_entries_total"] == s["no_fly_entries"] == 0
     assert s["min_separation_m"] > 1000.0 and s["min_clearance_m"] > 0.0
     # each decision's plan starts from where the aircraft were at its switch
     for plan in m.plans[1:]:
@@ -197,7 +197,8 @@ def test_a_policy_that_never_re_plans_flies_into_the_zone(scenario, events):
     # UAV 2's first plan crosses the pop-up zone: without re-plans it enters it after knowing
     s = _run(scenario, dataclasses.replace(events, events=events.events[:1]), policy="none").summary()
     assert s["decisions"][0]["status"] == "kept"
-    assert [z["uav"] for z in s["zone_entries_after_known"]] == [2]
+    assert [(z["uav"], z["kind"]) for z in s["zone_entries_after_known"]] == [(2, "no_fly")]
+    assert s["no_fly_entries"] == 1
     warm = _run(scenario, dataclasses.replace(events, events=events.events[:1])).summary()
     assert warm["zone_entries_total"] == 0
 

@@ -402,8 +402,8 @@ class Mission:
                 inside = zs.inside(p, self.surface) & (t >= e.known_s)
                 entries = int((inside[1:] & ~inside[:-1]).sum() + inside[:1].sum())
                 if entries:
-                    zone_entries.append({"event": e.index, "zone": e.zone.name, "uav": u + 1,
-                                         "entries": entries,
+                    zone_entries.append({"event": e.index, "zone": e.zone.name, "kind": e.kind,
+                                         "uav": u + 1, "entries": entries,
                                          "seconds_inside": float(inside.sum()) * RECORD_S})
         sep = math.inf
         for s in self.stretches:
@@ -433,6 +433,7 @@ class Mission:
             else None,
             "zone_entries_after_known": zone_entries,
             "zone_entries_total": sum(z["entries"] for z in zone_entries),
+            "no_fly_entries": sum(z["entries"] for z in zone_entries if z["kind"] == "no_fly"),
             "min_separation_m": None if not math.isfinite(sep) else sep,
             "min_clearance_m": clear,
             "replan_wall_s": [d["wall_s"] for d in self.decisions if "wall_s" in d],
