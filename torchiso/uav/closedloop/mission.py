@@ -43,6 +43,9 @@ __all__ = ["POLICIES", "RECORD_S", "FlownPlan", "Mission"]
 POLICIES = ("warm", "cold", "none")
 #: Period of the recorded tracks, s (separation and zone entries are read from them).
 RECORD_S = 0.5
+#: After a fallback that leaves a UAV off a cooperative plan, the fleet re-plans again this long
+#: after the switch, at most ``MAX_RETRIES`` times in a row.
+RETRY_S, MAX_RETRIES = 30.0, 5
 
 
 @dataclass
@@ -127,6 +130,8 @@ class Mission:
         self.routes: list[list[Tensor]] = [[torch.tensor(u.start, dtype=torch.float64)]
                                            for u in scenario.uavs]
         self.state: FleetState | None = None
+        self.retry_s: float | None = None  # the next retry of a fallback, mission time
+        self.retries = 0
         self.first_plan: dict[str, Any] | None = None
         #: ``hook(mission, replan, inputs)`` after each re-plan, ``inputs`` what it was given
         #: (``world``, ``state``, ``current``, ``routes``, ``wind_mps``, ``seed``)
@@ -261,16 +266,23 @@ class Mission:
     def _newly_known(self) -> list[Event]:
         return [e for e in self.events if e.index not in self.learned and e.known_s <= self.t_s + 1e-9]
 
+    def _retry_due(self) -> bool:
+        return self.retry_s is not None and self.retry_s <= self.t_s + 1e-9
+
     def decide(self, stop: StopFlag | None = None) -> None:
-        """Learn what is known by now; re-plan (policy permitting) the UAVs still flying."""
+        """Learn what is known by now; re-plan (policy permitting) the UAVs still flying, also
+        when a fallback's retry is due."""
         news = self._newly_known()
-        if not news:
+        retry = self._retry_due()
+        if not news and not retry:
             return
+        self.retry_s = None
         self.learned |= {e.index for e in news}
         k = len(self.decisions) + 1
         entry = {"index": k, "known_s": self.t_s, "events": [e.index for e in news],
                  "known": sorted(self.learned),
-                 "labels": [e.label for e in news], "policy": self.policy}
+                 "labels": [e.label for e in news] or [f"retry {self.retries} after a fallback"],
+                 "policy": self.policy}
         if self.policy == "none" or self.state is None or not self.state.uavs:
             self.decisions.append({**entry, "status": "kept", "switch_s": self.t_s})
             return
@@ -300,6 +312,12 @@ class Mission:
                                                          st.start.integral_mps))
         self.decisions.append({**entry, "switch_s": self.t_s, **out.to_dict(), "actions": list(actions),
                                "arrival_s": new.arrival_s})
+        # a UAV left off the cooperative plan is re-planned again soon, a few times in a row
+        if out.status == "fallback" and set(actions) - {"continue", "finish"} and self.retries < MAX_RETRIES:
+            self.retries += 1
+            self.retry_s = self.t_s + RETRY_S
+        elif out.status != "fallback":
+            self.retries = 0
         for hook in self.on_replan:
             hook(self, out, {"world": world, "state": st, "current": plan.paths, "routes": routes,
                              "wind_mps": wind, "seed": self.seed + k})
@@ -324,9 +342,12 @@ class Mission:
             return False
         saved = self.state_dict()
         try:
-            if not self._newly_known():  # what became known while the last re-plan ran comes first
+            if not self._newly_known() and not self._retry_due():
+                # (what became known while the last re-plan ran comes first)
                 upcoming = [t for e in self.events for t in (e.at_s, e.known_s) if t > self.t_s + 1e-9
                             and (e.index not in self.applied or e.index not in self.learned)]
+                if self.retry_s is not None:
+                    upcoming.append(self.retry_s)
                 self.fly(min([self.events.end_s, *upcoming]))
             self.decide(stop)
         except _Stopped:
@@ -358,7 +379,8 @@ class Mission:
             "plans": [p.to_dict() for p in self.plans], "decisions": list(self.decisions),
             "in_force": None if self._in_force is None else self._in_force.to_dict(),
             "stretches": list(self.stretches), "routes": [[t.clone() for t in r] for r in self.routes],
-            "state": None if self.state is None else self.state.to_dict(), "first_plan": self.first_plan}
+            "state": None if self.state is None else self.state.to_dict(), "first_plan": self.first_plan,
+            "retry_s": self.retry_s, "retries": self.retries}
 
     def load_state_dict(self, d: dict[str, Any]) -> None:
         self.t_s = float(d["t_s"])
@@ -373,6 +395,7 @@ class Mission:
         self.routes = [list(r) for r in d["routes"]]
         self.state = None if d["state"] is None else FleetState.from_dict(d["state"])
         self.first_plan = d["first_plan"]
+        self.retry_s, self.retries = d["retry_s"], int(d["retries"])
 
     # --- the outcome ----------------------------------------------------------------------------
     def tracks(self) -> dict[int, tuple[Tensor, Tensor]]:
@@ -416,7 +439,7 @@ class Mission:
             eye = torch.eye(p.shape[1], dtype=torch.bool)
             d = torch.where(both & ~eye, d, math.inf)
             sep = min(sep, float(d.min()))
-        clear = min((float(s["min_clearance_m"].min()) for s in self.stretches), default=math.nan)
+        clear = self._clearance(tracks)
         survivors = [u for u in range(self.scenario.n_uavs) if u not in self.lost]
         arrivals = [self.arrived.get(u, math.nan) for u in survivors]
         arrived = [a for a in arrivals if not math.isnan(a)]
@@ -438,6 +461,21 @@ class Mission:
             "min_clearance_m": clear,
             "replan_wall_s": [d["wall_s"] for d in self.decisions if "wall_s" in d],
         }
+
+
+    def _clearance(self, tracks: dict[int, tuple[Tensor, Tensor]]) -> float:
+        """The least height over the ground of the recorded tracks; on the paper's terrain, whose
+        starts sit on the ground, not within 1 km of a start or target (as the dense check)."""
+        sc = self.scenario
+        ends = torch.tensor([list(u.start[:2]) for u in sc.uavs] + [list(u.target[:2]) for u in sc.uavs]
+                            + [list(t[:2]) for t in self.world().targets], dtype=torch.float64)
+        radius = 0.0 if sc.terrain.ends_above_ground else 1000.0
+        least = math.inf
+        for _, p in tracks.values():
+            clear = p[:, 2] - self.surface.height(p[:, 0], p[:, 1])
+            near = torch.cdist(p[:, :2], ends).min(-1).values < radius
+            least = min(least, float(torch.where(near, math.inf, clear).min()))
+        return least if math.isfinite(least) else math.nan
 
 
 class _Stopped(Exception):

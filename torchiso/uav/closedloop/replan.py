@@ -11,9 +11,9 @@ flown, from ``L_u``, resampled to ``n + 2`` points by arc length) and the straig
 starts from a random population. It is stepped generation by generation until the deadline or
 the generation cap, keeping each plan that improved; the best of them that passes the dense check
 (:func:`~torchiso.uav.feasibility.check_plan`) is flown. With none, each UAV flies on along its
-plan if that keeps clear of every known no-fly zone and the ground, else returns along the route it
-flew if that is clear, else holds in an orbit ahead: ``status`` and ``actions`` say which, never
-silently. docs/MODEL.md, "Closed-loop missions".
+plan if that keeps clear of every known no-fly zone and the ground, else the best plan's detour if
+that is clear, else holds in an orbit ahead, else returns along the route it flew: ``status`` and
+``actions`` say which, never silently. docs/MODEL.md, "Closed-loop missions".
 """
 
 from __future__ import annotations
@@ -181,9 +181,9 @@ def _fallback(world: World, state: FleetState, rests: Sequence[Tensor], routes: 
               best: Tensor | None = None) -> tuple[list[Tensor], list[str]]:
     """Per UAV, the first that keeps clear of every known no-fly zone and the ground: on along
     what is left of its plan (``rests[u]``, "continue"); its path in the best re-plan found
-    (``best (U, P, 3)``, "detour": not the fleet's common arrival); back along the route flown
-    (``routes[u] (Q, 3)``, oldest point first, "return"); else a holding orbit ahead of it at its
-    altitude ("hold")."""
+    (``best (U, P, 3)``, "detour": not the fleet's common arrival); a holding orbit ahead of it at
+    its altitude ("hold", until the next decision); back along the route flown (``routes[u]
+    (Q, 3)``, oldest point first, "return"); a hold where nothing is clear."""
     p = state.position_m.double()
     g = state.ground_velocity(torch.tensor(wind_mps, dtype=torch.float64)).double()
     paths, actions = [], []
@@ -196,11 +196,6 @@ def _fallback(world: World, state: FleetState, rests: Sequence[Tensor], routes: 
             paths.append(best[u])
             actions.append("detour")
             continue
-        back = torch.cat([p[u:u + 1], lead[u:u + 1], routes[u].double().flip(0)])
-        if _safe(world, back):
-            paths.append(back)
-            actions.append("return")
-            continue
         speed = float(torch.linalg.vector_norm(g[u, :2]).clamp(min=1.0))
         radius = max(_HOLD_MIN_RADIUS_M, 3.0 * speed ** 2 / (9.80665 * math.tan(math.radians(30.0))))
         chi = math.atan2(float(g[u, 1]), float(g[u, 0]))
@@ -211,7 +206,13 @@ def _fallback(world: World, state: FleetState, rests: Sequence[Tensor], routes: 
                                 dtype=torch.float64) + chi - math.pi / 2
         ring = torch.stack([cx + radius * torch.cos(angles), cy + radius * torch.sin(angles),
                             torch.full_like(angles, float(lead[u, 2]))], -1)
-        paths.append(torch.cat([p[u:u + 1], ring]))
+        hold = torch.cat([p[u:u + 1], ring])
+        back = torch.cat([p[u:u + 1], lead[u:u + 1], routes[u].double().flip(0)])
+        if not _safe(world, hold) and _safe(world, back):
+            paths.append(back)
+            actions.append("return")
+            continue
+        paths.append(hold)
         actions.append("hold")
     return paths, actions
 
