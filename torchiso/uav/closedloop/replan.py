@@ -149,17 +149,21 @@ def _remaining(current: Tensor, passed: Tensor, lead: Tensor, targets: Tensor, p
     return torch.stack(rows)
 
 
-def _around(sub: Scenario, paths: Tensor, pop: int, seed: int) -> Tensor:
+def _around(sub: Scenario, paths: Tensor, pop: int, seed: int, spread: Tensor) -> Tensor:
     """Seeds ``(K, U, D)``: the encoded ``paths (2, U, P, 3)`` (what is left of the plan, the
-    straight lines), then what is left moved by ``SEED_SPREAD`` of the box at random, up to half
-    the population: the search starts around the plan it continues."""
+    straight lines), then up to half the population more: for a UAV whose plan is worth keeping
+    (``spread (U,)`` false) what is left moved by ``SEED_SPREAD`` of the box at random, so that
+    the search starts around the plan it continues; for the others, points drawn uniformly in the
+    box, as a cold start has them (a plan that runs into a zone just learned, or an orbit)."""
     enc = PlaneEncoding(sub)
     x = enc.encode(paths)  # (2, U, D)
     lo, hi = enc.bounds(dtype=x.dtype)
     k = max(0, pop // 2 - 2)
     gen = torch.Generator().manual_seed(int(seed))
     noise = torch.randn(k, *x.shape[1:], generator=gen, dtype=x.dtype) * (SEED_SPREAD * (hi - lo))
-    return torch.cat([x, (x[:1] + noise).clamp(lo, hi)])
+    wide = lo + (hi - lo) * torch.rand(k, *x.shape[1:], generator=gen, dtype=x.dtype)
+    near = (x[:1] + noise).clamp(lo, hi)
+    return torch.cat([x, torch.where(spread[None, :, None], wide, near)])
 
 
 def _safe(world: World, path: Tensor) -> bool:
@@ -274,7 +278,8 @@ def replan(world: World, state: FleetState, current: Tensor, routes: Sequence[Te
                                 for j in range(len(uavs))])
         off = torch.tensor([bool(off_plan[i]) if off_plan is not None else False for i in rows])
         rest = torch.where(off[:, None, None], straight, rest)
-        seeds = _around(sub, torch.stack([rest, straight]), pop, seed)
+        unsafe = torch.tensor([bool(off[j]) or not _safe(world, rests[i]) for j, i in enumerate(rows)])
+        seeds = _around(sub, torch.stack([rest, straight]), pop, seed, unsafe)
     planner = Planner(sub, algorithm, pop, iters, seed=seed, dtype=torch.float64, x0=seeds,
                       stop=stop)
     snapshots: list[tuple[float, Tensor]] = []
