@@ -81,7 +81,12 @@ def main() -> None:
     ap.add_argument("--algorithm", default="gwo")
     ap.add_argument("--cases", nargs="+", default=list(CASES))
     ap.add_argument("--out", default=str(HERE / "results.json"))
+    ap.add_argument("--tables", action="store_true", help="print the tables of --out and stop")
     args = ap.parse_args()
+    if args.tables:
+        data = json.loads(Path(args.out).read_text())
+        print(tables(data["runs"], data["quality"]))
+        return
     runs, quality = [], []
     for name in args.cases:
         for seed in args.seeds:
@@ -106,16 +111,17 @@ def tables(runs: list[dict], quality: list[dict]) -> str:
     def num(x, fmt=".1f"):
         return "-" if x is None else format(x, fmt)
 
-    lines = ["| case | policy | re-plans (fallbacks) | latency median / worst, s | zone entries "
-             "after known | arrival spread, s | least separation, m | least clearance, m |",
+    lines = ["| case | policy | re-plans (fallbacks) | latency median / worst, s | entries after known: "
+             "no-fly / threat | arrival spread, s | least separation, m | least clearance, m |",
              "|---|---|---|---|---|---|---|---|"]
     for r in runs:
         walls = r["replan_wall_s"]
         lat = f"{statistics.median(walls):.3f} / {max(walls):.3f}" if walls else "-"
         n = sum(st != "kept" for st in r["statuses"])
         fb = sum(st == "fallback" for st in r["statuses"])
+        spread = num(r["arrival_spread_s"], ".2f") + ("" if r["all_survivors_arrived"] else " (not all)")
         lines.append(f"| {r['case']} (seed {r['seed']}) | {r['policy']} | {n} ({fb}) | {lat} | "
-                     f"{r['zone_entries_total']} | {num(r['arrival_spread_s'], '.2f')} | "
+                     f"{r['no_fly_entries']} / {r['zone_entries_total'] - r['no_fly_entries']} | {spread} | "
                      f"{num(r['min_separation_m'], '.0f')} | {num(r['min_clearance_m'])} |")
     lines += ["", "| case | decision | warm: status, cost, generations, s | cold, 10x the time: "
               "status, cost, generations, s | warm / cold cost |", "|---|---|---|---|---|"]
