@@ -298,7 +298,8 @@ class Mission:
         out = replan(world, st, plan.paths, routes, wind_mps=wind, budget_s=self.budget_s,
                      iters=self.replan_iters, pop=self.pop, algorithm=self.algorithm,
                      seed=self.seed + k, policy=self.policy, stop=stop,
-                     off_plan=[a in ("hold", "return") for a in plan.actions])
+                     off_plan=[a in ("hold", "return") for a in plan.actions],
+                     spread_out=[a in ("hold", "return", "detour") for a in plan.actions])
         if stop is not None and stop.requested:
             raise _Stopped
         for i, u in enumerate(st.uavs):

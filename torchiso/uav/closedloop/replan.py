@@ -224,13 +224,15 @@ def _fallback(world: World, state: FleetState, rests: Sequence[Tensor], routes: 
 def replan(world: World, state: FleetState, current: Tensor, routes: Sequence[Tensor], *,
            wind_mps: Sequence[float] | None = None, budget_s: float = 0.5, iters: int = 1000,
            pop: int = 30, algorithm: str = "gwo", seed: int = 0, policy: str = "warm",
-           stop: StopFlag | None = None, off_plan: Sequence[bool] | None = None) -> Replan:
+           stop: StopFlag | None = None, off_plan: Sequence[bool] | None = None,
+           spread_out: Sequence[bool] | None = None) -> Replan:
     """Re-plan ``state.uavs`` of ``world`` (what the fleet knows now) from ``state``, whose current
     plan is ``current (U, P, 3)``; ``routes`` the points each UAV has flown through (for a
     return); ``wind_mps`` the steady wind flown (default the world's). At most ``iters``
     generations and ``budget_s`` seconds of wall time (module docstring). A UAV within two lead
     distances of its target finishes on its current plan; a UAV ``off_plan`` (holding or
-    returning) is warm-started from its straight line instead of what is left of its path."""
+    returning) is warm-started from its straight line instead of what is left of its path, and the
+    population of one ``spread_out`` (on a fallback's detour) is seeded across its box."""
     t0 = time.perf_counter()
     wind_mps = world.wind_mps() if wind_mps is None else wind_mps
     lead = lead_points(world, state, wind_mps)
@@ -278,7 +280,9 @@ def replan(world: World, state: FleetState, current: Tensor, routes: Sequence[Te
                                 for j in range(len(uavs))])
         off = torch.tensor([bool(off_plan[i]) if off_plan is not None else False for i in rows])
         rest = torch.where(off[:, None, None], straight, rest)
-        unsafe = torch.tensor([bool(off[j]) or not _safe(world, rests[i]) for j, i in enumerate(rows)])
+        wide = [False] * len(rests) if spread_out is None else list(spread_out)
+        unsafe = torch.tensor([bool(off[j]) or wide[i] or not _safe(world, rests[i])
+                               for j, i in enumerate(rows)])
         seeds = _around(sub, torch.stack([rest, straight]), pop, seed, unsafe)
     planner = Planner(sub, algorithm, pop, iters, seed=seed, dtype=torch.float64, x0=seeds,
                       stop=stop)
