@@ -17,11 +17,14 @@ the speeds each segment can be flown at ("Vehicle envelopes"). Derivations: ``do
 
 from __future__ import annotations
 
+import torch
 from torch import Tensor
 
+from .. import fused as _fused
 from ..ground.protocol import Surface
 from ..vehicle import arrival_window, envelope_depth
 from .coop import time_windows
+from .fast import fused_terms
 from .params import CostParams
 from .penalty import SMOOTH_MARGIN_M, collision_penalty, smooth_collision_penalty
 from .samples import _sampled, waypoint_clearance
@@ -44,6 +47,7 @@ def _per_uav(t: Tensor, uav: int | None, uav_dim: int) -> Tensor:
 def path_terms(
     paths: Tensor, params: CostParams, surface: Surface, *, uav: int | None = None,
     uav_dim: int = -1, ground: Tensor | None = None, smooth: bool = False,
+    fused: bool | None = None,
 ) -> PathTerms:
     """Single-path terms of eq. (4) (everything but ``J_coop``), one field per term of
     ``params.terms`` (:data:`~torchiso.uav.cost.terms.PathTerms` for the model's table).
@@ -61,6 +65,10 @@ def path_terms(
         smooth: the cost for gradients: the collision step replaced by a steep continuous
             penalty (:func:`~torchiso.uav.cost.penalty.smooth_collision_penalty`); equal to the
             shipped cost on clear paths.
+        fused: the fused CPU kernel (:mod:`.fast`) for the sample pass and the path terms:
+            None decides by ``TORCHISO_FUSED`` and the batch size, False keeps torch, True takes
+            the kernel wherever it is eligible (:data:`torchiso.uav.fused.routes` counts which
+            ran). Torch always runs for gradients, ``smooth=True`` and off the CPU.
 
     Returns:
         ``params.terms.path_type`` of shape ``(*batch,)``.
@@ -76,31 +84,39 @@ def path_terms(
     table = cp.terms
     safe = _per_uav(cp.safe_alt, uav, uav_dim)
     k = _per_uav(cp.scale, uav, uav_dim)
-    agl = waypoint_clearance(paths, surface, ground)
-    cones = (cp.peak_h, cp.peak_xy, cp.cot_theta, cp.d_t_min)
     margin = cp.clearance_m + (SMOOTH_MARGIN_M if smooth else 0.0)
     zones = None
     if cp.threat_zones is not None or cp.no_fly is not None:
         zones = (cp.threat_zones, cp.no_fly, cp.no_fly_margin_m)
-    thr, col, no_fly = _sampled(paths, cp.samples, None, cones, surface, margin, zones)
     envelope_m, windows = None, None
     if cp.vehicle is not None:
         envelope_m, speeds = envelope_depth(paths, cp.vehicle.for_batch(uav, uav_dim))
         windows = arrival_window(speeds)
-    inputs = TermInputs(paths, agl, safe, thr, col, no_fly, margin, zones, surface, envelope_m)
+    fast = fused_terms(paths, cp, surface, safe, ground, margin, smooth=smooth, fused_=fused)
+    if fast is None:
+        _fused.use("torch")
+        agl = waypoint_clearance(paths, surface, ground)
+        cones = (cp.peak_h, cp.peak_xy, cp.cot_theta, cp.d_t_min)
+        thr, col, no_fly = _sampled(paths, cp.samples, None, cones, surface, margin, zones)
+        inputs = TermInputs(paths, agl, safe, thr, col, no_fly, margin, zones, surface, envelope_m)
+    else:
+        # the kernel's terms, the rest (no zones: no-fly 0; the envelope) from the same inputs
+        _fused.use("fused")
+        zero = torch.zeros_like(fast["fuel"])
+        inputs = TermInputs(paths, zero, safe, zero, zero, zero, margin, None, surface, envelope_m)
     # w_i k_i J_i added in the table's order, left to right, as eq. (4) is written: for the
     # model's table the same floating-point operations as the sum written out
     w = cp.weights
     values: list[Tensor] = []
     single: Tensor | None = None
     for i, (value, index, weight) in enumerate(table.path_plan):
-        raw = value(inputs)
+        raw = value(inputs) if fast is None else fast[table.path_names[i]]
         values.append(raw)
         part = ((weight if index is None else w[index]) * k[..., i]) * raw
         single = part if single is None else single + part
     penalty = smooth_collision_penalty if smooth else collision_penalty
-    for value, applies in table.penalty_plan:
-        depth = value(inputs)
+    for name, (value, applies) in zip(table.penalty_names, table.penalty_plan, strict=True):
+        depth = fast[name] if fast is not None and name in fast else value(inputs)
         values.append(depth)
         if applies is None or applies(inputs):
             single = single + penalty(depth)

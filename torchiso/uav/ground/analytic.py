@@ -19,10 +19,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import torch
 from torch import Tensor
 
 from ...core.messages import fail, number, vector
+from .. import fused
 from .protocol import GroundError
 
 
@@ -201,6 +203,24 @@ class AnalyticSurface:
         # dtype (no float64 needed on the device)
         self.exponent_scale = torch.tensor(
             [-1.0 / (1000.0 * p.slope_km[0]) ** 2 for p in peaks], dtype=dtype, device=dev)
+        self._kernel: tuple | None = None
+
+    def kernel_ground(self) -> tuple:
+        """What the fused CPU kernel (:mod:`torchiso.uav.fused.kernels`) reads of this ground:
+        ``("analytic", coef (16,), peaks (K, 6), isotropic)`` as numpy arrays in this dtype (its
+        layout is the kernel's)."""
+        if self._kernel is None:
+            np_dtype = torch.empty(0, dtype=self.dtype).numpy().dtype
+            t = self.terrain
+            # |z1| <= |sin| + |b| + |c| + |e + g| + |f|, with a slack far above float rounding
+            z1_max = 1.0 + abs(t.b) + abs(t.c) + abs(t.e + t.g) + abs(t.f) + 1e-3
+            coef = np.array([t.a, t.b, t.c, t.d, t.e + t.g, t.f, 1e-3, 0.0, 0.0, 0.0, z1_max,
+                             80.0, 0.0, 1.0, 0.5, 1.0 + 1e-5], dtype=np_dtype)
+            peaks = np.array([[p.height, p.center[0], p.center[1], 1.0 / (1000.0 * p.slope_km[0]),
+                               1.0 / (1000.0 * p.slope_km[1]), 0.0] for p in t.peaks],
+                             dtype=np_dtype).reshape(-1, 6)
+            self._kernel = ("analytic", coef, peaks, self.isotropic)
+        return self._kernel
 
     def base(self, x_m: Tensor, y_m: Tensor) -> Tensor:
         """Eq. (1): base terrain ``z1`` in metres at horizontal position ``(x_m, y_m)`` metres.
@@ -310,7 +330,26 @@ class AnalyticSurface:
         """
         x_m = torch.as_tensor(x_m)
         y_m = torch.as_tensor(y_m, dtype=x_m.dtype, device=x_m.device)
+        fast = self._fused_height(x_m, y_m)
+        if fast is not None:
+            return fast
         return torch.maximum(self.base(x_m, y_m), self.peaks_height(x_m, y_m))
+
+    def _fused_height(self, x_m: Tensor, y_m: Tensor) -> Tensor | None:
+        """Eq. (3) by the fused CPU kernel where it can stand in for torch (:mod:`torchiso.uav.
+        fused`: large CPU batches, no gradient, in this surface's dtype), else None."""
+        if (x_m.device.type != "cpu" or x_m.dtype != self.dtype or y_m.dtype != self.dtype
+                or wants_grad(x_m, y_m) or not fused.eligible_tensor(x_m, y_m)):
+            return None
+        x_m, y_m = torch.broadcast_tensors(x_m, y_m)
+        if not fused.wanted(x_m.numel() // fused.POINTS_PER_PATH):
+            return None
+        _, coef, peaks, _ = self.kernel_ground()
+        out = torch.empty(x_m.shape, dtype=self.dtype)
+        xs, ys = x_m.reshape(-1).contiguous(), y_m.reshape(-1).contiguous()
+        fused.timed_first("analytic_height", fused.load().analytic_height,
+                          xs.numpy(), ys.numpy(), coef, peaks, out.view(-1).numpy())
+        return out
 
     def __repr__(self) -> str:
         return f"AnalyticSurface({len(self.terrain.peaks)} peaks, {self.device}, {self.dtype})"

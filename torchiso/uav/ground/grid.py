@@ -177,6 +177,22 @@ class RasterSurface:
         self._no_peaks = (torch.zeros(0, dtype=dtype, device=self.device),
                           torch.zeros(0, 2, dtype=dtype, device=self.device))
 
+    def kernel_ground(self) -> tuple | None:
+        """What the fused CPU kernel (:mod:`torchiso.uav.fused.kernels`) reads of this ground:
+        ``("grid", heights (rows, cols), geo (14,), highest)`` in this dtype, or None for a
+        non-affine pixel map (a geographic grid), which stays in torch."""
+        pm = self.pixel_map
+        if pm.degree != 1:
+            return None
+        if getattr(self, "_kernel", None) is None:
+            np_dtype = torch.empty(0, dtype=self.dtype).numpy().dtype
+            geo = np.array([pm.centre_m[0], pm.centre_m[1], 1.0 / pm.scale_m, *pm.col_coeffs,
+                            *pm.row_coeffs, 0.0, self.cols - 1.0, self.rows - 1.0, self.cols - 2.0,
+                            self.rows - 2.0], dtype=np_dtype)
+            heights = self.flat.cpu().numpy().reshape(self.rows, self.cols)
+            self._kernel = ("grid", heights, geo, float(self.max_height_m))
+        return self._kernel
+
     def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> RasterSurface:
         return RasterSurface(self.grid, device if device is not None else self.device, dtype or self.dtype)
 
