@@ -11,6 +11,7 @@ test_fused.py``); the weighted sum of eq. (4) and the penalties are then :mod:`.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -57,9 +58,12 @@ def fused_terms(paths: Tensor, params: CostParams, surface: Surface, safe_alt: T
         _, coef, peaks, isotropic = spec
         coef = coef.copy()
         coef[7:10] = (margin_m, cp.cot_theta, cp.d_t_min)
-        cones = torch.cat([cp.peak_h[:, None], cp.peak_xy], 1).to(dt).cpu().numpy()
-        shared = bool(isotropic and cones.shape[0] == peaks.shape[0]
-                      and (cones == peaks[:, :3]).all())
+        rows = torch.cat([cp.peak_h[:, None], cp.peak_xy], 1).to(dt).cpu().numpy()
+        shared = bool(isotropic and rows.shape == (peaks.shape[0], 3) and (rows == peaks[:, :3]).all())
+        cones = np.zeros((rows.shape[0], 4), dtype=rows.dtype)
+        cones[:, :3] = rows
+        if shared:
+            cones[:, 3] = peaks[:, 3] ** 2
         fused.timed_first("analytic_terms", k.analytic_terms, *args, coef, peaks, cones, shared,
                           out.numpy())
     else:
@@ -74,7 +78,7 @@ def fused_terms(paths: Tensor, params: CostParams, surface: Surface, safe_alt: T
 
 
 def _grid_coef(dtype: torch.dtype, margin_m: float) -> object:
-    coef = torch.zeros(16, dtype=dtype)
+    coef = torch.zeros(22, dtype=dtype)
     coef[7] = margin_m
     coef[13] = 1.0
     return coef.numpy()

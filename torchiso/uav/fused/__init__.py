@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+import warnings
 from collections import Counter
 from types import ModuleType
 
@@ -96,10 +97,13 @@ def load() -> ModuleType:
     mod = _state.get("kernels")
     if mod is None:
         import numba
+        from numba.core.errors import NumbaIRAssumptionWarning
 
         # before the first parallel launch; a user's explicit choice stands
         if "NUMBA_THREADING_LAYER" not in os.environ:
             numba.config.THREADING_LAYER = "workqueue"
+        # a pedantic internal check of numba's that the selects of the range reductions trip
+        warnings.filterwarnings("ignore", category=NumbaIRAssumptionWarning)
         t0 = time.perf_counter()
         from . import kernels as mod
 

@@ -9,8 +9,8 @@ path, so that every path runs the same instructions wherever it stands in the ba
 
 The ground's exact height (eq. 1's five sines and cosines, eq. 2's exponentials) is needed at a
 sample only if the sample lies below the clearance over the highest the ground can be there:
-``|z1| <= 1 + |b| + |c| + |e + g| + |f|`` and ``z2 <= sum_k h_k / (1 + q_k + q_k^2 / 2)``, a bound
-of ``exp(-q_k)`` from its series. Everywhere else the depth is exactly 0 and the exact ground is
+``|z1| <= 1 + |b| + |c| + |e + g| + |f|`` and ``z2 <= sum_k h_k / sum_{i<=6} q_k^i / i!``, a
+bound of ``exp(-q_k)`` from its series. Everywhere else the depth is exactly 0 and the exact ground is
 not evaluated. Derivation and measurements: ``docs/MODEL.md``, "The fused CPU kernel".
 """
 
@@ -20,50 +20,236 @@ import math
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.extending import overload
 
-__all__ = ["LANES", "analytic_height", "analytic_terms", "grid_terms"]
+__all__ = ["FASTMATH", "LANES", "analytic_height", "analytic_terms", "exp_neg", "grid_terms", "sincos"]
+
+# -- exp and sin/cos that vectorise ---------------------------------------------------------------
+# LLVM calls libm once per lane for math.exp and math.sin (numba has no vector math library here);
+# written as range reduction plus a polynomial, they run in the vector registers with the rest of
+# the loop. exp_neg(q) = exp(-q) for 0 <= q <= 80: -q = -k ln 2 + r, |r| <= ln 2 / 2, the Taylor
+# series of exp(r) to degree 7 (float32) or 13 (float64), times 2^-k as the product of 2^-(2^j)
+# over the bits of k (a table would be a gather, which did not vectorise). sincos(v): v = k pi/2 + r
+# (Cody-Waite, pi/2 in parts), the series of sin and cos on |r| <= pi/4 to degree 9/8 (float32) or
+# 15/16 (float64), then the quadrant k mod 4. Truncation below half an ulp; the argument's dtype
+# picks the degree when numba types the call. They live in this file because numba's disk cache
+# notices changes to the kernel's own file only. LLVM inlines them (numba's own inlining measured
+# five times the compile time).
 
 #: Paths per block: four AVX-512 vectors of float32, eight of float64.
 LANES = 64
 
+#: fastmath without reassociation, which would fold the parts of the range reductions
+FASTMATH = {"nnan", "ninf", "nsz", "arcp", "contract", "afn"}
+
+_LOG2E = 1.0 / math.log(2.0)
+
+
+def exp_neg(q):  # pragma: no cover - typed by numba
+    """``exp(-q)`` for ``0 <= q <= 80``."""
+    raise NotImplementedError
+
+
+def sincos(v):  # pragma: no cover - typed by numba
+    """``(sin(v), cos(v))``."""
+    raise NotImplementedError
+
+
+@njit(fastmath=FASTMATH, error_model="numpy")
+def _pow2_neg(k, b0, b1, b2, b3, b4, b5, b6, one):
+    """``2^-k`` for ``0 <= k < 128``, ``bj = 2^-(2^j)``."""
+    p = b0 if k & 1 else one
+    p *= b1 if k & 2 else one
+    p *= b2 if k & 4 else one
+    p *= b3 if k & 8 else one
+    p *= b4 if k & 16 else one
+    p *= b5 if k & 32 else one
+    p *= b6 if k & 64 else one
+    return p
+
+
+def _taylor_exp(degree):
+    return [1.0 / math.factorial(i) for i in range(degree + 1)]
+
+
+@overload(exp_neg, fastmath=FASTMATH)
+def _exp_neg(q):
+    f32 = q == types.float32
+    t = np.float32 if f32 else np.float64
+    c = [t(v) for v in _taylor_exp(7 if f32 else 13)]
+    log2e = t(_LOG2E)
+    # ln 2 in two parts, the first with few bits so that k * ln2_hi is exact
+    ln2_hi, ln2_lo = t(0.693145751953125), t(1.42860682030941723212e-6)
+    half, one = t(0.5), t(1.0)
+    b0, b1, b2, b3, b4, b5, b6 = (t(2.0 ** -(2 ** j)) for j in range(7))
+    if f32:
+        c0, c1, c2, c3, c4, c5, c6, c7 = c
+
+        def impl(q):
+            k = math.floor(q * log2e + half)
+            r = (k * ln2_hi - q) + k * ln2_lo
+            p = c7 * r + c6
+            p = p * r + c5
+            p = p * r + c4
+            p = p * r + c3
+            p = p * r + c2
+            p = p * r + c1
+            p = p * r + c0
+            return p * _pow2_neg(int(k), b0, b1, b2, b3, b4, b5, b6, one)
+        return impl
+    c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13 = c
+
+    def impl64(q):
+        k = math.floor(q * log2e + half)
+        r = (k * ln2_hi - q) + k * ln2_lo
+        p = c13 * r + c12
+        p = p * r + c11
+        p = p * r + c10
+        p = p * r + c9
+        p = p * r + c8
+        p = p * r + c7
+        p = p * r + c6
+        p = p * r + c5
+        p = p * r + c4
+        p = p * r + c3
+        p = p * r + c2
+        p = p * r + c1
+        p = p * r + c0
+        return p * _pow2_neg(int(k), b0, b1, b2, b3, b4, b5, b6, one)
+    return impl64
+
+
+@overload(sincos, fastmath=FASTMATH)
+def _sincos(v):
+    f32 = v == types.float32
+    t = np.float32 if f32 else np.float64
+    two_over_pi, half, one = t(2.0 / math.pi), t(0.5), t(1.0)
+    if f32:
+        p1, p2, p3 = t(1.5703125), t(4.837512969970703125e-4), t(7.549789948768648e-8)
+    else:
+        p1, p2, p3 = t(1.57079632673412561417), t(6.07710050650619224932e-11), t(0.0)
+    s = [t((-1) ** i / math.factorial(2 * i + 1)) for i in range(8)]
+    c = [t((-1) ** i / math.factorial(2 * i)) for i in range(9)]
+    s1, s2, s3, s4, s5, s6, s7 = s[1:]
+    c1, c2, c3, c4, c5, c6, c7, c8 = c[1:]
+    wide = not f32
+
+    def impl(v):
+        k = math.floor(v * two_over_pi + half)
+        r = ((v - k * p1) - k * p2) - k * p3
+        r2 = r * r
+        if wide:
+            ps = ((((((s7 * r2 + s6) * r2 + s5) * r2 + s4) * r2 + s3) * r2 + s2) * r2 + s1) * r2
+            pc = (((((((c8 * r2 + c7) * r2 + c6) * r2 + c5) * r2 + c4) * r2 + c3) * r2 + c2) * r2
+                  + c1) * r2
+        else:
+            ps = (((s4 * r2 + s3) * r2 + s2) * r2 + s1) * r2
+            pc = (((c4 * r2 + c3) * r2 + c2) * r2 + c1) * r2
+        sr = r + r * ps
+        cr = one + pc
+        q = int(k) & 3
+        sw = sr if q & 1 == 0 else cr
+        cw = cr if q & 1 == 0 else sr
+        sn = sw if q & 2 == 0 else -sw
+        cs = cw if (q + 1) & 2 == 0 else -cw
+        return sn, cs
+    return impl
+
+
+# -- the kernels ----------------------------------------------------------------------------------
 # coef layout (the ground's and the cost's numbers, in the paths' dtype):
 #   0..6  a, b, c, d, e + g, f, 1e-3 (km per metre)
 #   7     clearance margin (m); 8 cot(theta); 9 d_Tmin (m); 10 the bound of |z1| plus a slack (m)
 #   11    80 (the exponent clamp); 12 0; 13 1; 14 0.5; 15 relative slack of the z2 bound
+#   16, 17 sin(a), cos(a); 18..21 1/3!, 1/4!, 1/5!, 1/6!
 # peaks (K, 6): height h (m), centre x0, y0 (m), 1/xs, 1/ys (1/m), 0
-# cones (C, 3): height H (m), axis x, y (m)
+# cones (C, 4): height H (m), axis x, y (m), 1 / xs^2 of its peak (1/m^2, or 0)
 
 
-@njit(inline="always", fastmath=True)
+@njit(fastmath=FASTMATH, error_model="numpy")
 def _ground(x, y, coef, peaks):
-    """Eq. (3) at one point, ``max(z1, z2)``: the torch formulas' order, km inside for eq. 1."""
+    """Eq. (3) at one point, ``max(z1, z2)``, km inside for eq. 1 as in torch; ``sin(y + a)``
+    from the sine and cosine of ``y`` that the ``e + g`` term needs anyway."""
     xk = x * coef[6]
     yk = y * coef[6]
     r = math.sqrt(xk * xk + yk * yk)
-    z1 = math.sin(yk + coef[0])
-    z1 += math.sin(xk) * coef[1]
-    z1 += math.cos(r * coef[3]) * coef[2]
-    z1 += math.cos(yk) * coef[4]
-    z1 += math.sin(r * coef[5]) * coef[5]
+    sy, cy = sincos(yk)
+    sx, _ = sincos(xk)
+    _, cd = sincos(r * coef[3])
+    sf, _ = sincos(r * coef[5])
+    z1 = sy * coef[17] + cy * coef[16]
+    z1 += sx * coef[1]
+    z1 += cd * coef[2]
+    z1 += cy * coef[4]
+    z1 += sf * coef[5]
     z2 = coef[12]
     for k in range(peaks.shape[0]):
         u = (x - peaks[k, 1]) * peaks[k, 3]
         v = (y - peaks[k, 2]) * peaks[k, 4]
-        q = min(u * u + v * v, coef[11])
-        z2 += peaks[k, 0] * math.exp(-q)
+        z2 += peaks[k, 0] * exp_neg(min(u * u + v * v, coef[11]))
     return max(z1, z2)
 
 
-@njit(parallel=True, fastmath=True, cache=True)
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
+def _exp_series(q, one, coef):
+    """``sum_{i<=6} q^i / i!  <=  exp(q)`` for ``q >= 0``: ``h / this`` bounds ``h exp(-q)``."""
+    return one + q * (one + q * (coef[14] + q * (coef[18] + q * (coef[19] + q * (coef[20]
+                                                                            + q * coef[21])))))
+
+
+@njit(fastmath=FASTMATH, error_model="numpy")
+def _ground_lanes(xs, ys, out, z2, coef, peaks):
+    """:func:`_ground` at the points ``xs, ys (LANES,)`` into ``out``, the loops over the lanes
+    innermost so that they vectorise (``z2``: scratch of the same size)."""
+    lanes = xs.shape[0]
+    for lane in range(lanes):
+        xk = xs[lane] * coef[6]
+        yk = ys[lane] * coef[6]
+        r = math.sqrt(xk * xk + yk * yk)
+        sy, cy = sincos(yk)
+        sx, _ = sincos(xk)
+        _, cd = sincos(r * coef[3])
+        sf, _ = sincos(r * coef[5])
+        z1 = sy * coef[17] + cy * coef[16]
+        z1 += sx * coef[1]
+        z1 += cd * coef[2]
+        z1 += cy * coef[4]
+        z1 += sf * coef[5]
+        out[lane] = z1
+        z2[lane] = coef[12]
+    for k in range(peaks.shape[0]):
+        h, cx, cy, ix, iy = peaks[k, 0], peaks[k, 1], peaks[k, 2], peaks[k, 3], peaks[k, 4]
+        for lane in range(lanes):
+            u = (xs[lane] - cx) * ix
+            v = (ys[lane] - cy) * iy
+            z2[lane] += h * exp_neg(min(u * u + v * v, coef[11]))
+    for lane in range(lanes):
+        out[lane] = max(out[lane], z2[lane])
+
+
+@njit(parallel=True, fastmath=FASTMATH, error_model="numpy", cache=True)
 def analytic_height(x, y, coef, peaks, out):
-    """Eq. (3) at the points ``x, y (N,)`` metres into ``out (N,)``."""
+    """Eq. (3) at the points ``x, y (N,)`` metres into ``out (N,)``, in blocks of
+    :data:`LANES` points (the last one padded with its last point)."""
     n = x.shape[0]
-    for i in prange(n):
-        out[i] = _ground(x[i], y[i], coef, peaks)
+    dt = x.dtype
+    for blk in prange((n + LANES - 1) // LANES):
+        b0 = blk * LANES
+        xs = np.empty(LANES, dt)
+        ys = np.empty(LANES, dt)
+        zs = np.empty(LANES, dt)
+        tmp = np.empty(LANES, dt)
+        for lane in range(LANES):
+            i = min(b0 + lane, n - 1)
+            xs[lane] = x[i]
+            ys[lane] = y[i]
+        _ground_lanes(xs, ys, zs, tmp, coef, peaks)
+        for lane in range(min(LANES, n - b0)):
+            out[b0 + lane] = zs[lane]
 
 
-@njit(inline="always", fastmath=True)
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
 def _load(pts, ground, safe, b0, px, py, pz, gw, sf, have_ground):
     """A block's paths into structure of arrays; lanes past the batch repeat its last path."""
     n_paths, n_pts = pts.shape[0], pts.shape[1]
@@ -79,7 +265,7 @@ def _load(pts, ground, safe, b0, px, py, pz, gw, sf, have_ground):
         sf[lane] = safe[i]
 
 
-@njit(inline="always", fastmath=True)
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
 def _polyline(px, py, pz, fuel, angle):
     """Eqs. (5)-(6) per lane: segment lengths and climb angles, summed in segment order."""
     lanes = px.shape[1]
@@ -99,9 +285,10 @@ def _polyline(px, py, pz, fuel, angle):
             angle[lane] += math.atan2(abs(dz), math.sqrt(dx * dx + dy * dy))
 
 
-@njit(inline="always", fastmath=True)
-def _waypoints(px, py, pz, gw, sf, margin, coef, peaks, have_ground, height, depth):
-    """Eq. (7) and the waypoints' collision depth per lane, from the heights above the ground."""
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
+def _waypoints(px, py, pz, gw, sf, margin, coef, peaks, have_ground, height, depth, tmp):
+    """Eq. (7) and the waypoints' collision depth per lane, from the heights above the ground
+    (computed here unless ``have_ground``; ``tmp (LANES,)`` scratch)."""
     lanes = px.shape[1]
     zero = coef[12]
     for lane in range(lanes):
@@ -109,20 +296,20 @@ def _waypoints(px, py, pz, gw, sf, margin, coef, peaks, have_ground, height, dep
         depth[lane] = zero
     for w in range(px.shape[0] - 2):
         if not have_ground:
-            for lane in range(lanes):
-                gw[w, lane] = _ground(px[w + 1, lane], py[w + 1, lane], coef, peaks)
+            _ground_lanes(px[w + 1], py[w + 1], gw[w], tmp, coef, peaks)
         for lane in range(lanes):
             agl = pz[w + 1, lane] - gw[w, lane]
             height[lane] += abs(agl - sf[lane])
             depth[lane] += max(margin - agl, zero)
 
 
-@njit(parallel=True, fastmath=True, cache=True)
+@njit(parallel=True, fastmath=FASTMATH, error_model="numpy", cache=True)
 def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, shared, out):
     """The five path terms of ``pts (N, P, 3)`` over eqs. (1)-(3)'s terrain into ``out (5, N)``:
     fuel, angle, height, threat, collision depth. ``ground (N, P-2)``: the heights under the free
     waypoints if ``have_ground``; ``safe (N,)`` safth; ``frac (m,)`` the sample fractions;
-    ``shared``: the cones stand on the peaks (``cones`` rows equal ``peaks``' first columns)."""
+    ``cones (C, 4)``: ``(H, x, y, 1/xs^2)`` per cone; ``shared``: the cones stand on the
+    (isotropic) peaks, the same rows in the same order."""
     n_paths, n_pts = pts.shape[0], pts.shape[1]
     dt = pts.dtype
     n_blocks = (n_paths + LANES - 1) // LANES
@@ -143,7 +330,7 @@ def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, sha
         top = np.empty(LANES, dt)
         _load(pts, ground, safe, b0, px, py, pz, gw, sf, have_ground)
         _polyline(px, py, pz, acc[0], acc[1])
-        _waypoints(px, py, pz, gw, sf, margin, coef, peaks, have_ground, acc[2], acc[4])
+        _waypoints(px, py, pz, gw, sf, margin, coef, peaks, have_ground, acc[2], acc[4], thr)
         for lane in range(LANES):
             acc[3, lane] = zero
         for s in range(n_pts - 1):
@@ -155,12 +342,11 @@ def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, sha
                     sz[lane] = pz[s, lane] + (pz[s + 1, lane] - pz[s, lane]) * f
                     thr[lane] = zero
                     top[lane] = zero
-                # the threat cones of eqs. (9)-(10), with the bound of eq. (2) from the same
-                # squared distances where the cones stand on the peaks
-                for k in range(cones.shape[0]):
-                    h, cx, cy = cones[k, 0], cones[k, 1], cones[k, 2]
-                    if shared:
-                        i2 = peaks[k, 3] * peaks[k, 3]
+                # the threat cones of eqs. (9)-(10), and where they stand on the peaks the bound
+                # of eq. (2) from the same squared distances
+                if shared:
+                    for k in range(cones.shape[0]):
+                        h, cx, cy, i2 = cones[k, 0], cones[k, 1], cones[k, 2], cones[k, 3]
                         for lane in range(LANES):
                             dx = sx[lane] - cx
                             dy = sy[lane] - cy
@@ -169,9 +355,10 @@ def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, sha
                             t = d_min - math.sqrt(d2) + cot * below
                             t = t if t > zero else zero
                             thr[lane] += t if below > zero else zero
-                            q = d2 * i2
-                            top[lane] += h / (one + q * (one + half * q))
-                    else:
+                            top[lane] += h / _exp_series(d2 * i2, one, coef)
+                else:
+                    for k in range(cones.shape[0]):
+                        h, cx, cy = cones[k, 0], cones[k, 1], cones[k, 2]
                         for lane in range(LANES):
                             dx = sx[lane] - cx
                             dy = sy[lane] - cy
@@ -179,28 +366,30 @@ def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, sha
                             t = d_min - math.sqrt(dx * dx + dy * dy) + cot * below
                             t = t if t > zero else zero
                             thr[lane] += t if below > zero else zero
-                if not shared:
                     for k in range(peaks.shape[0]):
                         h, cx, cy, ix, iy = peaks[k, 0], peaks[k, 1], peaks[k, 2], peaks[k, 3], peaks[k, 4]
                         for lane in range(LANES):
                             u = (sx[lane] - cx) * ix
                             v = (sy[lane] - cy) * iy
-                            q = u * u + v * v
-                            top[lane] += h / (one + q * (one + half * q))
+                            top[lane] += h / _exp_series(u * u + v * v, one, coef)
+                # the exact ground only below the clearance over its bound (module docstring);
+                # counted first, so that the branchy loop runs only where a lane needs it
+                low = 0
                 for lane in range(LANES):
                     acc[3, lane] += thr[lane]
-                # the exact ground only below the clearance over its bound (module docstring)
-                for lane in range(LANES):
-                    bound = max(top[lane] * slack, z1_max)
-                    if sz[lane] < bound + margin:
-                        g = _ground(sx[lane], sy[lane], coef, peaks)
-                        acc[4, lane] += max(g + margin - sz[lane], zero)
+                    top[lane] = sz[lane] - (max(top[lane] * slack, z1_max) + margin)
+                    low += 1 if top[lane] < zero else 0
+                if low > 0:
+                    for lane in range(LANES):
+                        if top[lane] < zero:
+                            g = _ground(sx[lane], sy[lane], coef, peaks)
+                            acc[4, lane] += max(g + margin - sz[lane], zero)
         for lane in range(min(LANES, n_paths - b0)):
             for t in range(5):
                 out[t, b0 + lane] = acc[t, lane]
 
 
-@njit(inline="always", fastmath=True)
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
 def _bilinear(x, y, grid, geo):
     """The grid's bilinear height at one point: :func:`~torchiso.uav.ground.grid.bilinear_sample`
     after the affine pixel map, clamped to the border as there."""
@@ -224,7 +413,7 @@ def _bilinear(x, y, grid, geo):
     return top + tr * (bottom - top)
 
 
-@njit(parallel=True, fastmath=True, cache=True)
+@njit(parallel=True, fastmath=FASTMATH, error_model="numpy", cache=True)
 def grid_terms(pts, ground, have_ground, safe, frac, coef, grid, geo, highest, no_peaks, out):
     """:func:`analytic_terms` over an elevation grid (no cones): ``grid (rows, cols)`` metres,
     ``geo`` the affine pixel map (centre x, y, 1/scale, col and row coefficients) and the clamps
@@ -249,7 +438,7 @@ def grid_terms(pts, ground, have_ground, safe, frac, coef, grid, geo, highest, n
             for w in range(n_pts - 2):
                 for lane in range(LANES):
                     gw[w, lane] = _bilinear(px[w + 1, lane], py[w + 1, lane], grid, geo)
-        _waypoints(px, py, pz, gw, sf, margin, coef, no_peaks, True, acc[2], acc[4])
+        _waypoints(px, py, pz, gw, sf, margin, coef, no_peaks, True, acc[2], acc[4], sf)
         for lane in range(LANES):
             acc[3, lane] = zero
         for s in range(n_pts - 1):

@@ -15,6 +15,7 @@ metre-sized ripple, and the in-place kernels with their autograd twins: ``docs/M
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -207,7 +208,7 @@ class AnalyticSurface:
 
     def kernel_ground(self) -> tuple:
         """What the fused CPU kernel (:mod:`torchiso.uav.fused.kernels`) reads of this ground:
-        ``("analytic", coef (16,), peaks (K, 6), isotropic)`` as numpy arrays in this dtype (its
+        ``("analytic", coef (22,), peaks (K, 6), isotropic)`` as numpy arrays in this dtype (its
         layout is the kernel's)."""
         if self._kernel is None:
             np_dtype = torch.empty(0, dtype=self.dtype).numpy().dtype
@@ -215,7 +216,9 @@ class AnalyticSurface:
             # |z1| <= |sin| + |b| + |c| + |e + g| + |f|, with a slack far above float rounding
             z1_max = 1.0 + abs(t.b) + abs(t.c) + abs(t.e + t.g) + abs(t.f) + 1e-3
             coef = np.array([t.a, t.b, t.c, t.d, t.e + t.g, t.f, 1e-3, 0.0, 0.0, 0.0, z1_max,
-                             80.0, 0.0, 1.0, 0.5, 1.0 + 1e-5], dtype=np_dtype)
+                             80.0, 0.0, 1.0, 0.5, 1.0 + 1e-5, math.sin(t.a), math.cos(t.a),
+                             1 / 6, 1 / 24, 1 / 120, 1 / 720],
+                            dtype=np_dtype)
             peaks = np.array([[p.height, p.center[0], p.center[1], 1.0 / (1000.0 * p.slope_km[0]),
                                1.0 / (1000.0 * p.slope_km[1]), 0.0] for p in t.peaks],
                              dtype=np_dtype).reshape(-1, 6)
