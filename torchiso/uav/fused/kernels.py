@@ -314,7 +314,7 @@ def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, sha
     dt = pts.dtype
     n_blocks = (n_paths + LANES - 1) // LANES
     margin, cot, d_min, z1_max = coef[7], coef[8], coef[9], coef[10]
-    zero, one, half, slack = coef[12], coef[13], coef[14], coef[15]
+    zero, one, slack = coef[12], coef[13], coef[15]
     for blk in prange(n_blocks):
         b0 = blk * LANES
         px = np.empty((n_pts, LANES), dt)

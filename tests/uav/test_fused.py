@@ -1,0 +1,196 @@
+"""The fused CPU kernel of the path terms against the torch formulation it stands in for: the same
+terms to float rounding on random fleets and planned ones, over eqs. (1)-(3) and an elevation grid;
+a path's value independent of the batch around it (bit for bit); torch wherever the kernel must
+not run (gradients, the smooth cost, zones, small batches, the switch off, numba missing)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+pytest.importorskip("numba")
+
+from torchiso.uav import PlanningProblem, Scenario, fused  # noqa: E402
+from torchiso.uav.cost import path_terms  # noqa: E402
+from torchiso.uav.ground.elevation import RasterTerrain  # noqa: E402
+from torchiso.uav.ground.grid import ElevationGrid  # noqa: E402
+from torchiso.uav.planner import plan  # noqa: E402
+from torchiso.uav.zones import CircleZone  # noqa: E402
+
+DTYPES = (torch.float32, torch.float64)
+#: The worst error of a term over a batch, relative to the batch's largest value of that term: a
+#: few ulps of the operands (the threat and the collision depth are sums of differences, whose
+#: small values carry the rounding of their large operands).
+WORST = {torch.float32: 2e-6, torch.float64: 1e-13}
+#: Per path, relative, for the terms without cancellation (lengths, angles, heights, windows).
+PER_PATH = {torch.float32: 2e-6, torch.float64: 2e-14}
+SMOOTH_TERMS = ("fuel", "angle", "height", "length", "t_early", "t_late")
+
+
+def _grid_case() -> Scenario:
+    """Case 3 over an elevation grid sampled from its own terrain, lowered so that the starts clear
+    it."""
+    sc = Scenario.paper_case(3)
+    x_m, y_m, _ = sc.space
+    step = 250.0
+    xs = np.arange(-500.0, x_m + 500.0, step)
+    ys = np.arange(-500.0, y_m + 500.0, step)
+    gx, gy = np.meshgrid(xs, ys[::-1])
+    h = sc.terrain.height(torch.tensor(gx), torch.tensor(gy)).numpy() - sc.clearance_m - 5.0
+    grid = ElevationGrid.regular(h, xs[0] - step / 2, ys[0] - step / 2, step, step)
+    return dataclasses.replace(sc, terrain=RasterTerrain(grid))
+
+
+def _random(problem: PlanningProblem, n: int, seed: int) -> torch.Tensor:
+    lo, hi = problem.bounds()
+    g = torch.Generator().manual_seed(seed)
+    u = problem.n_uavs
+    return lo[:, None] + (hi - lo)[:, None] * torch.rand((1, u, n, lo.shape[-1]), generator=g,
+                                                        dtype=lo.dtype)
+
+
+def _planned(problem: PlanningProblem, scenario: Scenario, n: int, seed: int) -> torch.Tensor:
+    """A converged swarm: a short GWO plan's best fleet with small perturbations."""
+    best = plan(scenario, "gwo", pop_size=20, iters=15, seed=seed, dtype=problem.params.safe_alt.dtype).best_x
+    lo, hi = problem.bounds()
+    g = torch.Generator().manual_seed(seed)
+    noise = torch.randn((1, problem.n_uavs, n, lo.shape[-1]), generator=g, dtype=lo.dtype)
+    x = best.reshape(1, problem.n_uavs, 1, -1) + 0.02 * (hi - lo)[:, None] * noise
+    return torch.minimum(torch.maximum(x, lo[:, None]), hi[:, None])
+
+
+def _compare(a, b, dtype) -> None:
+    for name in a._fields:
+        ra, rb = getattr(a, name), getattr(b, name)
+        if name == "single":
+            continue
+        scale = rb.abs().max().clamp(min=torch.finfo(dtype).tiny)
+        worst = ((ra - rb).abs().max() / scale).item()
+        assert worst <= WORST[dtype], (name, worst)
+        if name in SMOOTH_TERMS:
+            rel = ((ra - rb).abs() / rb.abs().clamp(min=torch.finfo(dtype).tiny)).max().item()
+            assert rel <= PER_PATH[dtype], (name, rel)
+    # the collision penalty is a step at depth 0: where the two disagree on its side, both depths
+    # are within rounding of 0, and elsewhere the single costs agree to rounding
+    flip = (a.collision > 0) != (b.collision > 0)
+    assert (a.collision[flip].abs().max(initial=0.0) if flip.any() else 0.0) <= 1e-3
+    assert (b.collision[flip].abs().max(initial=0.0) if flip.any() else 0.0) <= 1e-3
+    same = ~flip
+    rel = ((a.single - b.single)[same].abs() / b.single[same].abs()).max().item()
+    assert rel <= 10 * PER_PATH[dtype], rel
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("case", ["analytic", "grid"])
+def test_fused_terms_agree_with_torch_on_random_and_planned_fleets(dtype, case):
+    sc = Scenario.paper_case(3) if case == "analytic" else _grid_case()
+    problem = PlanningProblem(sc, dtype=dtype)
+    fleets = [_random(problem, 700, 1)]
+    if case == "analytic":
+        fleets.append(_planned(problem, sc, 700, 2))
+    for x in fleets:
+        paths, ground = problem._decoded(x, population=True)
+        for g in (ground, None):
+            before = fused.routes["fused"]
+            a = path_terms(paths, problem.params, problem.surface, uav_dim=-2, ground=g, fused=True)
+            assert fused.routes["fused"] == before + 1
+            b = path_terms(paths, problem.params, problem.surface, uav_dim=-2, ground=g, fused=False)
+            _compare(a, b, dtype)
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_fleet_fitness_agrees_with_torch(dtype, monkeypatch):
+    sc = Scenario.paper_case(3)
+    problem = PlanningProblem(sc, dtype=dtype)
+    x = _random(problem, 800, 3)
+    reps = x[:, :, 0]
+    monkeypatch.setenv(fused.ENV, "0")
+    want = problem.fleet_fitness(x, reps)
+    monkeypatch.setenv(fused.ENV, "1")
+    before = fused.routes["fused"]
+    got = problem.fleet_fitness(x, reps)
+    assert fused.routes["fused"] > before
+    rel = ((got - want).abs() / want.abs()).sort().values
+    # a few paths may cross the collision step by rounding (see _compare); the rest agree
+    assert rel[: int(0.999 * rel.numel())].max().item() <= 10 * PER_PATH[dtype]
+
+
+def test_a_paths_value_does_not_depend_on_the_batch_around_it():
+    sc = Scenario.paper_case(3)
+    problem = PlanningProblem(sc, dtype=torch.float32)
+    x = _random(problem, 300, 4)  # 1800 paths: 28 blocks and a padded one
+    paths, ground = problem._decoded(x, population=True)
+    flat, gflat = paths.reshape(-1, *paths.shape[-2:]), ground.reshape(-1, ground.shape[-1])
+
+    def terms(p, g):
+        # every path scored as UAV 0's, so that any subset is a batch of that UAV
+        return path_terms(p, problem.params, problem.surface, uav=0, ground=g, fused=True)
+
+    threads = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        full = terms(flat, gflat)
+        perm = torch.randperm(flat.shape[0], generator=torch.Generator().manual_seed(5))
+        shuffled = terms(flat[perm], gflat[perm])
+        torch.set_num_threads(1)
+        one_thread = terms(flat, gflat)
+    finally:
+        torch.set_num_threads(threads)
+    parts = [terms(p, g) for p, g in zip(flat.tensor_split(3), gflat.tensor_split(3), strict=True)]
+    for name in full._fields:
+        f = getattr(full, name)
+        assert torch.equal(getattr(shuffled, name), f[perm]), name
+        assert torch.equal(getattr(one_thread, name), f), name
+        assert torch.equal(torch.cat([getattr(p, name) for p in parts]), f), name
+
+
+def test_torch_runs_where_the_kernel_must_not(monkeypatch):
+    sc = Scenario.paper_case(3)
+    problem = PlanningProblem(sc, dtype=torch.float64)
+    x = _random(problem, 1000, 6)
+    paths, ground = problem._decoded(x, population=True)
+
+    def route(**kw):
+        p = kw.pop("paths", paths)
+        before = dict(fused.routes)
+        path_terms(p, problem.params, problem.surface, uav_dim=-2, ground=kw.pop("ground", ground), **kw)
+        return "fused" if fused.routes["fused"] > before.get("fused", 0) else "torch"
+
+    monkeypatch.delenv(fused.ENV, raising=False)
+    assert route() == "fused"  # 6000 paths, above the threshold
+    assert route(paths=paths[:, :, :10], ground=ground[:, :, :10]) == "torch"  # 60 paths
+    assert route(smooth=True) == "torch"
+    assert route(fused=False) == "torch"
+    leaf = paths.clone().requires_grad_(True)
+    assert route(paths=leaf, ground=None) == "torch"
+    monkeypatch.setenv(fused.ENV, "0")
+    assert route() == "torch"
+    assert route(fused=True) == "fused"  # the argument wins
+    monkeypatch.setenv(fused.ENV, "1")
+    assert route(paths=paths[:, :, :10], ground=ground[:, :, :10]) == "fused"
+    monkeypatch.setitem(fused._state, "numba", False)
+    assert route() == "torch"
+    monkeypatch.setenv(fused.ENV, "yes")
+    with pytest.raises(ValueError, match="TORCHISO_FUSED: must be 0, 1 or auto, got 'yes'"):
+        route()
+
+
+def test_torch_runs_for_declared_zones_and_under_torch_func():
+    sc = Scenario.paper_case(3)
+    zoned = dataclasses.replace(sc, zones=(CircleZone((50_000.0, 50_000.0), 5_000.0, kind="no_fly"),))
+    problem = PlanningProblem(zoned, dtype=torch.float64)
+    x = _random(problem, 1000, 7)
+    paths, ground = problem._decoded(x, population=True)
+    before = fused.routes["fused"]
+    path_terms(paths, problem.params, problem.surface, uav_dim=-2, ground=ground, fused=True)
+    assert fused.routes["fused"] == before
+    problem = PlanningProblem(sc, dtype=torch.float64)
+    paths = paths[:, :, :10]
+
+    def total(p):
+        return path_terms(p, problem.params, problem.surface, uav_dim=-2, fused=True).single.sum()
+
+    grad = torch.func.grad(total)(paths)
+    assert torch.isfinite(grad).all()
+    assert fused.routes["fused"] == before
