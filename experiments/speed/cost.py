@@ -1,9 +1,9 @@
 """Throughput of the UAV path cost (paths evaluated per second).
 
 Usage: python experiments/speed/cost.py [--paths 65536] [--dtype float32]
-       [--device cpu] [--threads N]
+       [--device cpu] [--threads N] [--case 1]
 
-Times ``PlanningProblem.evaluate`` (the full fleet cost, paper case 1: 3 UAVs, n = 10 waypoints
+Times ``PlanningProblem.evaluate`` (the full fleet cost, paper case 1 by default: 3 UAVs, n = 10 waypoints
 (12 points), default samples per segment, 6 peaks), ``PlanningProblem.path_terms`` (single-path
 terms) and ``PlanningProblem.fleet_fitness`` (co-evolution fitness incl. decoding) and prints
 UAV paths per second for each.
@@ -39,12 +39,13 @@ def main() -> None:
     ap.add_argument("--dtype", default="float32", choices=["float32", "float64"])
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--threads", type=int, default=0, help="torch threads (0: default)")
+    ap.add_argument("--case", type=int, default=1, choices=[1, 2, 3], help="the paper's case")
     args = ap.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
     dtype = getattr(torch, args.dtype)
     device = torch.device(args.device)
-    sc = Scenario.paper_case(1)
+    sc = Scenario.paper_case(args.case)
     problem = PlanningProblem(sc, device=device, dtype=dtype)
     enc = problem.encoding
     lo, hi = problem.bounds()

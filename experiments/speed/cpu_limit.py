@@ -20,9 +20,8 @@ import os
 import time
 
 import numpy as np
-from numba import njit
-
 import torch
+from numba import njit
 
 from torchiso.uav.fused.kernels import FASTMATH, exp_neg, sincos
 
@@ -102,8 +101,8 @@ def main() -> None:
     import numba
 
     numba.set_num_threads(1)
-    print(f"{os.cpu_count()} cores, ISA={torch.backends.cpu.get_cpu_capability()}, numba {numba.__version__}, "
-          f"load average {os.getloadavg()[0]:.2f}; rates per core, values/s")
+    print(f"{os.cpu_count()} cores, ISA={torch.backends.cpu.get_cpu_capability()}, "
+          f"numba {numba.__version__}, load average {os.getloadavg()[0]:.2f}; rates per core, values/s")
     rng = np.random.default_rng(0)
     for dt in (np.float32, np.float64):
         q = (rng.random(N) * 20).astype(dt)
@@ -117,7 +116,8 @@ def main() -> None:
         print(f"{dt.__name__}: " + ", ".join(f"{k} {x:.2e}" for k, x in r.items()))
         flops = 2 * r["fma (2 flops)"]
         # the direct formulation, per path
-        direct = 720 / r["exp libm"] + 600 / r["sin libm"] + 800 / r["sqrt"] + 11 / r["atan2 libm"] + 15_000 / flops
+        direct = (720 / r["exp libm"] + 600 / r["sin libm"] + 800 / r["sqrt"] + 11 / r["atan2 libm"]
+                  + 15_000 / flops)
         direct_poly = (720 / r["exp poly"] + 600 / r["sincos poly"] + 800 / r["sqrt"] + 11 / r["atan2 libm"]
                        + 15_000 / flops)
         # the fused kernel, per path: 10 waypoints x (6 exp, 4 sincos, 1 sqrt); 110 samples x 6 cones

@@ -3,7 +3,9 @@
 #
 #   OUT=/some/dir bash experiments/speed/gpu_check.sh      (from the repository root)
 #
-# Writes $OUT/pytest_cuda.log, $OUT/bench_cuda.log and $OUT/speed_cuda.json; OUT defaults to
+# Writes $OUT/pytest_cuda.log, $OUT/bench_cuda.log, $OUT/speed_cuda.json and $OUT/fitness_cuda.log
+# (case 3's fleet fitness at 10^5 and 10^6 paths: on CUDA the cost runs through torch, the fused
+# CPU kernel never on its way); OUT defaults to
 # ./gpu_check_out. Exits non-zero if CUDA is missing, the tests fail or the benchmark fails.
 set -u
 OUT="${OUT:-gpu_check_out}"
@@ -36,4 +38,17 @@ rc=$?
 tail -n 8 "$OUT/bench_cuda.log" | tee -a "$OUT/gpu_check.log"
 echo "speed/run.py on cuda: rc=$rc" | tee -a "$OUT/gpu_check.log"
 [ "$rc" -eq 0 ] || status=1
+
+# 3. the fleet fitness on CUDA at 10^5 and 10^6 paths, float32 and float64, at most 90 s
+: > "$OUT/fitness_cuda.log"
+for paths in 100000 1000000; do
+    for dtype in float32 float64; do
+        timeout -k 10 45 "$PY" experiments/speed/cost.py --device cuda --case 3 --paths "$paths" --dtype "$dtype" \
+            >> "$OUT/fitness_cuda.log" 2>&1
+        rc=$?
+        [ "$rc" -eq 0 ] || status=1
+    done
+done
+grep -E "device=|fleet_fitness" "$OUT/fitness_cuda.log" | tee -a "$OUT/gpu_check.log"
+echo "speed/cost.py fleet_fitness on cuda: status=$status" | tee -a "$OUT/gpu_check.log"
 exit $status
