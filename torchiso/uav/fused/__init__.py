@@ -87,8 +87,10 @@ def wanted(n_paths: int, fused: bool | None = None) -> bool:
 
 
 def use(route: str) -> None:
-    """Count one evaluation that went ``route`` (``"fused"`` or ``"torch"``)."""
-    routes[route] += 1
+    """Count one evaluation that went ``route`` (``"fused"`` or ``"torch"``); not while
+    ``torch.compile`` traces (a counter in the graph would guard it and recompile every call)."""
+    if not torch.compiler.is_compiling():
+        routes[route] += 1
 
 
 def load() -> ModuleType:
@@ -122,6 +124,14 @@ def first_call_s() -> dict[str, float]:
     return dict(_state.get("first", {}))  # type: ignore[arg-type]
 
 
+def _cached(fn) -> bool:
+    """numba's disk cache holds something for ``fn`` (its index file exists); True when unknown."""
+    try:
+        return os.path.exists(fn._cache._cache_file._index_path)
+    except AttributeError:
+        return True
+
+
 def timed_first(name: str, fn, *args) -> None:
     """Run ``fn(*args)``; the first time for ``name``, record how long it took and say so on
     stderr if it compiled for more than a second (a run must not seem to stall)."""
@@ -129,6 +139,9 @@ def timed_first(name: str, fn, *args) -> None:
     if name in first:  # type: ignore[operator]
         fn(*args)
         return
+    if not _cached(fn):
+        print(f"torchiso: compiling the fused cost kernel {name} (once; numba caches it on disk)",
+              file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     fn(*args)
     first[name] = dt = time.perf_counter() - t0  # type: ignore[index]
