@@ -5,7 +5,9 @@ outside this package asks these members, never the terrain's kind.
 
 The fused threat pass of the cost (``docs/MODEL.md``, "Cost, eqs. (4)-(12)") computes the
 offsets of its samples to the cones' peaks once; a surface whose eq. (2) stands on the same peaks
-takes them (:meth:`Surface.share_cone_offsets`), any other ignores them.
+takes them (:meth:`Surface.share_cone_offsets`), any other ignores them. A surface may offer
+``kernel_ground()``, its numbers for the fused CPU kernel (:mod:`torchiso.uav.fused`), not part
+of the protocol: one without it is evaluated by torch.
 """
 
 from __future__ import annotations
