@@ -1,7 +1,7 @@
 """Case 3's co-evolution fitness on the CPU: eager torch, torch.compile (chunked) and the fused kernel.
 
 Usage: python experiments/speed/fused.py [--threads 2] [--repeat 5] [--sizes 10000 100000 1000000]
-       [--no-compile] [--quick]
+       [--no-compile] [--quick] [--cpu-time]
 
 One process, the modes alternating call by call at each size and dtype, so that a loaded machine
 weighs on all of them alike; medians and the ratios to eager. ``PlanningProblem.fleet_fitness`` of
@@ -94,15 +94,18 @@ def modes(problem: PlanningProblem, x: torch.Tensor, compiled) -> dict:
     return out
 
 
+CLOCK = time.perf_counter
+
+
 def alternate(calls: dict, repeat: int) -> dict[str, float]:
     for fn in calls.values():
         fn()  # warm up (and compile)
     times: dict[str, list[float]] = {k: [] for k in calls}
     for _ in range(repeat):
         for name, fn in calls.items():
-            t0 = time.perf_counter()
+            t0 = CLOCK()
             fn()
-            times[name].append(time.perf_counter() - t0)
+            times[name].append(CLOCK() - t0)
     return {k: statistics.median(v) for k, v in times.items()}
 
 
@@ -146,7 +149,13 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
     ap.add_argument("--no-compile", action="store_true", help="skip torch.compile")
     ap.add_argument("--quick", action="store_true", help="10^4 and 10^5 only, 3 repeats")
+    ap.add_argument("--cpu-time", action="store_true",
+                    help="time by the process's CPU time (with --threads 1: paths per second per core, "
+                         "robust to other processes' load)")
     args = ap.parse_args()
+    global CLOCK
+    if args.cpu_time:
+        CLOCK = time.process_time
     if args.quick:
         args.sizes, args.repeat = [s for s in args.sizes if s <= 100_000], 3
     torch.set_num_threads(args.threads)
