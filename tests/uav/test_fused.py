@@ -194,3 +194,26 @@ def test_torch_runs_for_declared_zones_and_under_torch_func():
     grad = torch.func.grad(total)(paths)
     assert torch.isfinite(grad).all()
     assert fused.routes["fused"] == before
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("case", ["analytic", "grid"])
+def test_the_grounds_heights_agree_with_torch(dtype, case):
+    sc = Scenario.paper_case(3) if case == "analytic" else _grid_case()
+    surface = sc.terrain.surface("cpu", dtype)
+    g = torch.Generator().manual_seed(8)
+    x_m = torch.rand(50_000, generator=g, dtype=dtype) * sc.space[0]
+    y_m = torch.rand(50_000, generator=g, dtype=dtype) * sc.space[1]
+    old = fused.os.environ.get(fused.ENV)
+    try:
+        fused.os.environ[fused.ENV] = "0"
+        want = surface.height(x_m, y_m)
+        fused.os.environ[fused.ENV] = "1"
+        got = surface.height(x_m, y_m)
+    finally:
+        fused.os.environ.pop(fused.ENV) if old is None else fused.os.environ.update({fused.ENV: old})
+    # eq. (3) to a few ulps of its largest operand (300 m peaks; 2 m ripple in eq. 1)
+    worst = ((got - want).abs().max() / want.abs().max()).item()
+    assert worst <= WORST[dtype], worst
+    x_m.requires_grad_(True)
+    assert surface.height(x_m, y_m).requires_grad  # gradients: torch

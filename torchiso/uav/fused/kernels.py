@@ -23,7 +23,8 @@ import numpy as np
 from numba import njit, prange, types
 from numba.extending import overload
 
-__all__ = ["FASTMATH", "LANES", "analytic_height", "analytic_terms", "exp_neg", "grid_terms", "sincos"]
+__all__ = ["FASTMATH", "LANES", "analytic_height", "analytic_terms", "exp_neg", "grid_height", "grid_terms",
+           "sincos"]
 
 # -- exp and sin/cos that vectorise ---------------------------------------------------------------
 # LLVM calls libm once per lane for math.exp and math.sin (numba has no vector math library here);
@@ -411,6 +412,13 @@ def _bilinear(x, y, grid, geo):
     top = v00 + tc * (v01 - v00)
     bottom = v10 + tc * (v11 - v10)
     return top + tr * (bottom - top)
+
+
+@njit(parallel=True, fastmath=FASTMATH, error_model="numpy", cache=True)
+def grid_height(x, y, grid, geo, out):
+    """The grid's bilinear height at the points ``x, y (N,)`` metres into ``out (N,)``."""
+    for i in prange(x.shape[0]):
+        out[i] = _bilinear(x[i], y[i], grid, geo)
 
 
 @njit(parallel=True, fastmath=FASTMATH, error_model="numpy", cache=True)

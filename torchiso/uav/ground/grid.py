@@ -22,6 +22,7 @@ import torch
 from torch import Tensor
 
 from ...core.messages import plain
+from .. import fused
 from .checks import check_georef, check_shape, label, real_heights, require_finite, within
 from .pixel_map import PixelMap
 from .protocol import RasterError
@@ -205,8 +206,29 @@ class RasterSurface:
         x_m = torch.as_tensor(x_m, device=self.device, dtype=self.dtype)
         y_m = torch.as_tensor(y_m, device=self.device, dtype=self.dtype)
         x_m, y_m = torch.broadcast_tensors(x_m, y_m)
+        fast = self._fused_height(x_m, y_m)
+        if fast is not None:
+            return fast
         col, row = self.pixel_map(x_m, y_m)
         return bilinear_sample(self.flat, self.rows, self.cols, col, row)
+
+    def _fused_height(self, x_m: Tensor, y_m: Tensor) -> Tensor | None:
+        """The bilinear heights by the fused CPU kernel where it can stand in for torch
+        (:mod:`torchiso.uav.fused`: large CPU batches, no gradient, an affine pixel map), else
+        None."""
+        grad = torch.is_grad_enabled() and (x_m.requires_grad or y_m.requires_grad)
+        if (x_m.device.type != "cpu" or grad or not fused.eligible_tensor(x_m, y_m)
+                or not fused.wanted(x_m.numel() // fused.POINTS_PER_PATH)):
+            return None
+        spec = self.kernel_ground()
+        if spec is None:
+            return None
+        _, heights, geo, _ = spec
+        out = torch.empty(x_m.shape, dtype=self.dtype)
+        xs, ys = x_m.reshape(-1).contiguous(), y_m.reshape(-1).contiguous()
+        fused.timed_first("grid_height", fused.load().grid_height, xs.numpy(), ys.numpy(), heights, geo,
+                          out.view(-1).numpy())
+        return out
 
     __call__ = height
 
