@@ -34,8 +34,8 @@ __all__ = ["FASTMATH", "LANES", "analytic_height", "analytic_terms", "exp_neg", 
 # over the bits of k (a table would be a gather, which did not vectorise). sincos(v): v = k pi/2 + r
 # (Cody-Waite, pi/2 in parts), the series of sin and cos on |r| <= pi/4 to degree 9/8 (float32) or
 # 15/16 (float64), then the quadrant k mod 4. Truncation below half an ulp; the argument's dtype
-# picks the degree when numba types the call. They live in this file because numba's disk cache
-# notices changes to the kernel's own file only. LLVM inlines them (numba's own inlining measured
+# picks the degree when numba types the call; atan2_pos likewise for the climb angles of eq. (6).
+# They live in this file because numba's disk cache notices changes to the kernel's own file only. LLVM inlines them (numba's own inlining measured
 # five times the compile time).
 
 #: Paths per block: four AVX-512 vectors of float32, eight of float64.
@@ -68,6 +68,59 @@ def _pow2_neg(k, b0, b1, b2, b3, b4, b5, b6, one):
     p *= b5 if k & 32 else one
     p *= b6 if k & 64 else one
     return p
+
+
+def atan2_pos(a, b):  # pragma: no cover - typed by numba
+    """``atan2(a, b)`` for ``a, b >= 0``."""
+    raise NotImplementedError
+
+
+@overload(atan2_pos, fastmath=FASTMATH)
+def _atan2_pos(a, b):
+    # atan(t), t = min / max in [0, 1], reduced to |t| <= tan(pi/8) by atan t = pi/4 + atan((t-1)/(t+1));
+    # then pi/2 - that where a > b. float32: Cephes' odd polynomial of atanf; float64: its rational
+    # P(z)/Q(z) of atan (reduced at 0.66 as there)
+    f32 = a == types.float32
+    t = np.float32 if f32 else np.float64
+    zero, one = t(0.0), t(1.0)
+    quarter, half_pi = t(math.pi / 4), t(math.pi / 2)
+    if f32:
+        c1, c2, c3, c4 = t(8.05374449538e-2), t(-1.38776856032e-1), t(1.99777106478e-1), t(-3.33329491539e-1)
+        cut = t(0.4142135623730950)
+
+        def impl(a, b):
+            hi = max(a, b)
+            lo = min(a, b)
+            x = lo / hi if hi > zero else zero
+            big = x > cut
+            x = (x - one) / (x + one) if big else x
+            z = x * x
+            y = (((c1 * z + c2) * z + c3) * z + c4) * z * x + x
+            y = y + quarter if big else y
+            return half_pi - y if a > b else y
+        return impl
+    p0, p1, p2, p3, p4 = (t(-8.750608600031904122785e-1), t(-1.615753718733365076637e1),
+                          t(-7.500855792314704667340e1), t(-1.228866684490136173410e2),
+                          t(-6.485021904942025371773e1))
+    q0, q1, q2, q3, q4 = (t(2.485846490142306297962e1), t(1.650270098316988542046e2),
+                          t(4.328810604912902668951e2), t(4.853903996359136964868e2),
+                          t(1.945506571482613964425e2))
+    cut = t(0.66)
+    more = t(3.061616997868382943065e-17) * t(0.5)
+
+    def impl64(a, b):
+        hi = max(a, b)
+        lo = min(a, b)
+        x = lo / hi if hi > zero else zero
+        big = x > cut
+        x = (x - one) / (x + one) if big else x
+        z = x * x
+        pz = (((p0 * z + p1) * z + p2) * z + p3) * z + p4
+        qz = ((((z + q0) * z + q1) * z + q2) * z + q3) * z + q4
+        y = x * (z * pz / qz) + x
+        y = (y + more) + quarter if big else y
+        return half_pi - y if a > b else y
+    return impl64
 
 
 def _taylor_exp(degree):
@@ -283,7 +336,7 @@ def _polyline(px, py, pz, fuel, angle):
             dx = px[s + 1, lane] - px[s, lane]
             dy = py[s + 1, lane] - py[s, lane]
             dz = pz[s + 1, lane] - pz[s, lane]
-            angle[lane] += math.atan2(abs(dz), math.sqrt(dx * dx + dy * dy))
+            angle[lane] += atan2_pos(abs(dz), math.sqrt(dx * dx + dy * dy))
 
 
 @njit(inline="always", fastmath=FASTMATH, error_model="numpy")
