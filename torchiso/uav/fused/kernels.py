@@ -23,8 +23,8 @@ import numpy as np
 from numba import njit, prange, types
 from numba.extending import overload
 
-__all__ = ["FASTMATH", "LANES", "analytic_height", "analytic_terms", "exp_neg", "grid_height", "grid_terms",
-           "sincos"]
+__all__ = ["FASTMATH", "LANES", "analytic_height", "analytic_terms", "atan2_pos", "exp_neg", "grid_height",
+           "grid_terms", "sincos"]
 
 # -- exp and sin/cos that vectorise ---------------------------------------------------------------
 # LLVM calls libm once per lane for math.exp and math.sin (numba has no vector math library here);
@@ -35,8 +35,8 @@ __all__ = ["FASTMATH", "LANES", "analytic_height", "analytic_terms", "exp_neg", 
 # (Cody-Waite, pi/2 in parts), the series of sin and cos on |r| <= pi/4 to degree 9/8 (float32) or
 # 15/16 (float64), then the quadrant k mod 4. Truncation below half an ulp; the argument's dtype
 # picks the degree when numba types the call; atan2_pos likewise for the climb angles of eq. (6).
-# They live in this file because numba's disk cache notices changes to the kernel's own file only. LLVM inlines them (numba's own inlining measured
-# five times the compile time).
+# They live in this file because numba's disk cache notices changes to the kernel's own file only.
+# LLVM inlines them (numba's own inlining measured five times the compile time).
 
 #: Paths per block: four AVX-512 vectors of float32, eight of float64.
 LANES = 64
