@@ -118,6 +118,10 @@ def main() -> None:
     }
     out += [text for key, text in why.items() if key in missed] or ["None on this device."]
     out.append("")
+    # the fused kernel's measurements (experiments/speed/fused.py), kept in their own file
+    fused = HERE / "fused.md"
+    if fused.exists():
+        out += [fused.read_text().rstrip(), ""]
     Path(args.out).write_text("\n".join(out))
     print("\n".join(out))
 
