@@ -22,6 +22,7 @@ import torch
 from torch import Tensor
 
 from ...core.messages import plain
+from .. import fused
 from .checks import check_georef, check_shape, label, real_heights, require_finite, within
 from .pixel_map import PixelMap
 from .protocol import RasterError
@@ -177,6 +178,22 @@ class RasterSurface:
         self._no_peaks = (torch.zeros(0, dtype=dtype, device=self.device),
                           torch.zeros(0, 2, dtype=dtype, device=self.device))
 
+    def kernel_ground(self) -> tuple | None:
+        """What the fused CPU kernel (:mod:`torchiso.uav.fused.kernels`) reads of this ground:
+        ``("grid", heights (rows, cols), geo (14,), highest)`` in this dtype, or None for a
+        non-affine pixel map (a geographic grid), which stays in torch."""
+        pm = self.pixel_map
+        if pm.degree != 1:
+            return None
+        if getattr(self, "_kernel", None) is None:
+            np_dtype = torch.empty(0, dtype=self.dtype).numpy().dtype
+            geo = np.array([pm.centre_m[0], pm.centre_m[1], 1.0 / pm.scale_m, *pm.col_coeffs,
+                            *pm.row_coeffs, 0.0, self.cols - 1.0, self.rows - 1.0, self.cols - 2.0,
+                            self.rows - 2.0], dtype=np_dtype)
+            heights = self.flat.cpu().numpy().reshape(self.rows, self.cols)
+            self._kernel = ("grid", heights, geo, float(self.max_height_m))
+        return self._kernel
+
     def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> RasterSurface:
         return RasterSurface(self.grid, device if device is not None else self.device, dtype or self.dtype)
 
@@ -189,8 +206,29 @@ class RasterSurface:
         x_m = torch.as_tensor(x_m, device=self.device, dtype=self.dtype)
         y_m = torch.as_tensor(y_m, device=self.device, dtype=self.dtype)
         x_m, y_m = torch.broadcast_tensors(x_m, y_m)
+        fast = self._fused_height(x_m, y_m)
+        if fast is not None:
+            return fast
         col, row = self.pixel_map(x_m, y_m)
         return bilinear_sample(self.flat, self.rows, self.cols, col, row)
+
+    def _fused_height(self, x_m: Tensor, y_m: Tensor) -> Tensor | None:
+        """The bilinear heights by the fused CPU kernel where it can stand in for torch
+        (:mod:`torchiso.uav.fused`: large CPU batches, no gradient, an affine pixel map), else
+        None."""
+        grad = torch.is_grad_enabled() and (x_m.requires_grad or y_m.requires_grad)
+        if (x_m.device.type != "cpu" or grad or not fused.eligible_tensor(x_m, y_m)
+                or not fused.wanted(x_m.numel() // fused.POINTS_PER_PATH)):
+            return None
+        spec = self.kernel_ground()
+        if spec is None:
+            return None
+        _, heights, geo, _ = spec
+        out = torch.empty(x_m.shape, dtype=self.dtype)
+        xs, ys = x_m.reshape(-1).contiguous(), y_m.reshape(-1).contiguous()
+        fused.timed_first("grid_height", fused.load().grid_height, xs.numpy(), ys.numpy(), heights, geo,
+                          out.view(-1).numpy())
+        return out
 
     __call__ = height
 

@@ -1,0 +1,522 @@
+"""The single-path terms of eqs. (1)-(10) as one numba kernel over blocks of paths (CPU).
+
+Computes, per path of ``pts (N, P, 3)`` (metres), what :func:`~torchiso.uav.cost.path.path_terms`
+computes in torch: fuel (eq. 5), angle (eq. 6), height (eq. 7), threat (eqs. 8-10) and the
+collision depth (samples and free waypoints), in one pass that keeps each path in registers and
+L1. Paths are taken in blocks of :data:`LANES` laid out as structure of arrays, so that every loop
+over a block's lanes has one fixed trip count and vectorises; a short last block repeats its last
+path, so that every path runs the same instructions wherever it stands in the batch.
+
+The ground's exact height (eq. 1's five sines and cosines, eq. 2's exponentials) is needed at a
+sample only if the sample lies below the clearance over the highest the ground can be there:
+``|z1| <= 1 + |b| + |c| + |e + g| + |f|`` and ``z2 <= sum_k h_k / sum_{i<=6} q_k^i / i!``, a
+bound of ``exp(-q_k)`` from its series. Everywhere else the depth is exactly 0 and the exact ground is
+not evaluated. Derivation and measurements: ``docs/MODEL.md``, "The fused CPU kernel".
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numba import njit, prange, types
+from numba.extending import overload
+
+__all__ = ["FASTMATH", "LANES", "analytic_height", "analytic_terms", "atan2_pos", "exp_neg", "grid_height",
+           "grid_terms", "sincos"]
+
+# -- exp and sin/cos that vectorise ---------------------------------------------------------------
+# LLVM calls libm once per lane for math.exp and math.sin (numba has no vector math library here);
+# written as range reduction plus a polynomial, they run in the vector registers with the rest of
+# the loop. exp_neg(q) = exp(-q) for 0 <= q <= 80: -q = -k ln 2 + r, |r| <= ln 2 / 2, the Taylor
+# series of exp(r) to degree 7 (float32) or 13 (float64), times 2^-k as the product of 2^-(2^j)
+# over the bits of k (a table would be a gather, which did not vectorise). sincos(v): v = k pi/2 + r
+# (Cody-Waite, pi/2 in parts), the series of sin and cos on |r| <= pi/4 to degree 9/8 (float32) or
+# 15/16 (float64), then the quadrant k mod 4. Truncation below half an ulp; the argument's dtype
+# picks the degree when numba types the call; atan2_pos likewise for the climb angles of eq. (6).
+# They live in this file because numba's disk cache notices changes to the kernel's own file only.
+# LLVM inlines them (numba's own inlining measured five times the compile time).
+
+#: Paths per block: four AVX-512 vectors of float32, eight of float64.
+LANES = 64
+
+#: fastmath without reassociation, which would fold the parts of the range reductions
+FASTMATH = {"nnan", "ninf", "nsz", "arcp", "contract", "afn"}
+
+_LOG2E = 1.0 / math.log(2.0)
+
+
+def exp_neg(q):  # pragma: no cover - typed by numba
+    """``exp(-q)`` for ``0 <= q <= 80``."""
+    raise NotImplementedError
+
+
+def sincos(v):  # pragma: no cover - typed by numba
+    """``(sin(v), cos(v))``."""
+    raise NotImplementedError
+
+
+@njit(fastmath=FASTMATH, error_model="numpy")
+def _pow2_neg(k, b0, b1, b2, b3, b4, b5, b6, one):
+    """``2^-k`` for ``0 <= k < 128``, ``bj = 2^-(2^j)``."""
+    p = b0 if k & 1 else one
+    p *= b1 if k & 2 else one
+    p *= b2 if k & 4 else one
+    p *= b3 if k & 8 else one
+    p *= b4 if k & 16 else one
+    p *= b5 if k & 32 else one
+    p *= b6 if k & 64 else one
+    return p
+
+
+def atan2_pos(a, b):  # pragma: no cover - typed by numba
+    """``atan2(a, b)`` for ``a, b >= 0``."""
+    raise NotImplementedError
+
+
+@overload(atan2_pos, fastmath=FASTMATH)
+def _atan2_pos(a, b):
+    # atan(t), t = min / max in [0, 1], reduced to |t| <= tan(pi/8) by atan t = pi/4 + atan((t-1)/(t+1));
+    # then pi/2 - that where a > b. float32: Cephes' odd polynomial of atanf; float64: its rational
+    # P(z)/Q(z) of atan (reduced at 0.66 as there)
+    f32 = a == types.float32
+    t = np.float32 if f32 else np.float64
+    zero, one = t(0.0), t(1.0)
+    quarter, half_pi = t(math.pi / 4), t(math.pi / 2)
+    if f32:
+        c1, c2, c3, c4 = t(8.05374449538e-2), t(-1.38776856032e-1), t(1.99777106478e-1), t(-3.33329491539e-1)
+        cut = t(0.4142135623730950)
+
+        def impl(a, b):
+            hi = max(a, b)
+            lo = min(a, b)
+            x = lo / hi if hi > zero else zero
+            big = x > cut
+            x = (x - one) / (x + one) if big else x
+            z = x * x
+            y = (((c1 * z + c2) * z + c3) * z + c4) * z * x + x
+            y = y + quarter if big else y
+            return half_pi - y if a > b else y
+        return impl
+    p0, p1, p2, p3, p4 = (t(-8.750608600031904122785e-1), t(-1.615753718733365076637e1),
+                          t(-7.500855792314704667340e1), t(-1.228866684490136173410e2),
+                          t(-6.485021904942025371773e1))
+    q0, q1, q2, q3, q4 = (t(2.485846490142306297962e1), t(1.650270098316988542046e2),
+                          t(4.328810604912902668951e2), t(4.853903996359136964868e2),
+                          t(1.945506571482613964425e2))
+    cut = t(0.66)
+    more = t(3.061616997868382943065e-17) * t(0.5)
+
+    def impl64(a, b):
+        hi = max(a, b)
+        lo = min(a, b)
+        x = lo / hi if hi > zero else zero
+        big = x > cut
+        x = (x - one) / (x + one) if big else x
+        z = x * x
+        pz = (((p0 * z + p1) * z + p2) * z + p3) * z + p4
+        qz = ((((z + q0) * z + q1) * z + q2) * z + q3) * z + q4
+        y = x * (z * pz / qz) + x
+        y = (y + more) + quarter if big else y
+        return half_pi - y if a > b else y
+    return impl64
+
+
+def _taylor_exp(degree):
+    return [1.0 / math.factorial(i) for i in range(degree + 1)]
+
+
+@overload(exp_neg, fastmath=FASTMATH)
+def _exp_neg(q):
+    f32 = q == types.float32
+    t = np.float32 if f32 else np.float64
+    c = [t(v) for v in _taylor_exp(7 if f32 else 13)]
+    log2e = t(_LOG2E)
+    # ln 2 in two parts, the first with few bits so that k * ln2_hi is exact
+    ln2_hi, ln2_lo = t(0.693145751953125), t(1.42860682030941723212e-6)
+    half, one = t(0.5), t(1.0)
+    b0, b1, b2, b3, b4, b5, b6 = (t(2.0 ** -(2 ** j)) for j in range(7))
+    if f32:
+        c0, c1, c2, c3, c4, c5, c6, c7 = c
+
+        def impl(q):
+            k = math.floor(q * log2e + half)
+            r = (k * ln2_hi - q) + k * ln2_lo
+            p = c7 * r + c6
+            p = p * r + c5
+            p = p * r + c4
+            p = p * r + c3
+            p = p * r + c2
+            p = p * r + c1
+            p = p * r + c0
+            return p * _pow2_neg(int(k), b0, b1, b2, b3, b4, b5, b6, one)
+        return impl
+    c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13 = c
+
+    def impl64(q):
+        k = math.floor(q * log2e + half)
+        r = (k * ln2_hi - q) + k * ln2_lo
+        p = c13 * r + c12
+        p = p * r + c11
+        p = p * r + c10
+        p = p * r + c9
+        p = p * r + c8
+        p = p * r + c7
+        p = p * r + c6
+        p = p * r + c5
+        p = p * r + c4
+        p = p * r + c3
+        p = p * r + c2
+        p = p * r + c1
+        p = p * r + c0
+        return p * _pow2_neg(int(k), b0, b1, b2, b3, b4, b5, b6, one)
+    return impl64
+
+
+@overload(sincos, fastmath=FASTMATH)
+def _sincos(v):
+    f32 = v == types.float32
+    t = np.float32 if f32 else np.float64
+    two_over_pi, half, one = t(2.0 / math.pi), t(0.5), t(1.0)
+    if f32:
+        p1, p2, p3 = t(1.5703125), t(4.837512969970703125e-4), t(7.549789948768648e-8)
+    else:
+        p1, p2, p3 = t(1.57079632673412561417), t(6.07710050650619224932e-11), t(0.0)
+    s = [t((-1) ** i / math.factorial(2 * i + 1)) for i in range(8)]
+    c = [t((-1) ** i / math.factorial(2 * i)) for i in range(9)]
+    s1, s2, s3, s4, s5, s6, s7 = s[1:]
+    c1, c2, c3, c4, c5, c6, c7, c8 = c[1:]
+    wide = not f32
+
+    def impl(v):
+        k = math.floor(v * two_over_pi + half)
+        r = ((v - k * p1) - k * p2) - k * p3
+        r2 = r * r
+        if wide:
+            ps = ((((((s7 * r2 + s6) * r2 + s5) * r2 + s4) * r2 + s3) * r2 + s2) * r2 + s1) * r2
+            pc = (((((((c8 * r2 + c7) * r2 + c6) * r2 + c5) * r2 + c4) * r2 + c3) * r2 + c2) * r2
+                  + c1) * r2
+        else:
+            ps = (((s4 * r2 + s3) * r2 + s2) * r2 + s1) * r2
+            pc = (((c4 * r2 + c3) * r2 + c2) * r2 + c1) * r2
+        sr = r + r * ps
+        cr = one + pc
+        q = int(k) & 3
+        sw = sr if q & 1 == 0 else cr
+        cw = cr if q & 1 == 0 else sr
+        sn = sw if q & 2 == 0 else -sw
+        cs = cw if (q + 1) & 2 == 0 else -cw
+        return sn, cs
+    return impl
+
+
+# -- the kernels ----------------------------------------------------------------------------------
+# coef layout (the ground's and the cost's numbers, in the paths' dtype):
+#   0..6  a, b, c, d, e + g, f, 1e-3 (km per metre)
+#   7     clearance margin (m); 8 cot(theta); 9 d_Tmin (m); 10 the bound of |z1| plus a slack (m)
+#   11    80 (the exponent clamp); 12 0; 13 1; 14 0.5; 15 relative slack of the z2 bound
+#   16, 17 sin(a), cos(a); 18..21 1/3!, 1/4!, 1/5!, 1/6!
+# peaks (K, 6): height h (m), centre x0, y0 (m), 1/xs, 1/ys (1/m), 0
+# cones (C, 4): height H (m), axis x, y (m), 1 / xs^2 of its peak (1/m^2, or 0)
+
+
+@njit(fastmath=FASTMATH, error_model="numpy")
+def _ground(x, y, coef, peaks):
+    """Eq. (3) at one point, ``max(z1, z2)``, km inside for eq. 1 as in torch; ``sin(y + a)``
+    from the sine and cosine of ``y`` that the ``e + g`` term needs anyway."""
+    xk = x * coef[6]
+    yk = y * coef[6]
+    r = math.sqrt(xk * xk + yk * yk)
+    sy, cy = sincos(yk)
+    sx, _ = sincos(xk)
+    _, cd = sincos(r * coef[3])
+    sf, _ = sincos(r * coef[5])
+    z1 = sy * coef[17] + cy * coef[16]
+    z1 += sx * coef[1]
+    z1 += cd * coef[2]
+    z1 += cy * coef[4]
+    z1 += sf * coef[5]
+    z2 = coef[12]
+    for k in range(peaks.shape[0]):
+        u = (x - peaks[k, 1]) * peaks[k, 3]
+        v = (y - peaks[k, 2]) * peaks[k, 4]
+        z2 += peaks[k, 0] * exp_neg(min(u * u + v * v, coef[11]))
+    return max(z1, z2)
+
+
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
+def _exp_series(q, one, coef):
+    """``sum_{i<=6} q^i / i!  <=  exp(q)`` for ``q >= 0``: ``h / this`` bounds ``h exp(-q)``."""
+    return one + q * (one + q * (coef[14] + q * (coef[18] + q * (coef[19] + q * (coef[20]
+                                                                            + q * coef[21])))))
+
+
+@njit(fastmath=FASTMATH, error_model="numpy")
+def _ground_lanes(xs, ys, out, z2, coef, peaks):
+    """:func:`_ground` at the points ``xs, ys (LANES,)`` into ``out``, the loops over the lanes
+    innermost so that they vectorise (``z2``: scratch of the same size)."""
+    lanes = xs.shape[0]
+    for lane in range(lanes):
+        xk = xs[lane] * coef[6]
+        yk = ys[lane] * coef[6]
+        r = math.sqrt(xk * xk + yk * yk)
+        sy, cy = sincos(yk)
+        sx, _ = sincos(xk)
+        _, cd = sincos(r * coef[3])
+        sf, _ = sincos(r * coef[5])
+        z1 = sy * coef[17] + cy * coef[16]
+        z1 += sx * coef[1]
+        z1 += cd * coef[2]
+        z1 += cy * coef[4]
+        z1 += sf * coef[5]
+        out[lane] = z1
+        z2[lane] = coef[12]
+    for k in range(peaks.shape[0]):
+        h, cx, cy, ix, iy = peaks[k, 0], peaks[k, 1], peaks[k, 2], peaks[k, 3], peaks[k, 4]
+        for lane in range(lanes):
+            u = (xs[lane] - cx) * ix
+            v = (ys[lane] - cy) * iy
+            z2[lane] += h * exp_neg(min(u * u + v * v, coef[11]))
+    for lane in range(lanes):
+        out[lane] = max(out[lane], z2[lane])
+
+
+@njit(parallel=True, fastmath=FASTMATH, error_model="numpy", cache=True)
+def analytic_height(x, y, coef, peaks, out):
+    """Eq. (3) at the points ``x, y (N,)`` metres into ``out (N,)``, in blocks of
+    :data:`LANES` points (the last one padded with its last point)."""
+    n = x.shape[0]
+    dt = x.dtype
+    for blk in prange((n + LANES - 1) // LANES):
+        b0 = blk * LANES
+        xs = np.empty(LANES, dt)
+        ys = np.empty(LANES, dt)
+        zs = np.empty(LANES, dt)
+        tmp = np.empty(LANES, dt)
+        for lane in range(LANES):
+            i = min(b0 + lane, n - 1)
+            xs[lane] = x[i]
+            ys[lane] = y[i]
+        _ground_lanes(xs, ys, zs, tmp, coef, peaks)
+        for lane in range(min(LANES, n - b0)):
+            out[b0 + lane] = zs[lane]
+
+
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
+def _load(pts, ground, safe, b0, px, py, pz, gw, sf, have_ground):
+    """A block's paths into structure of arrays; lanes past the batch repeat its last path."""
+    n_paths, n_pts = pts.shape[0], pts.shape[1]
+    for lane in range(px.shape[1]):
+        i = min(b0 + lane, n_paths - 1)
+        for p in range(n_pts):
+            px[p, lane] = pts[i, p, 0]
+            py[p, lane] = pts[i, p, 1]
+            pz[p, lane] = pts[i, p, 2]
+        if have_ground:
+            for w in range(n_pts - 2):
+                gw[w, lane] = ground[i, w]
+        sf[lane] = safe[i]
+
+
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
+def _polyline(px, py, pz, fuel, angle):
+    """Eqs. (5)-(6) per lane: segment lengths and climb angles, summed in segment order."""
+    lanes = px.shape[1]
+    for lane in range(lanes):
+        fuel[lane] = 0.0
+        angle[lane] = 0.0
+    for s in range(px.shape[0] - 1):
+        for lane in range(lanes):
+            dx = px[s + 1, lane] - px[s, lane]
+            dy = py[s + 1, lane] - py[s, lane]
+            dz = pz[s + 1, lane] - pz[s, lane]
+            fuel[lane] += math.sqrt(dx * dx + dy * dy + dz * dz)
+        for lane in range(lanes):
+            dx = px[s + 1, lane] - px[s, lane]
+            dy = py[s + 1, lane] - py[s, lane]
+            dz = pz[s + 1, lane] - pz[s, lane]
+            angle[lane] += atan2_pos(abs(dz), math.sqrt(dx * dx + dy * dy))
+
+
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
+def _waypoints(px, py, pz, gw, sf, margin, coef, peaks, have_ground, height, depth, tmp):
+    """Eq. (7) and the waypoints' collision depth per lane, from the heights above the ground
+    (computed here unless ``have_ground``; ``tmp (LANES,)`` scratch)."""
+    lanes = px.shape[1]
+    zero = coef[12]
+    for lane in range(lanes):
+        height[lane] = zero
+        depth[lane] = zero
+    for w in range(px.shape[0] - 2):
+        if not have_ground:
+            _ground_lanes(px[w + 1], py[w + 1], gw[w], tmp, coef, peaks)
+        for lane in range(lanes):
+            agl = pz[w + 1, lane] - gw[w, lane]
+            height[lane] += abs(agl - sf[lane])
+            depth[lane] += max(margin - agl, zero)
+
+
+@njit(parallel=True, fastmath=FASTMATH, error_model="numpy", cache=True)
+def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, shared, out):
+    """The five path terms of ``pts (N, P, 3)`` over eqs. (1)-(3)'s terrain into ``out (5, N)``:
+    fuel, angle, height, threat, collision depth. ``ground (N, P-2)``: the heights under the free
+    waypoints if ``have_ground``; ``safe (N,)`` safth; ``frac (m,)`` the sample fractions;
+    ``cones (C, 4)``: ``(H, x, y, 1/xs^2)`` per cone; ``shared``: the cones stand on the
+    (isotropic) peaks, the same rows in the same order."""
+    n_paths, n_pts = pts.shape[0], pts.shape[1]
+    dt = pts.dtype
+    n_blocks = (n_paths + LANES - 1) // LANES
+    margin, cot, d_min, z1_max = coef[7], coef[8], coef[9], coef[10]
+    zero, one, slack = coef[12], coef[13], coef[15]
+    for blk in prange(n_blocks):
+        b0 = blk * LANES
+        px = np.empty((n_pts, LANES), dt)
+        py = np.empty((n_pts, LANES), dt)
+        pz = np.empty((n_pts, LANES), dt)
+        gw = np.empty((max(n_pts - 2, 1), LANES), dt)
+        sf = np.empty(LANES, dt)
+        acc = np.empty((5, LANES), dt)
+        sx = np.empty(LANES, dt)
+        sy = np.empty(LANES, dt)
+        sz = np.empty(LANES, dt)
+        thr = np.empty(LANES, dt)
+        top = np.empty(LANES, dt)
+        _load(pts, ground, safe, b0, px, py, pz, gw, sf, have_ground)
+        _polyline(px, py, pz, acc[0], acc[1])
+        _waypoints(px, py, pz, gw, sf, margin, coef, peaks, have_ground, acc[2], acc[4], thr)
+        for lane in range(LANES):
+            acc[3, lane] = zero
+        for s in range(n_pts - 1):
+            for j in range(frac.shape[0]):
+                f = frac[j]
+                for lane in range(LANES):
+                    sx[lane] = px[s, lane] + (px[s + 1, lane] - px[s, lane]) * f
+                    sy[lane] = py[s, lane] + (py[s + 1, lane] - py[s, lane]) * f
+                    sz[lane] = pz[s, lane] + (pz[s + 1, lane] - pz[s, lane]) * f
+                    thr[lane] = zero
+                    top[lane] = zero
+                # the threat cones of eqs. (9)-(10), and where they stand on the peaks the bound
+                # of eq. (2) from the same squared distances
+                if shared:
+                    for k in range(cones.shape[0]):
+                        h, cx, cy, i2 = cones[k, 0], cones[k, 1], cones[k, 2], cones[k, 3]
+                        for lane in range(LANES):
+                            dx = sx[lane] - cx
+                            dy = sy[lane] - cy
+                            d2 = dx * dx + dy * dy
+                            below = h - sz[lane]
+                            t = d_min - math.sqrt(d2) + cot * below
+                            t = t if t > zero else zero
+                            thr[lane] += t if below > zero else zero
+                            top[lane] += h / _exp_series(d2 * i2, one, coef)
+                else:
+                    for k in range(cones.shape[0]):
+                        h, cx, cy = cones[k, 0], cones[k, 1], cones[k, 2]
+                        for lane in range(LANES):
+                            dx = sx[lane] - cx
+                            dy = sy[lane] - cy
+                            below = h - sz[lane]
+                            t = d_min - math.sqrt(dx * dx + dy * dy) + cot * below
+                            t = t if t > zero else zero
+                            thr[lane] += t if below > zero else zero
+                    for k in range(peaks.shape[0]):
+                        h, cx, cy, ix, iy = peaks[k, 0], peaks[k, 1], peaks[k, 2], peaks[k, 3], peaks[k, 4]
+                        for lane in range(LANES):
+                            u = (sx[lane] - cx) * ix
+                            v = (sy[lane] - cy) * iy
+                            top[lane] += h / _exp_series(u * u + v * v, one, coef)
+                # the exact ground only below the clearance over its bound (module docstring);
+                # counted first, so that the branchy loop runs only where a lane needs it
+                low = 0
+                for lane in range(LANES):
+                    acc[3, lane] += thr[lane]
+                    top[lane] = sz[lane] - (max(top[lane] * slack, z1_max) + margin)
+                    low += 1 if top[lane] < zero else 0
+                if low > 0:
+                    for lane in range(LANES):
+                        if top[lane] < zero:
+                            g = _ground(sx[lane], sy[lane], coef, peaks)
+                            acc[4, lane] += max(g + margin - sz[lane], zero)
+        for lane in range(min(LANES, n_paths - b0)):
+            for t in range(5):
+                out[t, b0 + lane] = acc[t, lane]
+
+
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
+def _bilinear(x, y, grid, geo):
+    """The grid's bilinear height at one point: :func:`~torchiso.uav.ground.grid.bilinear_sample`
+    after the affine pixel map, clamped to the border as there."""
+    u = (x - geo[0]) * geo[2]
+    v = (y - geo[1]) * geo[2]
+    col = geo[3] + geo[4] * u + geo[5] * v
+    row = geo[6] + geo[7] * u + geo[8] * v
+    col = min(max(col, geo[9]), geo[10])
+    row = min(max(row, geo[9]), geo[11])
+    c0 = min(math.floor(col), geo[12])
+    r0 = min(math.floor(row), geo[13])
+    tc = col - c0
+    tr = row - r0
+    ci, ri = int(c0), int(r0)
+    v00 = grid[ri, ci]
+    v01 = grid[ri, ci + 1]
+    v10 = grid[ri + 1, ci]
+    v11 = grid[ri + 1, ci + 1]
+    top = v00 + tc * (v01 - v00)
+    bottom = v10 + tc * (v11 - v10)
+    return top + tr * (bottom - top)
+
+
+@njit(parallel=True, fastmath=FASTMATH, error_model="numpy", cache=True)
+def grid_height(x, y, grid, geo, out):
+    """The grid's bilinear height at the points ``x, y (N,)`` metres into ``out (N,)``."""
+    for i in prange(x.shape[0]):
+        out[i] = _bilinear(x[i], y[i], grid, geo)
+
+
+@njit(parallel=True, fastmath=FASTMATH, error_model="numpy", cache=True)
+def grid_terms(pts, ground, have_ground, safe, frac, coef, grid, geo, highest, no_peaks, out):
+    """:func:`analytic_terms` over an elevation grid (no cones): ``grid (rows, cols)`` metres,
+    ``geo`` the affine pixel map (centre x, y, 1/scale, col and row coefficients) and the clamps
+    (0, cols - 1, rows - 1, cols - 2, rows - 2),
+    ``highest`` its highest height (m), above which plus the margin no sample is checked;
+    ``no_peaks (0, 6)``."""
+    n_paths, n_pts = pts.shape[0], pts.shape[1]
+    dt = pts.dtype
+    n_blocks = (n_paths + LANES - 1) // LANES
+    margin, zero = coef[7], coef[12]
+    for blk in prange(n_blocks):
+        b0 = blk * LANES
+        px = np.empty((n_pts, LANES), dt)
+        py = np.empty((n_pts, LANES), dt)
+        pz = np.empty((n_pts, LANES), dt)
+        gw = np.empty((max(n_pts - 2, 1), LANES), dt)
+        sf = np.empty(LANES, dt)
+        acc = np.empty((5, LANES), dt)
+        _load(pts, ground, safe, b0, px, py, pz, gw, sf, have_ground)
+        _polyline(px, py, pz, acc[0], acc[1])
+        if not have_ground:
+            for w in range(n_pts - 2):
+                for lane in range(LANES):
+                    gw[w, lane] = _bilinear(px[w + 1, lane], py[w + 1, lane], grid, geo)
+        _waypoints(px, py, pz, gw, sf, margin, coef, no_peaks, True, acc[2], acc[4], sf)
+        for lane in range(LANES):
+            acc[3, lane] = zero
+        for s in range(n_pts - 1):
+            for j in range(frac.shape[0]):
+                f = frac[j]
+                for lane in range(LANES):
+                    z = pz[s, lane] + (pz[s + 1, lane] - pz[s, lane]) * f
+                    if z < highest + margin:
+                        x = px[s, lane] + (px[s + 1, lane] - px[s, lane]) * f
+                        y = py[s, lane] + (py[s + 1, lane] - py[s, lane]) * f
+                        g = _bilinear(x, y, grid, geo)
+                        acc[4, lane] += max(g + margin - z, zero)
+        for lane in range(min(LANES, n_paths - b0)):
+            for t in range(5):
+                out[t, b0 + lane] = acc[t, lane]
+
+
+def threading_layer() -> str:
+    """The threading layer numba chose (after a first parallel call)."""
+    return numba.threading_layer()
