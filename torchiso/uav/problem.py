@@ -32,13 +32,12 @@ from .cost import (
     PathTerms,
     Surface,
     contributions,
-    coop_from_windows,
     evaluate,
+    fleet_breakdown,
     fleet_totals,
     normalisation,
     path_terms,
 )
-from .cost.fleet import _narrowest
 from .encoding import FreeEncoding, PlaneEncoding
 from .scenario import Scenario
 from .vehicle import vehicle_params
@@ -94,19 +93,6 @@ def cost_params(scenario: Scenario, device: torch.device, dtype: torch.dtype,
         vehicle=(None if sc.envelopes is None
                  else vehicle_params(sc.envelopes, sc.v_min, sc.v_max, device=device, dtype=dtype)),
     )
-
-
-def fleet_breakdown(terms: PathTerms, params: CostParams) -> CostBreakdown:
-    """The fleet cost of eq. (4) of one fleet from its single-path terms ``(*batch, U)``: the
-    steps of :func:`~torchiso.uav.cost.evaluate` after its :func:`~torchiso.uav.cost.path_terms`,
-    so the same bits."""
-    table = params.terms
-    t_lo, t_hi = terms.t_early.amax(-1), terms.t_late.amin(-1)
-    coop = coop_from_windows(t_lo, t_hi, _narrowest(terms.length.amin(-1), terms, -1, params))
-    total = terms.single.mean(-1) + table.weight(table.fleet[0], params.weights) * coop
-    n = len(table.path)
-    # PathTerms is (path terms, single, length, t_early, t_late, penalties)
-    return table.breakdown_type(*terms[:n + 1], coop, t_lo, t_hi, total, *terms[n + 4:])
 
 
 def _key(x: Tensor) -> tuple[Any, ...] | None:

@@ -13,7 +13,7 @@ Every function takes its parameters explicitly (numbers, tensors, the terrain su
 """
 
 from .coop import coop_cost, coop_from_windows, time_windows
-from .fleet import contributions, evaluate, fleet_totals
+from .fleet import contributions, evaluate, fleet_breakdown, fleet_totals
 from .params import CostParams, normalisation
 from .path import path_terms
 from .penalty import (
@@ -62,6 +62,7 @@ __all__ = [
     "coop_cost",
     "coop_from_windows",
     "evaluate",
+    "fleet_breakdown",
     "fleet_totals",
     "fuel_cost",
     "height_cost",

@@ -25,7 +25,7 @@ from .params import CostParams
 from .path import path_terms
 from .terms import CostBreakdown, PathTerms
 
-__all__ = ["contributions", "evaluate", "fleet_totals"]
+__all__ = ["contributions", "evaluate", "fleet_breakdown", "fleet_totals"]
 
 
 def evaluate(paths: Tensor, params: CostParams, surface: Surface, *,
@@ -33,15 +33,20 @@ def evaluate(paths: Tensor, params: CostParams, surface: Surface, *,
     """Fleet cost of eq. (4) for ``paths (*batch, U, n+2, 3)`` (metres), one field per term of
     ``params.terms`` (:data:`~torchiso.uav.cost.terms.CostBreakdown` for the model's table);
     ``smooth``: see :func:`~torchiso.uav.cost.path.path_terms`."""
+    return fleet_breakdown(path_terms(paths, params, surface, uav_dim=-1, smooth=smooth), params)
+
+
+def fleet_breakdown(terms: PathTerms, params: CostParams) -> CostBreakdown:
+    """The fleet cost of eq. (4) of one fleet from its single-path terms ``(*batch, U)``
+    (:func:`~torchiso.uav.cost.path.path_terms` over the UAVs): what :func:`evaluate` returns,
+    for a caller that has the terms already."""
     table = params.terms
-    terms = path_terms(paths, params, surface, uav_dim=-1, smooth=smooth)
     t_lo, t_hi = terms.t_early.amax(-1), terms.t_late.amin(-1)
     coop = coop_from_windows(t_lo, t_hi, _narrowest(terms.length.amin(-1), terms, -1, params))
     total = terms.single.mean(-1) + table.weight(table.fleet[0], params.weights) * coop
     n = len(table.path)
     # PathTerms is (path terms, single, length, t_early, t_late, penalties)
     return table.breakdown_type(*terms[:n + 1], coop, t_lo, t_hi, total, *terms[n + 4:])
-
 
 def _narrowest(shortest_m: Tensor, terms: PathTerms, dim: int | None, params: CostParams,
                others: Tensor | None = None) -> Tensor:
