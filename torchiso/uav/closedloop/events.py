@@ -25,7 +25,7 @@ import torch
 
 from ..scenario import Scenario, ScenarioError
 from ..scenario.checks import fail, integer, number, table, vector
-from ..scenario.files import _geo_point, _toml_module, _zone_from_dict
+from ..scenario.files import geo_point, toml_module, zone_from_dict
 from ..scenario.record import reach_problem, zone_margin_m
 from ..zones import Zone, ZoneSet
 from .world import World
@@ -127,7 +127,7 @@ def _zone(name: str, raw: Mapping[str, Any], kind: str, scenario: Scenario) -> Z
             raise fail(name, "give one of polygon (m) and polygon_geo", dict(raw))
         keys["polygon"] = _polygon_geo(f"{name}.polygon_geo", keys.pop("polygon_geo"), scenario)
     keys.setdefault("name", f"{name} ({kind})")
-    zone = _zone_from_dict(name, keys, kind, scenario.origin)
+    zone = zone_from_dict(name, keys, kind, scenario.origin)
     low, high = scenario.space_box
     problem = reach_problem(zone, low, high, zone_margin_m(scenario.space))
     if problem is not None:
@@ -181,7 +181,7 @@ def _event(k: int, raw: Any, scenario: Scenario, end_s: float) -> Event:
     if "target" in raw:
         target = vector(f"{name}.target", raw["target"], 3)
     else:
-        target = _geo_point(f"{name}.target_geo", raw["target_geo"], scenario.origin, scenario.terrain)
+        target = geo_point(f"{name}.target_geo", raw["target_geo"], scenario.origin, scenario.terrain)
     return dataclasses.replace(out, uav=u, target_m=tuple(target))  # type: ignore[arg-type]
 
 
@@ -254,7 +254,7 @@ def read_raw(path: str | Path) -> dict[str, Any]:
     p = Path(path)
     try:
         with open(p, "rb") as fh:
-            return _toml_module().load(fh)
+            return toml_module().load(fh)
     except FileNotFoundError:
         raise EventError("the file does not exist") from None
     except (OSError, UnicodeDecodeError) as exc:

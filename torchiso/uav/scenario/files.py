@@ -134,7 +134,7 @@ def from_dict(cls: type[Scenario], data: Mapping[str, Any], *,
             if key in raw:
                 ends.append(vector(f"uavs[{u}].{key}", raw[key], 3))
             else:
-                ends.append(_geo_point(f"uavs[{u}].{geo_key}", raw[geo_key], origin, terrain))
+                ends.append(geo_point(f"uavs[{u}].{geo_key}", raw[geo_key], origin, terrain))
         h = raw.get("safe_altitude", defaults[u])
         vehicle = fleet_envelope
         if "vehicle" in raw:
@@ -157,7 +157,7 @@ def from_file(cls: type[Scenario], path: str | Path) -> Scenario:
             except json.JSONDecodeError as exc:
                 raise ScenarioError(f"{path}: invalid JSON ({exc})") from None
     elif suffix == ".toml":
-        toml = _toml_module()
+        toml = toml_module()
         with path.open("rb") as fh:
             try:
                 data = toml.load(fh)
@@ -315,8 +315,8 @@ def _raster_space(terrain: RasterTerrain, kw: dict[str, Any]) -> None:
         kw["space"] = (e - x0, n - y0, top)
 
 
-def _geo_point(name: str, raw: Any, origin: GeoOrigin | None,
-               terrain: Ground) -> tuple[float, float, float]:
+def geo_point(name: str, raw: Any, origin: GeoOrigin | None,
+              terrain: Ground) -> tuple[float, float, float]:
     """``{lat_deg, lon_deg, alt_m | agl_m}`` (WGS 84, metres above sea level or above the
     ground) -> local metres."""
     raw = table(name, raw, _GEO_POINT_KEYS)
@@ -387,7 +387,7 @@ def _zones_from_dict(data: Mapping[str, Any], origin: GeoOrigin | None, base_dir
         if isinstance(tables, (str, bytes, Mapping)) or not isinstance(tables, Sequence):
             raise fail(key, "must be a list of tables", tables)
         for k, t in enumerate(tables):
-            zone = _zone_from_dict(f"{key}[{k}]", t, kind, origin)
+            zone = zone_from_dict(f"{key}[{k}]", t, kind, origin)
             problem = check(zone)
             if problem is not None:
                 raise ScenarioError(f"{key}[{k}]: {problem}")
@@ -401,7 +401,7 @@ def _ring_m(name: str, value: Any) -> tuple[tuple[float, float], ...]:
     return tuple(vector(f"{name}[{i}]", p, 2) for i, p in enumerate(value))  # type: ignore[misc]
 
 
-def _zone_from_dict(name: str, raw: Any, kind: str, origin: GeoOrigin | None) -> Zone:
+def zone_from_dict(name: str, raw: Any, kind: str, origin: GeoOrigin | None) -> Zone:
     """A circle (``center`` m or ``center_geo``, ``radius_m``) or a polygon (``polygon`` m,
     optional ``holes``), with ``floor_m``/``ceiling_m``/``altitude_ref``/``name``."""
     raw = table(name, raw, _ZONE_KEYS)
@@ -464,7 +464,8 @@ def _zone_to_dict(z: Zone) -> dict[str, Any]:
     return out
 
 
-def _toml_module() -> Any:
+def toml_module() -> Any:
+    """The TOML reader: ``tomllib`` (Python >= 3.11), else ``tomli``."""
     try:
         import tomllib  # Python >= 3.11
 
