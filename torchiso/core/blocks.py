@@ -18,10 +18,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import Protocol
 
 import torch
 
-__all__ = ["BLOCK_NUMBERS", "MIN_BLOCK_ROWS", "block_rows", "map_rows", "row_blocks"]
+from . import random
+
+__all__ = ["BLOCK_NUMBERS", "MIN_BLOCK_ROWS", "MIN_SPLIT_ROWS", "SPLIT_ALIGN", "RowExchange", "block_rows",
+           "map_rows", "row_blocks", "row_exchange", "set_row_exchange", "split_bounds", "update_rows"]
 
 #: Numbers per block of the population: 2^23 (32 MiB of float32).
 BLOCK_NUMBERS = 1 << 23
@@ -46,14 +50,88 @@ def row_blocks(n: int, rows: int) -> list[slice]:
 
 Outputs = torch.Tensor | tuple[torch.Tensor, ...]
 
+#: Fewest rows per process for a split update: below, the exchange costs more than it saves.
+MIN_SPLIT_ROWS = 256
+#: A process's share of a block starts a multiple of this many rows after the block's start, so
+#: that its element-wise passes meet the vector loops' boundaries where a whole block's do.
+SPLIT_ALIGN = 64
 
-def map_rows(move: Callable[[slice], Outputs], n: int, rows: int, *, dims: Sequence[int] = (-2,)) -> Outputs:
+
+class RowExchange(Protocol):
+    """How the processes of one run share the rows each computed (see :func:`set_row_exchange`)."""
+
+    parts: int
+    rank: int
+
+    def share(self, outs: Sequence[torch.Tensor], dims: Sequence[int], bounds: Sequence[int]) -> None:
+        """Every process holds, in each of ``outs``, its rows ``bounds[rank] .. bounds[rank + 1]``
+        along ``dims[k]``; afterwards every process holds all rows."""
+
+
+_exchange: RowExchange | None = None
+
+
+def set_row_exchange(exchange: RowExchange | None) -> None:
+    """Split the updates of :func:`map_rows` / :func:`update_rows` called with ``split=True``
+    across the processes of ``exchange`` (``None``: every process computes every row)."""
+    global _exchange
+    _exchange = exchange
+
+
+def row_exchange() -> RowExchange | None:
+    """The exchange of :func:`set_row_exchange`, or ``None``."""
+    return _exchange
+
+
+def split_bounds(n: int, rows: int, parts: int) -> list[int]:
+    """``parts + 1`` row bounds of the processes' shares of ``range(n)``: as even as
+    :data:`SPLIT_ALIGN` allows, each inner bound a multiple of it after the start of its block."""
+    bounds = [0]
+    for r in range(1, parts):
+        at = r * n // parts
+        start = (at // rows) * rows
+        stop = min(start + rows, n)
+        at = min(start + round((at - start) / SPLIT_ALIGN) * SPLIT_ALIGN, stop)
+        bounds.append(max(at, bounds[-1]))
+    return [*bounds, n]
+
+
+def _split(n: int) -> RowExchange | None:
+    ex = _exchange
+    return ex if ex is not None and ex.parts > 1 and n >= ex.parts * MIN_SPLIT_ROWS else None
+
+
+def _local_moves(move: Callable[[slice], Outputs], n: int, rows: int, lo: int, hi: int) -> list[Outputs]:
+    """``move`` on this process's rows ``lo .. hi`` of each block, inside a :func:`random.row_window`
+    of the block, so that it draws what the whole block draws; a block without rows here is moved
+    over no rows, for its draws."""
+    got = []
+    for s in row_blocks(n, rows):
+        b0, b1 = (0, n) if s.start is None else (s.start, s.stop)
+        a = min(max(b0, lo), b1)
+        b = max(min(b1, hi), a)
+        with random.row_window(b1 - b0, a - b0, b - a):
+            got.append((move(slice(a, b)), b - a))
+    return [g for g, k in got if k] or [got[-1][0]]
+
+
+def map_rows(move: Callable[[slice], Outputs], n: int, rows: int, *, dims: Sequence[int] = (-2,),
+             split: bool = False) -> Outputs:
     """``move(s)`` for the consecutive row blocks ``s`` of ``range(n)``, in order, assembled.
 
     ``move`` returns a tensor, or a tuple of tensors, whose row dimension is ``dims[k]`` (``-2``
     for ``(*batch, rows, D)``, ``-1`` for ``(*batch, rows)``); the blocks are copied into outputs
     of ``n`` rows, allocated after the first block. One block is returned as ``move`` made it.
+
+    ``split``: ``move`` is row-separable (a row's result depends on the shared inputs and on its
+    own draws alone, and its per-row draws put the rows at dimension -2). With a
+    :func:`set_row_exchange`, each process then moves its share of the rows
+    (:func:`split_bounds`) and the shares are exchanged: the outputs every process gets are those
+    of one process, bit for bit.
     """
+    ex = _split(n) if split else None
+    if ex is not None:
+        return _map_rows_split(move, n, rows, dims, ex)
     blocks = row_blocks(n, rows)
     first = move(blocks[0])
     if len(blocks) == 1:
@@ -76,3 +154,47 @@ def map_rows(move: Callable[[slice], Outputs], n: int, rows: int, *, dims: Seque
             out.narrow(dim, s.start, s.stop - s.start).copy_(part)
         del got
     return outs[0] if single else tuple(outs)
+
+
+def _dims(dims: Sequence[int], k: int) -> tuple[int, ...]:
+    return tuple(dims) * k if len(dims) == 1 else tuple(dims)
+
+
+def _map_rows_split(move: Callable[[slice], Outputs], n: int, rows: int, dims: Sequence[int],
+                    ex: RowExchange) -> Outputs:
+    bounds = split_bounds(n, rows, ex.parts)
+    lo, hi = bounds[ex.rank], bounds[ex.rank + 1]
+    got = _local_moves(move, n, rows, lo, hi)
+    single = isinstance(got[0], torch.Tensor)
+    parts = [(g,) if single else tuple(g) for g in got]
+    dims = _dims(dims, len(parts[0]))
+    outs = []
+    for k, dim in enumerate(dims):
+        first = parts[0][k]
+        shape = list(first.shape)
+        shape[dim] = n
+        out = first.new_empty(shape)
+        at = lo
+        for p in parts:
+            size = p[k].shape[dim]
+            out.narrow(dim, at, size).copy_(p[k])
+            at += size
+        outs.append(out)
+    del got, parts
+    ex.share(outs, dims, bounds)
+    return outs[0] if single else tuple(outs)
+
+
+def update_rows(move: Callable[[slice], object], x: torch.Tensor, rows: int, *, split: bool = False) -> None:
+    """``move(s)`` for the consecutive row blocks ``s`` of ``x (*batch, N, D)``, in order, each
+    updating ``x[..., s, :]`` in place. ``split`` as in :func:`map_rows`: each process moves its
+    share, and the shares are exchanged into ``x``."""
+    n = x.shape[-2]
+    ex = _split(n) if split else None
+    if ex is None:
+        for s in row_blocks(n, rows):
+            move(s)
+        return
+    bounds = split_bounds(n, rows, ex.parts)
+    _local_moves(move, n, rows, bounds[ex.rank], bounds[ex.rank + 1])
+    ex.share([x], (-2,), bounds)

@@ -16,13 +16,14 @@ than the rest of a generation), the timings and the block layout: docs/MODEL.md,
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 import torch
 
-__all__ = ["RAND_MIN_NUMEL", "RANDN_MIN_NUMEL", "rand", "randn"]
+__all__ = ["RAND_MIN_NUMEL", "RANDN_MIN_NUMEL", "rand", "randint", "randn", "row_window"]
 
 #: Smallest CPU draws made from SFC64 words (uniform, normal). Measured on 2 cores: seeding and
 #: converting cost about 45 us a draw, which torch.rand's 3.7 ns a number overtakes past 2^15
@@ -34,6 +35,52 @@ BLOCK = 1 << 19
 
 _UNIT_BITS = {torch.float32: 24, torch.float64: 53}
 
+#: Set by :func:`row_window`: (rows of the whole draw, first row kept, rows kept).
+_window: tuple[int, int, int] | None = None
+
+
+@contextlib.contextmanager
+def row_window(rows: int, start: int, count: int) -> Iterator[None]:
+    """Inside, every draw is a window of a larger one: a draw of ``shape`` (``shape[-2] == count``)
+    returns rows ``start .. start + count`` along ``-2`` of the draw of ``shape`` with ``rows``
+    rows, and advances the generator as that whole draw does. Row blocks split across processes
+    use it (:mod:`torchiso.core.blocks`): each makes only its rows of a draw, and all of them
+    draw what one process draws. Only the kept numbers of a large CPU draw are converted; the
+    raw words before them are made and dropped (SFC64 has no jump ahead)."""
+    global _window
+    outer, _window = _window, (rows, start, count)
+    try:
+        yield
+    finally:
+        _window = outer
+
+
+def _widened(shape: tuple[int, ...]) -> tuple[tuple[int, ...], int, int]:
+    """The whole draw's shape of a windowed ``shape``, the first kept row and the kept rows."""
+    rows, start, count = _window
+    if len(shape) < 2 or shape[-2] != count:
+        raise RuntimeError(f"a draw of shape {shape} inside a window of {count} rows: per-row draws "
+                           f"in a split row block put the rows at dimension -2")
+    return (*shape[:-2], rows, shape[-1]), start, count
+
+
+def _kept(shape: tuple[int, ...], start: int, count: int) -> np.ndarray:
+    """``(outer, 2)``: the flat ranges of a windowed draw of the whole ``shape``, in order."""
+    outer, rows, inner = math.prod(shape[:-2]), shape[-2], shape[-1]
+    lo = np.arange(outer, dtype=np.int64) * (rows * inner) + start * inner
+    return np.stack([lo, lo + count * inner], axis=1)
+
+
+def _pieces(kept: np.ndarray, a: int, b: int) -> Iterator[tuple[int, int]]:
+    """The kept ranges inside the flat range ``[a, b)``, relative to ``a``."""
+    first = int(np.searchsorted(kept[:, 1], a, side="right"))
+    for lo, hi in kept[first:]:
+        if lo >= b:
+            break
+        lo, hi = max(int(lo), a), min(int(hi), b)
+        if hi > lo:
+            yield lo - a, hi - a
+
 
 def _seeded(generator: torch.Generator | None) -> np.random.SFC64:
     # device given: under torch.set_default_device the draw must still come from the CPU generator
@@ -41,15 +88,24 @@ def _seeded(generator: torch.Generator | None) -> np.random.SFC64:
     return np.random.SFC64(int(seed.item()))
 
 
-def _fill_unit(words: np.random.SFC64, out: torch.Tensor) -> None:
-    """Fill the contiguous 1-d float32/float64 ``out`` with ``U[0, 1)`` from the next words."""
-    bits = _UNIT_BITS[out.dtype]
-    n = out.numel()
+def _words(words: np.random.SFC64, n: int, dtype: torch.dtype) -> np.ndarray:
+    """The next raw words as ``n`` integers, one per float32/float64 number."""
+    bits = _UNIT_BITS[dtype]
     raw = words.random_raw(n if bits > 32 else -(-n // 2))
-    w = raw.view(np.int64) if bits > 32 else raw.view(np.int32)[:n]
+    return raw.view(np.int64) if bits > 32 else raw.view(np.int32)[:n]
+
+
+def _to_unit(w: np.ndarray, out: torch.Tensor) -> torch.Tensor:
+    """``out`` (1-d, contiguous) filled with the ``U[0, 1)`` numbers of the words ``w``."""
+    bits = _UNIT_BITS[out.dtype]
     # an int of at most `bits` bits converts exactly (copy_ converts in one pass, where a mixed
     # int-float product makes a converted copy first), and the power of 2 scales it exactly
-    out.copy_(torch.from_numpy(w).bitwise_and_((1 << bits) - 1)).mul_(2.0**-bits)
+    return out.copy_(torch.from_numpy(w).bitwise_and_((1 << bits) - 1)).mul_(2.0**-bits)
+
+
+def _fill_unit(words: np.random.SFC64, out: torch.Tensor) -> None:
+    """Fill the contiguous 1-d float32/float64 ``out`` with ``U[0, 1)`` from the next words."""
+    _to_unit(_words(words, out.numel(), out.dtype), out)
 
 
 def _blocks(out: torch.Tensor) -> tuple[torch.Tensor, ...]:
@@ -58,17 +114,17 @@ def _blocks(out: torch.Tensor) -> tuple[torch.Tensor, ...]:
 
 def _start(
     shape: Sequence[int], generator: torch.Generator | None, device: torch.device | str | None,
-    dtype: torch.dtype | None, minimum: int, plain: Callable[..., torch.Tensor],
-) -> tuple[torch.Tensor, np.random.SFC64 | None]:
+    dtype: torch.dtype | None, minimum: int, plain: Callable[..., torch.Tensor], *, empty: bool = True,
+) -> tuple[torch.Tensor | None, np.random.SFC64 | None]:
     """``(plain PyTorch draw, None)`` for small, non-CPU or other-dtype draws, else
-    ``(empty output, seeded SFC64)``."""
+    ``(empty output, seeded SFC64)`` (``(None, seeded SFC64)`` without ``empty``)."""
     shape = tuple(shape)
     dev = torch.device(device) if device is not None else (
         generator.device if generator is not None else torch.device("cpu"))
     dtype = dtype if dtype is not None else torch.get_default_dtype()
     if dev.type != "cpu" or dtype not in _UNIT_BITS or math.prod(shape) < minimum:
         return plain(shape, generator=generator, device=dev, dtype=dtype), None
-    return torch.empty(shape, dtype=dtype, device=dev), _seeded(generator)
+    return (torch.empty(shape, dtype=dtype, device=dev) if empty else None), _seeded(generator)
 
 
 def rand(
@@ -79,6 +135,8 @@ def rand(
     dtype: torch.dtype | None = None,
 ) -> torch.Tensor:
     """``U[0, 1)`` numbers of ``shape``, like ``torch.rand(shape, generator=generator)``."""
+    if _window is not None:
+        return _windowed(tuple(shape), generator, device, dtype, RAND_MIN_NUMEL, torch.rand, _unit_pieces)
     out, words = _start(shape, generator, device, dtype, RAND_MIN_NUMEL, torch.rand)
     if words is not None:
         for part in _blocks(out):
@@ -94,6 +152,9 @@ def randn(
     dtype: torch.dtype | None = None,
 ) -> torch.Tensor:
     """Standard normal numbers of ``shape``, like ``torch.randn(shape, generator=generator)``."""
+    if _window is not None:
+        return _windowed(tuple(shape), generator, device, dtype, RANDN_MIN_NUMEL, torch.randn,
+                         _normal_pieces)
     out, words = _start(shape, generator, device, dtype, RANDN_MIN_NUMEL, torch.randn)
     if words is None:
         return out
@@ -104,10 +165,81 @@ def randn(
         half = (k + 1) // 2
         u1, u2 = u[: 2 * half].view(2, half)
         _fill_unit(words, u[: 2 * half])
-        # 1 - u1 is exact and in (0, 1]: no log(0), and log of it is as accurate as log1p(-u1)
-        # (which the CPU computes 2x slower)
-        radius = u1.neg_().add_(1.0).log_().mul_(-2.0).sqrt_()
-        angle = u2.mul_(2.0 * math.pi)
+        radius, angle = _polar(u1, u2)
         torch.cos(angle, out=part[:half]).mul_(radius)
         torch.sin(angle[: k - half], out=part[half:]).mul_(radius[: k - half])
     return out
+
+
+def _polar(u1: torch.Tensor, u2: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Box-Muller's radius and angle of the uniforms ``u1, u2`` (overwritten with them)."""
+    # 1 - u1 is exact and in (0, 1]: no log(0), and log of it is as accurate as log1p(-u1)
+    # (which the CPU computes 2x slower)
+    return u1.neg_().add_(1.0).log_().mul_(-2.0).sqrt_(), u2.mul_(2.0 * math.pi)
+
+
+def randint(
+    low: int, high: int, shape: Sequence[int], generator: torch.Generator | None = None, *,
+    device: torch.device | str | None = None,
+) -> torch.Tensor:
+    """``torch.randint(low, high, shape, generator=generator)``, windowed by :func:`row_window`."""
+    if _window is None:
+        return torch.randint(low, high, tuple(shape), generator=generator, device=device)
+    full, start, count = _widened(tuple(shape))
+    return torch.randint(low, high, full, generator=generator, device=device).narrow(-2, start, count)
+
+
+Pieces = Callable[[np.random.SFC64, np.ndarray, int, torch.Tensor], None]
+
+
+def _windowed(shape: tuple[int, ...], generator: torch.Generator | None, device: torch.device | str | None,
+              dtype: torch.dtype | None, minimum: int, plain: Callable[..., torch.Tensor],
+              pieces: Pieces) -> torch.Tensor:
+    """The kept rows of the draw of the whole window (see :func:`row_window`)."""
+    full, start, count = _widened(shape)
+    whole, words = _start(full, generator, device, dtype, minimum, plain, empty=False)
+    if words is None:
+        return whole.narrow(-2, start, count)
+    dtype = dtype if dtype is not None else torch.get_default_dtype()
+    out = torch.empty(shape, dtype=dtype, device="cpu" if device is None else device)
+    if out.numel():
+        pieces(words, _kept(full, start, count), math.prod(full), out.view(-1))
+    return out
+
+
+def _unit_pieces(words: np.random.SFC64, kept: np.ndarray, total: int, out: torch.Tensor) -> None:
+    at = 0
+    for a in range(0, min(total, int(kept[-1, 1])), BLOCK):
+        b = min(a + BLOCK, total)
+        w = _words(words, b - a, out.dtype)  # every block's words, kept or not: one stream
+        for lo, hi in _pieces(kept, a, b):
+            _to_unit(w[lo:hi], out[at : at + hi - lo])
+            at += hi - lo
+
+
+def _normal_pieces(words: np.random.SFC64, kept: np.ndarray, total: int, out: torch.Tensor) -> None:
+    # number i < half of a block is the cosine of pair i, number half + i its sine: the kept
+    # numbers' pairs are gathered, and only theirs are converted and transformed
+    at = 0
+    for a in range(0, min(total, int(kept[-1, 1])), BLOCK):
+        b = min(a + BLOCK, total)
+        half = (b - a + 1) // 2
+        w = _words(words, 2 * half, out.dtype)
+        cos_at, sin_at = [], []
+        for lo, hi in _pieces(kept, a, b):
+            if lo < half:
+                cos_at.append(np.arange(lo, min(hi, half)))
+            if hi > half:
+                sin_at.append(np.arange(max(lo, half), hi) - half)
+        pairs = np.concatenate(cos_at + sin_at)
+        if not len(pairs):
+            continue
+        u = torch.empty(2 * len(pairs), dtype=out.dtype)
+        _to_unit(w[pairs], u[: len(pairs)])
+        _to_unit(w[pairs + half], u[len(pairs):])
+        radius, angle = _polar(*u.view(2, len(pairs)))
+        n_cos = sum(len(c) for c in cos_at)
+        piece = out[at : at + len(pairs)]
+        torch.cos(angle[:n_cos], out=piece[:n_cos]).mul_(radius[:n_cos])
+        torch.sin(angle[n_cos:], out=piece[n_cos:]).mul_(radius[n_cos:])
+        at += len(pairs)

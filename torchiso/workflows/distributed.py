@@ -18,12 +18,17 @@ from __future__ import annotations
 
 import contextlib
 import datetime
+import mmap
 import os
-from collections.abc import Callable, Iterator
+import socket
+import tempfile
+from collections.abc import Callable, Iterator, Sequence
 
 import torch
 import torch.distributed as dist
 from torch import Tensor
+
+from ..core import blocks
 
 DEFAULT_TIMEOUT = 60.0
 
@@ -93,6 +98,8 @@ def init(device: torch.device | str = "cpu", timeout: float = DEFAULT_TIMEOUT) -
                                    f"group within {timeout:g} s: {_first_line(exc)}") from None
         _timeout, _joined = float(timeout), True
     _enabled = True
+    if active():
+        blocks.set_row_exchange(_RowShare(world_size(), rank()))
     return device
 
 
@@ -100,6 +107,7 @@ def shutdown() -> None:
     """Stop sharding; leave the process group if :func:`init` joined it."""
     global _enabled, _joined
     _enabled = False
+    blocks.set_row_exchange(None)
     if _joined and dist.is_initialized():
         _joined = False
         with contextlib.suppress(Exception):  # a dead peer must not turn the exit into an error
@@ -166,7 +174,7 @@ def sharded(fn: Evaluator) -> Evaluator:
     return lambda x: evaluate(fn, x)
 
 
-def _all_gather(t: Tensor) -> Tensor:
+def _all_gather(t: Tensor, what: str = "fitness") -> Tensor:
     """``(P, *t.shape)``: every rank's ``t``; a lost rank raises :class:`DistributedError`."""
     parts = world_size()
     try:
@@ -179,8 +187,102 @@ def _all_gather(t: Tensor) -> Tensor:
         return torch.stack(rows)
     except (RuntimeError, ValueError) as exc:  # gloo/NCCL errors (DistBackendError is one)
         raise DistributedError(
-            f"rank {rank()} of {parts}: the fitness exchange failed (a rank died or did not answer "
+            f"rank {rank()} of {parts}: the {what} exchange failed (a rank died or did not answer "
             f"within {_timeout:g} s): {_first_line(exc)}") from None
+
+
+class _RowShare:
+    """The rows of a split update (:func:`torchiso.core.blocks.map_rows`), shared among the ranks:
+    through two shared-memory buffers used in turn where all ranks run on one machine's CPU, else
+    by an all-gather. A buffer is written again only two exchanges later, after every rank passed
+    the barrier of the exchange between, so that no rank still reads it."""
+
+    ALIGN = 64  # bytes: each output starts on a cache line of the buffer
+
+    def __init__(self, parts: int, me: int) -> None:
+        self.parts, self.rank = parts, me
+        self._local: bool | None = None  # all ranks on this machine (decided at the first exchange)
+        self._base = ""
+        self._made = 0
+        self._buffers: list[Tensor | None] = [None, None]
+        self._turn = 0
+
+    def share(self, outs: Sequence[Tensor], dims: Sequence[int], bounds: Sequence[int]) -> None:
+        try:
+            if outs[0].device.type == "cpu" and self._one_machine():
+                self._through_memory(outs, dims, bounds)
+            else:
+                self._gathered(outs, dims, bounds)
+        except DistributedError:
+            raise
+        except (RuntimeError, ValueError, OSError) as exc:
+            raise DistributedError(
+                f"rank {self.rank} of {self.parts}: the exchange of the update's rows failed (a rank "
+                f"died or did not answer within {_timeout:g} s): {_first_line(exc)}") from None
+
+    def _one_machine(self) -> bool:
+        if self._local is None:
+            shm = "/dev/shm" if os.path.isdir("/dev/shm") else tempfile.gettempdir()
+            seen: list[object] = [None] * self.parts
+            dist.all_gather_object(seen, (socket.gethostname(), shm))
+            base = [os.path.join(shm, f"torchiso-rows-{os.getpid()}-{os.urandom(4).hex()}")]
+            dist.broadcast_object_list(base, src=0)
+            self._local, self._base = len(set(seen)) == 1, base[0]
+        return self._local
+
+    def _buffer(self, size: int) -> Tensor:
+        turn, self._turn = self._turn, self._turn ^ 1
+        buf = self._buffers[turn]
+        if buf is None or buf.numel() < size:
+            self._buffers[turn] = None
+            size = -(-size // (1 << 20)) << 20
+            name = f"{self._base}-{self._made}"
+            self._made += 1
+            fd = os.open(name, os.O_RDWR | os.O_CREAT, 0o600)
+            try:
+                os.ftruncate(fd, size)  # the same size on every rank: no rank's data is cut
+                mapped = mmap.mmap(fd, size)
+            finally:
+                os.close(fd)
+            dist.barrier()  # every rank has it mapped: the name can go
+            if self.rank == 0:
+                os.unlink(name)
+            buf = self._buffers[turn] = torch.frombuffer(mapped, dtype=torch.uint8)
+        return buf
+
+    def _through_memory(self, outs: Sequence[Tensor], dims: Sequence[int], bounds: Sequence[int]) -> None:
+        offsets, size = [], 0
+        for o in outs:
+            offsets.append(size)
+            size += -(-o.numel() * o.element_size() // self.ALIGN) * self.ALIGN
+        buf = self._buffer(size)
+        lo, hi = bounds[self.rank], bounds[self.rank + 1]
+        views = []
+        for o, at, dim in zip(outs, offsets, dims, strict=True):
+            v = buf[at : at + o.numel() * o.element_size()].view(o.dtype).view(o.shape)
+            v.narrow(dim, lo, hi - lo).copy_(o.narrow(dim, lo, hi - lo))
+            views.append(v)
+        dist.barrier()
+        for o, v, dim in zip(outs, views, dims, strict=True):
+            for r in range(self.parts):
+                a, b = bounds[r], bounds[r + 1]
+                if r != self.rank and b > a:
+                    o.narrow(dim, a, b - a).copy_(v.narrow(dim, a, b - a))
+
+    def _gathered(self, outs: Sequence[Tensor], dims: Sequence[int], bounds: Sequence[int]) -> None:
+        width = max(b - a for a, b in zip(bounds, bounds[1:], strict=False))
+        lo, hi = bounds[self.rank], bounds[self.rank + 1]
+        for o, dim in zip(outs, dims, strict=True):
+            wire = o.view(torch.uint8) if o.dtype == torch.bool else o
+            shape = list(wire.shape)
+            shape[dim] = width
+            local = wire.new_zeros(shape)
+            local.narrow(dim, 0, hi - lo).copy_(wire.narrow(dim, lo, hi - lo))
+            rows = _all_gather(local.reshape(-1), "update's rows")
+            for r in range(self.parts):
+                a, b = bounds[r], bounds[r + 1]
+                if r != self.rank and b > a:
+                    wire.narrow(dim, a, b - a).copy_(rows[r].view(shape).narrow(dim, 0, b - a))
 
 
 def _first_line(exc: BaseException) -> str:

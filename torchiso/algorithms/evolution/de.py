@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import torch
 
+from ...core import random
 from ...core.blocks import map_rows
 from ...core.contract import Context, Params, PopulationState, check_choice, check_unit_interval
 from ...core.optimizer import Optimizer
@@ -70,14 +71,15 @@ def propose(state: DEState, params: DEParams, ctx: Context) -> tuple[torch.Tenso
         mutant = gather_rows(x, rs[..., 1]).sub_(gather_rows(x, rs[..., 2])).mul_(scale)
         mutant.add_(gather_rows(x, rs[..., 0]))
         cross = ctx.rand(*batch, k, d) < p.cr
-        d_rand = torch.randint(0, d, (*batch, k, 1), generator=ctx.generator, device=x.device)
+        d_rand = random.randint(0, d, (*batch, k, 1), ctx.generator, device=x.device)
         cross = cross | (torch.arange(d, device=x.device) == d_rand)
-        mutated = ctx.rand(*batch, k) < p.mutation_rate
+        # drawn as (k, 1): the same numbers as (k,), with the rows at -2 as a split block wants
+        mutated = ctx.rand(*batch, k, 1)[..., 0] < p.mutation_rate
         cross = cross & mutated.unsqueeze(-1)
         return ctx.box.clip_(torch.where(cross, mutant, xs, out=mutant)), mutated
 
     # the partners are drawn whole, the rest one block of rows at a time (torchiso.core.blocks)
-    trials, mutated = map_rows(trial, n, ctx.rows, dims=(-2, -1))
+    trials, mutated = map_rows(trial, n, ctx.rows, dims=(-2, -1), split=True)
     return trials, state.replace(mutated=mutated)
 
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import torch
 
-from ...core.blocks import map_rows, row_blocks
+from ...core.blocks import map_rows, update_rows
 from ...core.contract import Context, Params, PopulationState, check_choice
 from ...core.optimizer import Optimizer
 from ...core.rows import gather_rows
@@ -84,14 +84,17 @@ def moves(state: PopulationState, params: ISOParams, ctx: Context, *, lead: Lead
     box, g, n = ctx.box, ctx.generator, state.x.shape[-2]
     leader = ctx.best_x.unsqueeze(-2)
     a = decreasing_to_zero(params.a, ctx)
-    x = map_rows(lambda s: box.clip_(lead(leader, state.x[..., s, :], a, g)), n, ctx.rows)
+    x = map_rows(lambda s: box.clip_(lead(leader, state.x[..., s, :], a, g)), n, ctx.rows, split=True)
     x = box.clip_(interact(x, state.f, params, g, rows=ctx.rows))
     length = levy_length(x, leader)  # (*batch, N or 1, D)
-    for s in row_blocks(n, ctx.rows):
+
+    def fly(s: slice) -> None:
         xs = x[..., s, :]
         step = levy(tuple(xs.shape), g, beta=params.levy_beta, device=x.device, dtype=x.dtype)
         box.clip_(xs.addcmul_(length if length.shape[-2] == 1 else length[..., s, :], step,
                               value=params.levy_scale))
+
+    update_rows(fly, x, ctx.rows, split=True)
     return x
 
 
@@ -131,7 +134,7 @@ def interact(x: torch.Tensor, f: torch.Tensor, params: ISOParams, g: torch.Gener
         new = spiral_from(radius, gather_rows(x, centre.gather(-1, pair)), spin, b)
         return torch.where((w >= 0).unsqueeze(-1), new, x[..., s, :], out=new)
 
-    return map_rows(moved, n, n if rows is None else rows)
+    return map_rows(moved, n, n if rows is None else rows, split=True)
 
 
 def _interact_sequential(

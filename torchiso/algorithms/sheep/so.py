@@ -67,7 +67,7 @@ def propose(state: SOState, params: SOParams, ctx: Context) -> tuple[torch.Tenso
             r = ctx.rand(*xs.shape)
             return ctx.box.clip_(xs + r * (best - xs))
 
-        return map_rows(lead, n, ctx.rows), state
+        return map_rows(lead, n, ctx.rows, split=True), state
     # the interaction, eqs. 14-15
     batch, d = tuple(x.shape[:-2]), x.shape[-1]
     j = random_partners(batch, n, ctx.generator, x.device)

@@ -70,7 +70,7 @@ def propose(state: SwarmState, params: PSOParams, ctx: Context) -> tuple[torch.T
         return ctx.box.clip_(x + v), v
 
     # one block of rows at a time (torchiso.core.blocks)
-    x, v = map_rows(move, state.x.shape[-2], ctx.rows)
+    x, v = map_rows(move, state.x.shape[-2], ctx.rows, split=True)
     return x, state.replace(v=v)
 
 

@@ -89,7 +89,7 @@ def hunt(x: torch.Tensor, leaders: torch.Tensor, a: float | torch.Tensor, ctx: C
         moves = encircle(around, x[..., rows, :].unsqueeze(-3), a, ctx.generator)
         return ctx.box.clip_(moves.mean(dim=-3))
 
-    return map_rows(move, x.shape[-2], ctx.rows)
+    return map_rows(move, x.shape[-2], ctx.rows, split=True)
 
 
 class GWO(Optimizer):

@@ -1,0 +1,74 @@
+"""Updates split across processes (torchiso.core.blocks.map_rows with split=True, exchanged by
+torchiso.workflows.distributed): two gloo ranks on this machine make, generation after
+generation, the candidates of one process bit for bit, in float32 and float64, at odd row counts
+and block sizes, with the CPU's vector code and with its scalar default code; and the windowed
+draws are the whole draws' rows."""
+
+import os
+
+import pytest
+import torch
+from test_distributed import free_port, rank_env, wait
+
+from torchiso.core import blocks, random
+
+WORKER = os.path.join(os.path.dirname(__file__), "split_worker.py")
+SPLIT = ("gwo", "iso", "pso", "de", "so", "cgwo", "iso-ti")  # the algorithms whose moves are split
+
+
+@pytest.mark.parametrize("capability", [None, "default"])
+def test_two_ranks_split_the_update_and_equal_one_process(tmp_path, capability):
+    import subprocess
+    import sys
+
+    port = free_port()
+    procs = []
+    for r in range(2):
+        env = rank_env(r, 2, port)
+        if capability is not None:
+            env["ATEN_CPU_CAPABILITY"] = capability
+        procs.append(subprocess.Popen([sys.executable, WORKER, str(tmp_path)], env=env))
+    wait(procs, 600)
+    assert [p.returncode for p in procs] == [0, 0]
+    for rank in range(2):
+        results = torch.load(tmp_path / f"split.{rank}.pt")
+        assert len(results) == 8 * 2 * 2
+        for case, r in results.items():
+            assert r["same"], f"rank {rank}: {case} differs from one process"
+            alg = case.split()[0]
+            if alg in SPLIT:
+                assert r["exchanges"] >= 4, f"{case}: the update was not split ({r['exchanges']})"
+            else:
+                assert r["exchanges"] == 0, f"{case}: split although its update is not row-separable"
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("draw", [random.rand, random.randn])
+@pytest.mark.parametrize("shape", [(2, 3, 1001, 7), (3, 40001, 5), (2, 2, 30001, 3), (5, 9)])
+def test_a_windowed_draw_is_the_whole_draws_rows(shape, draw, dtype):
+    rows = shape[-2]
+    for start, count in ((0, rows), (0, rows // 3), (rows // 3, rows - rows // 3 - 1), (rows - 1, 1),
+                         (rows // 2, 0)):
+        g1, g2 = torch.Generator().manual_seed(5), torch.Generator().manual_seed(5)
+        whole = draw(shape, g1, dtype=dtype)
+        with random.row_window(rows, start, count):
+            part = draw((*shape[:-2], count, shape[-1]), g2, dtype=dtype)
+        assert torch.equal(part, whole.narrow(-2, start, count)), (start, count)
+        # the generator moved on as the whole draw moves it
+        assert torch.equal(torch.rand(3, generator=g1), torch.rand(3, generator=g2))
+
+
+def test_a_windowed_draw_wants_the_rows_at_minus_two():
+    with random.row_window(10, 0, 4), pytest.raises(RuntimeError, match="dimension -2"):
+        random.rand((4,), torch.Generator())
+
+
+@pytest.mark.parametrize("n,rows,parts", [(100_000, 69_905, 2), (3001, 3001, 2), (1999, 700, 3),
+                                          (1000, 64, 4), (513, 1 << 20, 2)])
+def test_split_bounds_cover_the_rows_evenly_on_aligned_rows(n, rows, parts):
+    bounds = blocks.split_bounds(n, rows, parts)
+    assert bounds[0] == 0 and bounds[-1] == n and bounds == sorted(bounds)
+    for b in bounds[1:-1]:
+        start = (b // rows) * rows
+        assert (b - start) % blocks.SPLIT_ALIGN == 0 or b == min(start + rows, n)
+        assert abs(b - bounds.index(b) * n / parts) <= blocks.SPLIT_ALIGN / 2 + 1
