@@ -49,7 +49,7 @@ def worker(args: argparse.Namespace) -> None:
     parts = timed_generations(planner, args.gens)
     digest = hashlib.sha256(planner.best_x.numpy().tobytes()).hexdigest()[:16]
     record = {"rank": distributed.rank(), "world": distributed.world_size(),
-              "seconds_per_generation": sum(parts.values()), "parts": parts,
+              "seconds_per_generation": parts["ask"] + parts["fitness"] + parts["tell"], "parts": parts,
               "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
               "best_x_sha256": digest, "total": planner.cost.total.item()}
     Path(args.out, f"rank{distributed.rank()}.json").write_text(json.dumps(record))
@@ -59,19 +59,21 @@ def worker(args: argparse.Namespace) -> None:
 def timed_generations(planner, gens: int) -> dict[str, float]:
     """Seconds per generation of the optimizer's ask, the planner's fitness and the tell, over
     ``gens`` generations (the planner's step, timed in its parts)."""
-    opt, parts = planner.optimizer, {"ask": 0.0, "fitness": 0.0, "tell": 0.0}
+    names = ("ask", "fitness", "tell")
+    opt, parts = planner.optimizer, dict.fromkeys(names + tuple(f"{k}_cpu" for k in names), 0.0)
     for _ in range(gens):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         x = opt.ask()
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         f, fresh = planner.fitness(x)
-        t2 = time.perf_counter()
+        t2, c2 = time.perf_counter(), time.process_time()
         if fresh is not None:
             opt.rescore_best(fresh)
         opt.tell(f)
-        t3 = time.perf_counter()
-        for k, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2), strict=True):
+        t3, c3 = time.perf_counter(), time.process_time()
+        for k, dt, dc in zip(names, (t1 - t0, t2 - t1, t3 - t2), (c1 - c0, c2 - c1, c3 - c2), strict=True):
             parts[k] += dt / gens
+            parts[f"{k}_cpu"] += dc / gens
     return parts
 
 
@@ -87,6 +89,85 @@ def breakdown(args: argparse.Namespace) -> dict:
     planner = Planner(Scenario.paper_case(3), args.algorithm, args.pop, args.gens + 1, seed=0)
     planner.step()
     return timed_generations(planner, args.gens)
+
+
+class OneRank:
+    """The exchange of one rank of ``parts``, in this process: it copies this rank's rows into a
+    buffer and the other rows back, as the shared-memory exchange does, without the other ranks
+    (their rows are left as they were)."""
+
+    def __init__(self, parts: int, rank: int) -> None:
+        self.parts, self.rank, self.buffers = parts, rank, {}
+
+    def share(self, outs, dims, bounds) -> None:
+        lo, hi = bounds[self.rank], bounds[self.rank + 1]
+        for o, dim in zip(outs, dims, strict=True):
+            key = (tuple(o.shape), o.dtype)  # kept, as the shared buffers are
+            buf = self.buffers[key] = self.buffers.get(key, torch_empty_like(o))
+            buf.narrow(dim, lo, hi - lo).copy_(o.narrow(dim, lo, hi - lo))
+            for r in range(self.parts):
+                a, b = bounds[r], bounds[r + 1]
+                if r != self.rank:
+                    o.narrow(dim, a, b - a).copy_(buf.narrow(dim, a, b - a))
+
+
+def torch_empty_like(t):
+    import torch
+
+    return torch.empty_like(t)
+
+
+def in_process(args: argparse.Namespace) -> dict:
+    """In this process, alternating: the whole update against each rank's share of it for
+    ``--parts`` ranks (:class:`OneRank`), and the whole fitness against one rank's share
+    (``tensor_split``). Ratios taken side by side, so a load of other work falls on both; what it
+    leaves out is the barrier's wait and the fitness's gather (small)."""
+    import torch
+
+    from torchiso.core import blocks
+    from torchiso.uav import Scenario
+    from torchiso.uav.planner import Planner
+
+    torch.set_num_threads(1)
+    planner = Planner(Scenario.paper_case(3), args.algorithm, args.pop, args.gens + 2, seed=0)
+    planner.step()
+    planner.step()
+    opt = planner.optimizer
+    cls, times = type(opt), {"step": [], "fitness": [], "tell": []}
+    times |= {f"step_rank{r}": [] for r in range(args.parts)} | {"fitness_share": []}
+    x = opt.ask()
+    f, fresh = planner.fitness(x)
+    share = torch.tensor_split(x, args.parts, dim=-2)[-1]
+    for _ in range(args.gens):
+        for r in (None, *range(args.parts)):
+            blocks.set_row_exchange(None if r is None else OneRank(args.parts, r))
+            t0 = time.perf_counter()
+            cls.propose(opt.state, opt.params, opt.context())
+            times["step" if r is None else f"step_rank{r}"].append(time.perf_counter() - t0)
+        blocks.set_row_exchange(None)
+        t0 = time.perf_counter()
+        planner.fitness(x)
+        t1 = time.perf_counter()
+        planner.problem.fitness(share, opt.best_x)
+        t2 = time.perf_counter()
+        state = opt.state
+        cls.accept(state, opt.params, opt.context(), x, f)
+        t3 = time.perf_counter()
+        for k, dt in zip(("fitness", "fitness_share", "tell"), (t1 - t0, t2 - t1, t3 - t2), strict=True):
+            times[k].append(dt)
+    med = {k: sorted(v)[len(v) // 2] for k, v in times.items()}
+    split_step = max(med[f"step_rank{r}"] for r in range(args.parts))
+    whole = med["step"] + med["tell"] + med["fitness"]
+    out = {"algorithm": args.algorithm, "pop_per_uav": args.pop, "parts": args.parts, "medians": med,
+           "step_speedup": med["step"] / split_step,
+           "step_share_of_generation": (med["step"] + med["tell"]) / whole}
+    for faster in (1.0, args.faster):
+        one = med["step"] + med["tell"] + med["fitness"] / faster
+        evaluation_only = med["step"] + med["tell"] + med["fitness_share"] / faster
+        split = split_step + med["tell"] + med["fitness_share"] / faster
+        out[f"evaluation_{faster:g}x"] = {"speedup_evaluation_sharded": one / evaluation_only,
+                                          "speedup_step_split": one / split}
+    return out
 
 
 def free_port() -> int:
@@ -115,25 +196,34 @@ CONFIGS = {"1": (1, False), "2-eval": (2, True), "2": (2, False)}
 
 
 def summarize(runs: list[dict], faster: float) -> dict:
-    """Medians per configuration, the speed-ups over one process, and the projection for an
-    evaluation ``faster`` times faster (each run's fitness part divided by it)."""
+    """Medians per configuration (rank 0's wall time; the busiest rank's CPU time, which a load of
+    other work on the machine inflates less), the speed-ups over one process, and the projection
+    for an evaluation ``faster`` times faster (each run's fitness part divided by it)."""
     median = lambda v: sorted(v)[len(v) // 2]  # noqa: E731
+    wall = lambda p: p["ask"] + p["fitness"] + p["tell"]  # noqa: E731
+    cpu = lambda p: p["ask_cpu"] + p["fitness_cpu"] + p["tell_cpu"]  # noqa: E731
     out = {}
     for name in CONFIGS:
-        rows = [r["ranks"][0] for r in runs if r["config"] == name]
-        if not rows:
+        mine = [r["ranks"] for r in runs if r["config"] == name]
+        if not mine:
             continue
-        parts = {k: median([r["parts"][k] for r in rows]) for k in rows[0]["parts"]}
-        out[name] = {"seconds_per_generation": median([r["seconds_per_generation"] for r in rows]),
-                     "best": min(r["seconds_per_generation"] for r in rows), "parts": parts,
-                     "step_share": (parts["ask"] + parts["tell"]) / sum(parts.values()),
-                     "projected": parts["ask"] + parts["tell"] + parts["fitness"] / faster}
+        parts = {k: median([ranks[0]["parts"][k] for ranks in mine]) for k in mine[0][0]["parts"]}
+        busiest = [max(ranks, key=lambda rk: cpu(rk["parts"]))["parts"] for ranks in mine]
+        out[name] = {"seconds_per_generation": median([wall(ranks[0]["parts"]) for ranks in mine]),
+                     "best": min(wall(ranks[0]["parts"]) for ranks in mine),
+                     "cpu_seconds_per_generation": median([cpu(p) for p in busiest]), "parts": parts,
+                     "step_share": (parts["ask"] + parts["tell"]) / wall(parts),
+                     "projected": parts["ask"] + parts["tell"] + parts["fitness"] / faster,
+                     "projected_cpu": median([p["ask_cpu"] + p["tell_cpu"] + p["fitness_cpu"] / faster
+                                              for p in busiest])}
     for name in ("2-eval", "2"):
         if name in out and "1" in out:
-            one, this = out["1"]["seconds_per_generation"], out[name]["seconds_per_generation"]
-            out[name] |= {"speedup_median": one / this,
-                          "speedup_best": out["1"]["best"] / out[name]["best"],
-                          f"projected_speedup_{faster:g}x": out["1"]["projected"] / out[name]["projected"]}
+            one, this = out["1"], out[name]
+            this |= {"speedup_median": one["seconds_per_generation"] / this["seconds_per_generation"],
+                     "speedup_best": one["best"] / this["best"],
+                     "speedup_cpu": one["cpu_seconds_per_generation"] / this["cpu_seconds_per_generation"],
+                     f"projected_speedup_{faster:g}x": one["projected"] / this["projected"],
+                     f"projected_speedup_{faster:g}x_cpu": one["projected_cpu"] / this["projected_cpu"]}
     out["same_plan"] = len({rk["best_x_sha256"] for r in runs for rk in r["ranks"]}) == 1
     return out
 
@@ -148,6 +238,9 @@ def main() -> None:
     p.add_argument("--faster", type=float, default=5.0, help="evaluation speed-up to project for")
     p.add_argument("--breakdown", action="store_true",
                    help="only time ask, fitness and tell in this process")
+    p.add_argument("--in-process", action="store_true",
+                   help="only the ratios in this process: the whole update against each rank's share")
+    p.add_argument("--parts", type=int, default=2, help="ranks for --in-process")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--algorithm", default="iso", help=argparse.SUPPRESS)
     p.add_argument("--eval-only", action="store_true", help=argparse.SUPPRESS)
@@ -155,6 +248,14 @@ def main() -> None:
     args = p.parse_args()
     if args.worker:
         worker(args)
+        return
+    if args.in_process:
+        for alg in args.algorithms:
+            args.algorithm = alg
+            got = in_process(args) | {"load": os.getloadavg()[0]}
+            print(json.dumps(got, indent=1), flush=True)
+            with open(HERE / "in_process.jsonl", "a") as fh:
+                fh.write(json.dumps(got) + "\n")
         return
     if args.breakdown:
         for alg in args.algorithms:
@@ -175,7 +276,7 @@ def main() -> None:
                 ranks = launch(procs, args, Path("/tmp") / f"torchiso-dist-{os.getpid()}", alg, eval_only)
                 runs.append({"algorithm": alg, "rep": rep, "config": name, "load_before": load,
                              "ranks": ranks})
-                part = ", ".join(f"{k} {v:.3f}" for k, v in ranks[0]["parts"].items())
+                part = ", ".join(f"{k} {v:.3f}" for k, v in ranks[-1]["parts"].items())
                 rss = ", ".join(f"{r['peak_rss_mib']:.0f}" for r in ranks)
                 print(f"{alg} rep {rep} {name:>6}: {ranks[0]['seconds_per_generation']:.3f} s/gen ({part}), "
                       f"peak RSS {rss} MiB, load {load:.2f}, plan {ranks[0]['best_x_sha256']}", flush=True)

@@ -65,6 +65,7 @@ class Counting:
 def main() -> None:
     out = Path(sys.argv[1])
     torch.set_num_threads(1)
+    blocks.MIN_SPLIT_ROWS = 256  # the test's populations are small
     cases = [(alg, shape, dtype) for alg in ALGORITHMS for shape in SHAPES for dtype in DTYPES]
     reference = [run(*case) for case in cases]
     distributed.init("cpu", 60.0)

@@ -44,11 +44,11 @@ def test_two_ranks_split_the_update_and_equal_one_process(tmp_path, capability):
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 @pytest.mark.parametrize("draw", [random.rand, random.randn])
-@pytest.mark.parametrize("shape", [(2, 3, 1001, 7), (3, 40001, 5), (2, 2, 30001, 3), (5, 9)])
+@pytest.mark.parametrize("shape", [(2, 3, 1001, 7), (3, 40001, 5), (2, 2, 30001, 3), (5, 9), (2, 1200001, 1)])
 def test_a_windowed_draw_is_the_whole_draws_rows(shape, draw, dtype):
     rows = shape[-2]
     for start, count in ((0, rows), (0, rows // 3), (rows // 3, rows - rows // 3 - 1), (rows - 1, 1),
-                         (rows // 2, 0)):
+                         (rows // 2, 0), (0, min(10, rows))):
         g1, g2 = torch.Generator().manual_seed(5), torch.Generator().manual_seed(5)
         whole = draw(shape, g1, dtype=dtype)
         with random.row_window(rows, start, count):

@@ -10,8 +10,10 @@ of its rows draws; draws of one number per individual or fewer are drawn whole.
 Key choice: the block size follows from the shape alone, ``R = max(MIN_BLOCK_ROWS, BLOCK_NUMBERS
 // (prod(batch) * D))`` rows (:data:`MIN_BLOCK_ROWS`, :data:`BLOCK_NUMBERS`), never from a memory
 budget, a device count or a number of threads, so the same seed gives the same run under any
-``max_memory``. The seed contract, the sizes of the committed studies and why a block's moves are
-the whole tensor's: docs/MODEL.md, "Optimizer core", "Row blocks".
+``max_memory``. Across processes (:func:`set_row_exchange`), a row-separable update (``split=True``)
+is split inside the same blocks, each process drawing its rows of each block's draws
+(:func:`torchiso.core.random.row_window`). The seed contract and why a block's moves are the whole
+tensor's: docs/MODEL.md, "Optimizer core", "Row blocks", and "One run across processes".
 """
 
 from __future__ import annotations
@@ -50,8 +52,9 @@ def row_blocks(n: int, rows: int) -> list[slice]:
 
 Outputs = torch.Tensor | tuple[torch.Tensor, ...]
 
-#: Fewest rows per process for a split update: below, the exchange costs more than it saves.
-MIN_SPLIT_ROWS = 256
+#: Fewest rows per process for a split update: below, the exchange (a barrier, and a copy of every
+#: row) costs about what the split saves.
+MIN_SPLIT_ROWS = 4096
 #: A process's share of a block starts a multiple of this many rows after the block's start, so
 #: that its element-wise passes meet the vector loops' boundaries where a whole block's do.
 SPLIT_ALIGN = 64

@@ -218,28 +218,22 @@ def _unit_pieces(words: np.random.SFC64, kept: np.ndarray, total: int, out: torc
 
 
 def _normal_pieces(words: np.random.SFC64, kept: np.ndarray, total: int, out: torch.Tensor) -> None:
-    # number i < half of a block is the cosine of pair i, number half + i its sine: the kept
-    # numbers' pairs are gathered, and only theirs are converted and transformed
+    # number i < half of a block is the cosine of pair i (uniforms i and half + i), number half + i
+    # its sine: a kept range is a range of pairs for each, whose uniforms are two ranges of words
     at = 0
     for a in range(0, min(total, int(kept[-1, 1])), BLOCK):
         b = min(a + BLOCK, total)
         half = (b - a + 1) // 2
         w = _words(words, 2 * half, out.dtype)
-        cos_at, sin_at = [], []
         for lo, hi in _pieces(kept, a, b):
-            if lo < half:
-                cos_at.append(np.arange(lo, min(hi, half)))
-            if hi > half:
-                sin_at.append(np.arange(max(lo, half), hi) - half)
-        pairs = np.concatenate(cos_at + sin_at)
-        if not len(pairs):
-            continue
-        u = torch.empty(2 * len(pairs), dtype=out.dtype)
-        _to_unit(w[pairs], u[: len(pairs)])
-        _to_unit(w[pairs + half], u[len(pairs):])
-        radius, angle = _polar(*u.view(2, len(pairs)))
-        n_cos = sum(len(c) for c in cos_at)
-        piece = out[at : at + len(pairs)]
-        torch.cos(angle[:n_cos], out=piece[:n_cos]).mul_(radius[:n_cos])
-        torch.sin(angle[n_cos:], out=piece[n_cos:]).mul_(radius[n_cos:])
-        at += len(pairs)
+            for first, last, wave in ((lo, min(hi, half), torch.cos),
+                                      (max(lo, half) - half, hi - half, torch.sin)):
+                k = last - first
+                if k <= 0:
+                    continue
+                u = torch.empty(2 * k, dtype=out.dtype)
+                _to_unit(w[first:last], u[:k])
+                _to_unit(w[half + first : half + last], u[k:])
+                radius, angle = _polar(*u.view(2, k))
+                wave(angle, out=out[at : at + k]).mul_(radius)
+                at += k

@@ -1,17 +1,19 @@
-"""One run across processes: the population's evaluation sharded over the ranks of a
+"""One run across processes: the evaluation and the update's rows split over the ranks of a
 ``torch.distributed`` process group.
 
-Every rank holds the whole population and runs the same optimizer from the same seed; only the
-evaluation is split: rank ``r`` of ``P`` evaluates ``torch.tensor_split(x, P, dim=-2)[r]``, and the
-values are gathered, so every rank gets the whole fitness ``(*batch, M)``. :func:`init` joins the
-group torchrun describes (gloo on the CPU, NCCL on CUDA with one GPU per rank) and is the opt-in;
-from then on :func:`~torchiso.workflows.minimize.minimize` and the planner shard their
-evaluation, and :func:`is_main` tells who prints and writes files (rank 0). A rank that dies or no
-longer answers makes the others fail with a :class:`DistributedError` within the timeout.
+Every rank holds the whole population and runs the same optimizer from the same seed. Rank ``r`` of
+``P`` evaluates ``torch.tensor_split(x, P, dim=-2)[r]`` and the values are gathered; and the
+row-separable moves of the update (``map_rows(..., split=True)``: GWO and its variants, ISO, PSO,
+DE, SO's lead) are computed by each rank for its rows, drawing through windows of the whole draws,
+and the rows are shared (:class:`_RowShare`: shared memory on one machine, else an all-gather).
+What couples the population (leaders, pairs, CMA-ES) runs whole on every rank. :func:`init` joins
+the group torchrun describes (gloo on the CPU, NCCL on CUDA) and is the opt-in; :func:`is_main`
+tells who prints and writes files. A rank that dies or no longer answers makes the others fail with
+a :class:`DistributedError` within the timeout.
 
-Key choice: each candidate's value depends on that candidate alone, so the gathered fitness is the
-one a single process computes, and the run is the single-process run, bit for bit on the CPU.
-Launching, the exchange and the opt-in: docs/MODEL.md, "One run across processes".
+Key choice: a row's value and move depend on that row and the shared inputs alone, and each rank
+draws what one process draws, so the run is the single-process run, bit for bit on the CPU.
+Launching, the exchanges, the draws and the opt-in: docs/MODEL.md, "One run across processes".
 """
 
 from __future__ import annotations
