@@ -148,7 +148,7 @@ def in_process(args: argparse.Namespace) -> dict:
         t0 = time.perf_counter()
         planner.fitness(x)
         t1 = time.perf_counter()
-        planner.problem.fitness(share, opt.best_x)
+        planner.fitness(share)
         t2 = time.perf_counter()
         state = opt.state
         cls.accept(state, opt.params, opt.context(), x, f)

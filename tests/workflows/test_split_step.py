@@ -72,3 +72,27 @@ def test_split_bounds_cover_the_rows_evenly_on_aligned_rows(n, rows, parts):
         start = (b // rows) * rows
         assert (b - start) % blocks.SPLIT_ALIGN == 0 or b == min(start + rows, n)
         assert abs(b - bounds.index(b) * n / parts) <= blocks.SPLIT_ALIGN / 2 + 1
+
+
+ELEMENTWISE = {  # the element-wise kernels of the split moves and of the windowed draws
+    "exp": torch.exp, "cos": torch.cos, "sin": torch.sin, "log": lambda t: t.abs().add_(1e-3).log_(),
+    "sqrt": lambda t: t.abs().sqrt_(),
+    "spiral": lambda t: torch.exp(0.7 * t).mul_(torch.cos(2 * 3.14159 * t)),
+    "addcmul": lambda t: t.clone().addcmul_(t, t * 0.37, value=0.01),
+    "sub_alpha": lambda t: t.clone().sub_(t * 0.3, alpha=0.5).abs_(),
+    "affine": lambda t: t.clone().mul_(-4.0 * 0.3).add_(2.0 * 0.3), "clamp": lambda t: t.clamp(-3.0, 2.5),
+    "mean_of_3": lambda t: torch.stack([t, t * 1.1, t * 0.9]).mean(0),
+}
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("name", sorted(ELEMENTWISE))
+def test_the_moves_kernels_give_an_element_the_same_bits_at_any_offset(name, dtype):
+    # a rank's tensors are pieces of the whole ones at other offsets and lengths: its vector
+    # loops' remainders fall on other elements (pow, which the moves avoid, fails this)
+    op = ELEMENTWISE[name]
+    x = torch.rand(4099, generator=torch.Generator().manual_seed(1), dtype=dtype) * 20 - 10
+    whole = op(x)
+    for off in range(0, 67, 3):
+        for k in (1, 5, 17, 31, 33, 100, 1001):
+            assert torch.equal(op(x[off : off + k].clone()), whole[off : off + k]), (off, k)
