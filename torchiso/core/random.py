@@ -5,7 +5,9 @@ eqs. 18-19, ``u, v`` of eq. 24). On the CPU, a large float32 or float64 draw is 
 64-bit words of NumPy's SFC64 generator, seeded by one number drawn from the caller's generator:
 uniforms keep the low 24 or 53 bits of a word (the resolution of ``torch.rand``), normals are
 Box-Muller pairs, made in blocks of :data:`BLOCK` numbers. Smaller draws, other dtypes and all
-draws on other devices are one plain ``torch.rand`` / ``torch.randn``.
+draws on other devices are one plain ``torch.rand`` / ``torch.randn``. Inside a
+:func:`row_window`, a process makes only its rows of a draw (docs/MODEL.md, "The update's rows
+across processes").
 
 Key choice: the result depends only on the caller's generator, the shape and the dtype, never on
 the number of threads, and the caller's generator advances by the one seed drawn from it, so
