@@ -4,7 +4,7 @@ torchrun's environment variables: ``python split_worker.py OUT_DIR``.
 Before joining the group, the rank runs every case in this process alone (the reference); then it
 joins, runs them again with the updates split across the ranks, and saves, per case, whether every
 generation's candidates and the final state are the reference's bit for bit, and how many
-exchanges of rows the split runs made.
+exchanges of rows the split runs made; a few cases again through the all-gather exchange.
 """
 
 import sys
@@ -21,6 +21,7 @@ ALGORITHMS = ("gwo", "iso", "pso", "de", "so", "cgwo", "iso-ti", "cmaes")
 # and odd blocks whose small draws are plain torch draws
 SHAPES = (((3,), 11, 3001, None), ((2,), 5, 1999, 700))
 DTYPES = (torch.float32, torch.float64)
+GATHERED = ("gwo", "iso", "de")  # run again with the all-gather exchange (DE: a bool output)
 
 
 def objective(x: torch.Tensor) -> torch.Tensor:
@@ -72,13 +73,18 @@ def main() -> None:
     counting = Counting(blocks.row_exchange())
     blocks.set_row_exchange(counting)
     results = {}
-    for case, ref in zip(cases, reference, strict=True):
-        before = counting.calls
-        got = run(*case)
-        same = len(got) == len(ref) and all(same_bits(a, b) for a, b in zip(got, ref, strict=True))
-        alg, shape, dtype = case
-        results[f"{alg} {shape[:3]} rows={shape[3]} {dtype}"] = {"same": same,
-                                                                  "exchanges": counting.calls - before}
+    for how in ("memory", "gather"):
+        if how == "gather":  # the exchange across machines, here on one
+            counting.inner._local = False
+        for case, ref in zip(cases, reference, strict=True):
+            alg, shape, dtype = case
+            if how == "gather" and (alg not in GATHERED or dtype != torch.float32):
+                continue
+            before = counting.calls
+            got = run(*case)
+            same = len(got) == len(ref) and all(same_bits(a, b) for a, b in zip(got, ref, strict=True))
+            results[f"{alg} {shape[:3]} rows={shape[3]} {dtype} {how}"] = {
+                "same": same, "exchanges": counting.calls - before}
     torch.save(results, out / f"split.{distributed.rank()}.pt")
     distributed.shutdown()
 

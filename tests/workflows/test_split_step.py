@@ -32,7 +32,7 @@ def test_two_ranks_split_the_update_and_equal_one_process(tmp_path, capability):
     assert [p.returncode for p in procs] == [0, 0]
     for rank in range(2):
         results = torch.load(tmp_path / f"split.{rank}.pt")
-        assert len(results) == 8 * 2 * 2
+        assert len(results) == 8 * 2 * 2 + 3 * 2
         for case, r in results.items():
             assert r["same"], f"rank {rank}: {case} differs from one process"
             alg = case.split()[0]
