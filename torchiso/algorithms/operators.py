@@ -24,6 +24,7 @@ import torch
 from ..core import random
 from ..core.contract import Context
 from ..core.rows import gather_rows
+from ..core.shapes import broadcast_shapes
 
 
 def linear_schedule(start: float, end: float, t: int, total: int) -> float:
@@ -50,7 +51,7 @@ def encircle(
     ``D = |C * P - X|``, ``X' = P - A * D`` with ``A = 2 a r1 - a`` and ``C = 2 r2``, where
     ``r1, r2 ~ U[0, 1]`` are drawn per individual and per coordinate.
     """
-    shape = torch.broadcast_shapes(leader.shape, x.shape)
+    shape = broadcast_shapes(leader.shape, x.shape)
     r = random.rand((2, *shape), generator, device=x.device, dtype=x.dtype)
     # in place on the fresh random tensor (this runs on every individual every generation), with
     # the factor 2 of C moved into A: the powers of 2 keep the result bit for bit that of the
@@ -68,7 +69,7 @@ def encircle_relative(
     towards the origin (the origin bias of GWO-type updates); here ``C`` scales the distance, so
     the move commutes with translations of the search space. Same draws as :func:`encircle`.
     """
-    shape = torch.broadcast_shapes(leader.shape, x.shape)
+    shape = broadcast_shapes(leader.shape, x.shape)
     r = random.rand((2, *shape), generator, device=x.device, dtype=x.dtype)
     half_dist = r[1].mul_(leader - x).abs_()  # |C (P - X)| / 2
     return half_dist.mul_(r[0].mul_(-4.0 * a).add_(2.0 * a)).add_(leader)
@@ -182,7 +183,7 @@ def resolve_last_writer(
     picked = gather_rows(proposals, winner.clamp(min=0))
     # into the fresh rows where the shapes allow: one population-sized allocation less (a
     # selection from [proposals; current] by index measured faster alone, slower in a generation)
-    shape = torch.broadcast_shapes(picked.shape, current.shape)
+    shape = broadcast_shapes(picked.shape, current.shape)
     return torch.where(moved, picked, current, out=picked if picked.shape == shape else None)
 
 

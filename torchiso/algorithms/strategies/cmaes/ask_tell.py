@@ -21,6 +21,7 @@ import torch
 from torch import Tensor
 
 from ....core.blocks import map_rows
+from ....core.shapes import broadcast_shapes
 from . import equations as eq
 from .box import fold_mean, from_box, margin, to_box
 from .constants import chi_n, constants, hist_len
@@ -54,7 +55,7 @@ def init(
     if mean0 is None:
         mean0 = (lower + upper) / 2
     mean0 = torch.as_tensor(mean0, device=lower.device, dtype=lower.dtype)
-    shape = torch.broadcast_shapes(lower.shape, upper.shape, mean0.shape)
+    shape = broadcast_shapes(lower.shape, upper.shape, mean0.shape)
     if len(shape) == 0:
         fail("lower/upper/mean0", tuple(shape), "of shape (*batch, D)")
     lower, upper, mean0 = (t.expand(shape).clone() for t in (lower, upper, mean0))
