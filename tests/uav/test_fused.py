@@ -217,3 +217,25 @@ def test_the_grounds_heights_agree_with_torch(dtype, case):
     assert worst <= WORST[dtype], worst
     x_m.requires_grad_(True)
     assert surface.height(x_m, y_m).requires_grad  # gradients: torch
+
+
+def test_a_planner_pins_one_route_so_its_chunks_keep_the_bits(monkeypatch):
+    monkeypatch.delenv(fused.ENV, raising=False)
+    sc = Scenario.paper_case(3)
+    problem = PlanningProblem(sc, dtype=torch.float32)
+    from torchiso.uav.planner import Planner
+
+    small = Planner(problem, "gwo", pop_size=50, iters=1)
+    assert small.problem is problem and problem.fused is None  # 300 paths: torch, call by call
+    large = Planner(problem, "gwo", pop_size=800, iters=1)  # 4800 paths a generation
+    assert large.problem.fused is True and problem.fused is None
+    # chunks of 100 individuals (600 paths, under the size rule's threshold) still take the
+    # kernel, so the run is the unchunked run bit for bit
+    runs = [plan(sc, algorithm="gwo", pop_size=800, iters=3, seed=1, chunk_size=c) for c in (None, 100)]
+    assert torch.equal(runs[0].best_x, runs[1].best_x)
+    assert torch.equal(runs[0].history, runs[1].history)
+    with fused.pinned(False):
+        assert not fused.wanted(10**6)
+    with fused.pinned(True):
+        assert fused.wanted(10)
+        assert not fused.wanted(10, fused=False)

@@ -109,14 +109,17 @@ def test_kernels_give_each_candidate_the_same_value_in_any_shard(dtype):
     from torchiso.uav import Scenario
     from torchiso.uav.problem import PlanningProblem
 
-    problem = PlanningProblem(Scenario.paper_case(3), dtype=dtype)
-    lo, hi = problem.bounds()
+    base = PlanningProblem(Scenario.paper_case(3), dtype=dtype)
+    lo, hi = base.bounds()
     g = torch.Generator().manual_seed(0)
     x = lo.unsqueeze(-2) + (hi - lo).unsqueeze(-2) * torch.rand((2, 6, 1001, lo.shape[-1]), generator=g,
                                                                  dtype=dtype)
     reps = x[..., 0, :]
-    kernels = [lambda c: problem.fleet_fitness(c, reps), problem.single_costs,
-               sphere, schwefel_2_22, rastrigin, griewank]
+    # the planner pins one route for a run (torch, or the fused kernel from 4096 paths, which the
+    # whole batch of 12,012 paths reaches and a shard of 4,004 does not): each must be shard-free
+    kernels = [sphere, schwefel_2_22, rastrigin, griewank]
+    for problem in (base.routed(False), base.routed(True)):
+        kernels += [lambda c, p=problem: p.fleet_fitness(c, reps), problem.single_costs]
     for fn in kernels:
         whole = fn(x)
         for parts in (2, 3, 7):

@@ -34,6 +34,7 @@ from ..core.stop import StopFlag
 from ..monitors.progress import ProgressBar
 from ..workflows.coevolution import CoEvolution
 from ..workflows.polish import PolishResult, polish
+from . import fused
 from .cost import CostBreakdown
 from .feasibility import check_plan
 from .problem import PlanningProblem
@@ -132,10 +133,15 @@ class Planner(Observable):
         else:
             problem = PlanningProblem(problem, device=device,
                                       dtype=torch.float32 if dtype is None else dtype)
+        runs_shape = () if runs is None else (runs,)
+        if problem.fused is None and fused.wanted(pop_size * problem.n_uavs * math.prod(runs_shape)):
+            # one route for the whole run, from its population: its chunks, shards and
+            # representatives then take the bits the whole batch would (a smaller population
+            # stays in torch call by call)
+            problem = problem.routed(True)
         self.problem = problem
         self.scenario = problem.scenario
         self.encoding = problem.encoding
-        runs_shape = () if runs is None else (runs,)
         chunk = resolve_chunk_size(
             chunk_size, max_memory, paths_per_individual=math.prod(runs_shape) * problem.n_uavs,
             points=self.scenario.n_points, device=problem.device, dtype=problem.dtype)

@@ -19,12 +19,15 @@ and its API: docs/MODEL.md, "Cost, eqs. (4)-(12)".
 from __future__ import annotations
 
 import copy
+import functools
+from collections.abc import Callable
 from typing import Any
 
 import torch
 from torch import Tensor
 
 from ..core.compile import CompileStats, maybe_compile
+from . import fused as fused_route
 from .cost import (
     COST_TERMS,
     CostBreakdown,
@@ -95,6 +98,20 @@ def cost_params(scenario: Scenario, device: torch.device, dtype: torch.dtype,
     )
 
 
+def _routed(method: Callable[..., Any]) -> Callable[..., Any]:
+    """``method`` of a problem run with the problem's fused route pinned (not while
+    ``torch.compile`` traces, where the kernel never runs)."""
+
+    @functools.wraps(method)
+    def routed(self: PlanningProblem, *args: Any, **kwargs: Any) -> Any:
+        if self.fused is None or torch.compiler.is_compiling():
+            return method(self, *args, **kwargs)
+        with fused_route.pinned(self.fused):
+            return method(self, *args, **kwargs)
+
+    return routed
+
+
 def _key(x: Tensor) -> tuple[Any, ...] | None:
     """What identifies the values of ``x`` while ``x`` is alive: its memory, layout and version
     (a fresh view of the same chunk has the same key; inference tensors have no version: None)."""
@@ -127,6 +144,9 @@ class PlanningProblem:
             raise ValueError("encoding: built for another scenario")
         self.surface = self.encoding.surface(self.device, dtype)
         self.params = cost_params(scenario, self.device, dtype, self.surface)
+        #: the fused kernel's route for every evaluation of this problem (``None``: by each
+        #: call's size; :meth:`routed`)
+        self.fused: bool | None = None
         self._population_kernel = self.population_terms
         # the representatives of the running round and their terms and fitness (see fitness)
         self._round: tuple[Tensor, int, Tensor, PathTerms, Tensor] | None = None
@@ -161,10 +181,12 @@ class PlanningProblem:
                              f"{self.dtype} (build a PlanningProblem for that device and dtype)")
 
     # --- decoding -------------------------------------------------------------------------------
+    @_routed
     def decode(self, x: Tensor) -> Tensor:
         """``x (*batch, U, D)`` -> paths ``(*batch, U, n+2, 3)`` metres."""
         return self.encoding.decode(x)
 
+    @_routed
     def decode_population(self, x: Tensor) -> Tensor:
         """``x (*batch, U, N, D)`` -> paths ``(*batch, U, N, n+2, 3)`` metres."""
         return self.encoding.decode_population(x)
@@ -178,12 +200,14 @@ class PlanningProblem:
         return decode(x), None
 
     # --- cost -----------------------------------------------------------------------------------
+    @_routed
     def path_terms(self, paths: Tensor, uav: int | None = None, uav_dim: int = -1, *,
                    smooth: bool = False) -> PathTerms:
         """Single-path terms; see :func:`torchiso.uav.cost.path_terms`."""
         self._check("paths", paths)
         return path_terms(paths, self.params, self.surface, uav=uav, uav_dim=uav_dim, smooth=smooth)
 
+    @_routed
     def evaluate(self, paths: Tensor, *, smooth: bool = False) -> CostBreakdown:
         """Fleet cost of eq. (4) for paths ``(*batch, U, n+2, 3)`` (metres). ``smooth``: the cost
         for gradients (``docs/MODEL.md``, "The smooth cost"); the shipped one decides what is kept."""
@@ -200,6 +224,7 @@ class PlanningProblem:
         ``x``; ``smooth``: see :meth:`evaluate`)."""
         return self.breakdown(x, smooth=smooth).total
 
+    @_routed
     def population_terms(self, x: Tensor, *, smooth: bool = False) -> PathTerms:
         """Single-path terms of the candidates ``x (*batch, U, N, D)``, ``(*batch, U, N)`` each
         (the decoding's terrain heights under the waypoints serve eq. 7 too)."""
@@ -277,6 +302,20 @@ class PlanningProblem:
         representatives a generation)."""
         return fleet_breakdown(self._representatives(representatives)[0], self.params)
 
+    def routed(self, fused: bool | None) -> PlanningProblem:
+        """This problem with every evaluation taking the fused CPU kernel (``True``, wherever
+        eligible) or torch (``False``) whatever a call's size, so that chunks and shards of a
+        batch give each path the bits of the whole batch (:func:`torchiso.uav.fused.pinned`); a
+        shallow copy sharing the surface and parameters. ``fused=None``: by each call's size."""
+        if fused == self.fused:
+            return self
+        twin = copy.copy(self)
+        twin.fused = fused
+        twin._population_kernel = twin.population_terms
+        twin._round = None
+        twin._alone = {}
+        return twin
+
     def compiled(self, enabled: bool = True) -> PlanningProblem:
         """This problem with :meth:`fitness` evaluating the candidates' terms
         (:meth:`population_terms`) through ``torch.compile``
@@ -299,6 +338,7 @@ class PlanningProblem:
         """What compiling the fitness cost so far (a :meth:`compiled` problem), else ``None``."""
         return getattr(self._population_kernel, "compile_stats", None)
 
+    @_routed
     def representative_terms(self, representatives: Tensor, *, smooth: bool = False) -> PathTerms:
         """Single-path terms of ``representatives (*batch, U, D)``, ``(*batch, U)`` each."""
         paths, ground = self._decoded(representatives, population=False)

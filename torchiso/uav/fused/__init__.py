@@ -6,26 +6,30 @@ cost, a tensor off the CPU, a ground or term the kernel does not have, numba not
 batch below :data:`MIN_PATHS`, where torch is as fast and the paper's records keep their bits.
 
 The switch: ``TORCHISO_FUSED`` = ``0`` (never), ``1`` (whenever eligible, whatever the size) or
-unset/``auto`` (eligible and at least :data:`MIN_PATHS` paths); a caller's ``fused=`` argument
-wins over it. :data:`routes` counts which way each evaluation went. numba runs on its
-``workqueue`` threading layer (an OpenMP runtime beside torch's spins against it) with torch's
-thread count; the kernels compile on first use, cached on disk (``docs/MODEL.md``, "The fused CPU
-kernel").
+unset/``auto`` (eligible and at least :data:`MIN_PATHS` paths); a route :func:`pinned` for a run
+(the planner pins its population's, so chunks and shards keep the bits of the whole) and a
+caller's ``fused=`` argument win over the size rule. :data:`routes` counts which way each
+evaluation went. numba runs on its ``workqueue`` threading layer (an OpenMP runtime beside
+torch's spins against it) with torch's thread count; the kernels compile on first use, cached on
+disk (``docs/MODEL.md``, "The fused CPU kernel").
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import time
 import warnings
 from collections import Counter
+from collections.abc import Iterator
+from contextvars import ContextVar
 from types import ModuleType
 
 import torch
 
 __all__ = ["ENV", "MIN_PATHS", "POINTS_PER_PATH", "available", "eligible_tensor", "first_call_s",
-           "load", "routes", "timed_first", "use", "wanted"]
+           "load", "pinned", "routes", "timed_first", "use", "wanted"]
 
 #: The environment switch: 0, 1 or auto.
 ENV = "TORCHISO_FUSED"
@@ -75,9 +79,28 @@ def eligible_tensor(*tensors: torch.Tensor | None) -> bool:
     return True
 
 
+#: The route pinned by :func:`pinned` for the calls inside it (``None``: by each call's size).
+_pinned: ContextVar[bool | None] = ContextVar("torchiso_fused_pinned", default=None)
+
+
+@contextlib.contextmanager
+def pinned(route: bool | None) -> Iterator[None]:
+    """Every call inside takes ``route`` (``True``: the kernel wherever eligible, ``False``:
+    torch; ``None``: by its own size), so that calls of a run on chunks or shards of different
+    sizes give each path the bits of the whole batch; a call's ``fused=`` still wins."""
+    token = _pinned.set(route)
+    try:
+        yield
+    finally:
+        _pinned.reset(token)
+
+
 def wanted(n_paths: int, fused: bool | None = None) -> bool:
     """Whether a call of ``n_paths`` paths that the kernel can take (the caller checked the
-    device, gradients and terms) should: ``fused`` forces it either way, else ``TORCHISO_FUSED``."""
+    device, gradients and terms) should: ``fused`` forces it either way, else the route
+    :func:`pinned` holds, else ``TORCHISO_FUSED`` and the size rule."""
+    if fused is None:
+        fused = _pinned.get()
     if fused is False:
         return False
     mode = "1" if fused else _mode()
