@@ -221,10 +221,10 @@ def _sincos(v):
 # cones (C, 4): height H (m), axis x, y (m), 1 / xs^2 of its peak (1/m^2, or 0)
 
 
-@njit(fastmath=FASTMATH, error_model="numpy")
-def _ground(x, y, coef, peaks):
-    """Eq. (3) at one point, ``max(z1, z2)``, km inside for eq. 1 as in torch; ``sin(y + a)``
-    from the sine and cosine of ``y`` that the ``e + g`` term needs anyway."""
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
+def _z1(x, y, coef):
+    """Eq. (1) at one point, km inside as in torch; ``sin(y + a)`` from the sine and cosine of
+    ``y`` that the ``e + g`` term needs anyway."""
     xk = x * coef[6]
     yk = y * coef[6]
     r = math.sqrt(xk * xk + yk * yk)
@@ -237,6 +237,13 @@ def _ground(x, y, coef, peaks):
     z1 += cd * coef[2]
     z1 += cy * coef[4]
     z1 += sf * coef[5]
+    return z1
+
+
+@njit(fastmath=FASTMATH, error_model="numpy")
+def _ground(x, y, coef, peaks):
+    """Eq. (3) at one point, ``max(z1, z2)`` (:func:`_z1`, eq. 2 over ``peaks``)."""
+    z1 = _z1(x, y, coef)
     z2 = coef[12]
     for k in range(peaks.shape[0]):
         u = (x - peaks[k, 1]) * peaks[k, 3]
@@ -258,19 +265,7 @@ def _ground_lanes(xs, ys, out, z2, coef, peaks):
     innermost so that they vectorise (``z2``: scratch of the same size)."""
     lanes = xs.shape[0]
     for lane in range(lanes):
-        xk = xs[lane] * coef[6]
-        yk = ys[lane] * coef[6]
-        r = math.sqrt(xk * xk + yk * yk)
-        sy, cy = sincos(yk)
-        sx, _ = sincos(xk)
-        _, cd = sincos(r * coef[3])
-        sf, _ = sincos(r * coef[5])
-        z1 = sy * coef[17] + cy * coef[16]
-        z1 += sx * coef[1]
-        z1 += cd * coef[2]
-        z1 += cy * coef[4]
-        z1 += sf * coef[5]
-        out[lane] = z1
+        out[lane] = _z1(xs[lane], ys[lane], coef)
         z2[lane] = coef[12]
     for k in range(peaks.shape[0]):
         h, cx, cy, ix, iy = peaks[k, 0], peaks[k, 1], peaks[k, 2], peaks[k, 3], peaks[k, 4]
