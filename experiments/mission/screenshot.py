@@ -17,7 +17,6 @@ import importlib.util
 import shutil
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -40,8 +39,6 @@ def main() -> int:
     parser.add_argument("--port", type=int, default=9878)
     args = parser.parse_args()
 
-    from PIL import Image
-    from rerun import Viewer
 
     from torchiso.monitors.rerun import RerunRecorder
     from torchiso.uav.closedloop import Mission, read_events
@@ -60,30 +57,11 @@ def main() -> int:
         with RerunRecorder(rrd, recording_name="mission Jacksboro", vertical_exaggeration=5.0) as rec:
             MissionRecording(rec).log(m)
     at = 900.0 if at is None else at
-    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
-    raw = tmp / "screenshot.png"
-    viewer = Viewer.spawn(headless=True, port=args.port, executable_path=exe, hide_welcome_screen=True)
-    try:
-        store = viewer.open(str(rrd.resolve())).store_ids[0]
+    def at_mission_time(viewer, store):
         viewer.set_time("mission_time", duration=at, play_state="paused", recording=store)
-        time.sleep(1.0)
-        blueprint = viewer.get_blueprint(store_id=store).blueprint
-        layout = shot.picture_layout(blueprint, shot.eye_over(*sc.space_box))
-        viewer.set_blueprint(layout, store_id=store)
-        time.sleep(3.0)
-        viewer.save_screenshot(str(raw))
-    finally:
-        viewer.quit()
-    img = Image.open(raw).convert("RGB")
-    if img.width > args.width:
-        img = img.resize((args.width, round(img.height * args.width / img.width)), Image.LANCZOS)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    img.save(out, optimize=True)
-    if out.stat().st_size > 400_000:
-        img.quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(
-            out, optimize=True)
-    print(f"wrote {out} ({img.width} x {img.height}, {out.stat().st_size / 1024:.0f} KiB) from {rrd}")
+
+    shot.picture(rrd, shot.eye_over(*sc.space_box), at_mission_time, Path(args.out),
+                 tmp / "screenshot.png", width=args.width, port=args.port)
     shutil.rmtree(tmp, ignore_errors=True)
     return 0
 

@@ -76,6 +76,37 @@ def eye_over(low_m: tuple, high_m: tuple) -> dict:
             "eye_up": [0.0, 0.0, 1.0]}
 
 
+
+def picture(rrd: Path, eye, set_time, out: Path, raw: Path, *, width: int, port: int) -> None:
+    """Open ``rrd`` in a headless viewer, move it to ``set_time(viewer, store)``, lay it out
+    (:func:`picture_layout` seen from ``eye``), screenshot it to ``raw`` and write ``out``: at
+    most ``width`` pixels wide, a PNG of 256 colours where the full one passes 400 KiB."""
+    from PIL import Image
+    from rerun import Viewer
+
+    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    viewer = Viewer.spawn(headless=True, port=port, executable_path=exe, hide_welcome_screen=True)
+    try:
+        store = viewer.open(str(rrd.resolve())).store_ids[0]
+        set_time(viewer, store)
+        time.sleep(1.0)
+        viewer.set_blueprint(picture_layout(viewer.get_blueprint(store_id=store).blueprint, eye),
+                             store_id=store)
+        time.sleep(3.0)  # let the software rasterizer paint a few frames
+        viewer.save_screenshot(str(raw))
+    finally:
+        viewer.quit()
+    img = Image.open(raw).convert("RGB")
+    if img.width > width:
+        img = img.resize((width, round(img.height * width / img.width)), Image.LANCZOS)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    img.save(out, optimize=True)
+    if out.stat().st_size > 400_000:
+        img.quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(
+            out, optimize=True)
+    print(f"wrote {out} ({img.width} x {img.height}, {out.stat().st_size / 1024:.0f} KiB) from {rrd}")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rrd", default=None, help="recording (default: record case 3 to a temp file)")
@@ -86,8 +117,6 @@ def main() -> int:
     parser.add_argument("--exaggeration", type=float, default=50.0, help="display height factor")
     args = parser.parse_args()
 
-    from PIL import Image
-    from rerun import Viewer
 
     from torchiso.cli import main as cli
     from torchiso.monitors.rerun import read_properties
@@ -115,31 +144,11 @@ def main() -> int:
             return code
     iters = int(read_properties(rrd)["plan"]["iters"])
 
-    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
-    raw = tmp / "screenshot.png"
-    viewer = Viewer.spawn(headless=True, port=args.port, executable_path=exe,
-                                hide_welcome_screen=True)
-    try:
-        store = viewer.open(str(rrd.resolve())).store_ids[0]
+    def at_last_generation(viewer, store):
         viewer.set_time("generation", sequence=iters, play_state="paused", recording=store)
-        time.sleep(1.0)
-        viewer.set_blueprint(picture_layout(viewer.get_blueprint(store_id=store).blueprint, eye),
-                             store_id=store)
-        time.sleep(3.0)  # let the software rasterizer paint a few frames
-        viewer.save_screenshot(str(raw))
-    finally:
-        viewer.quit()
 
-    img = Image.open(raw).convert("RGB")
-    if img.width > args.width:
-        img = img.resize((args.width, round(img.height * args.width / img.width)), Image.LANCZOS)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    img.save(out, optimize=True)
-    if out.stat().st_size > 400_000:  # a palette of 256 colours keeps it small
-        img.quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(
-            out, optimize=True)
-    print(f"wrote {out} ({img.width} x {img.height}, {out.stat().st_size / 1024:.0f} KiB) from {rrd}")
+    picture(rrd, eye, at_last_generation, Path(args.out), tmp / "screenshot.png", width=args.width,
+            port=args.port)
     shutil.rmtree(tmp, ignore_errors=True)
     return 0
 
