@@ -21,10 +21,11 @@ from torchiso.uav.zones import CircleZone  # noqa: E402
 DTYPES = (torch.float32, torch.float64)
 #: The worst error of a term over a batch, relative to the batch's largest value of that term: a
 #: few ulps of the operands (the threat and the collision depth are sums of differences, whose
-#: small values carry the rounding of their large operands).
-WORST = {torch.float32: 2e-6, torch.float64: 1e-13}
+#: small values carry the rounding of their large operands). Torch's own float32 bits follow the
+#: CPU's vector code: measured worst 2.0e-6 with AVX-512, 2.8e-6 with ATEN_CPU_CAPABILITY=default.
+WORST = {torch.float32: 1e-5, torch.float64: 1e-13}
 #: Per path, relative, for the terms without cancellation (lengths, angles, heights, windows).
-PER_PATH = {torch.float32: 2e-6, torch.float64: 2e-14}
+PER_PATH = {torch.float32: 5e-6, torch.float64: 2e-14}
 SMOOTH_TERMS = ("fuel", "angle", "height", "length", "t_early", "t_late")
 
 
