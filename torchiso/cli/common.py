@@ -15,7 +15,7 @@ import torch
 
 from ..algorithms.registry import get_algorithm
 from ..core.compile import BREAK_EVEN_EVALUATIONS, CompileStats, repays_compile, use_persistent_cache
-from ..core.io import check_writable
+from ..core.io import check_writable, write_json_atomic
 from ..monitors.rerun import RerunRecorder
 from ..monitors.rerun.stream import partial_path
 from ..uav import Scenario
@@ -31,6 +31,16 @@ DTYPES = {"float32": torch.float32, "float64": torch.float64}
 
 class UsageError(Exception):
     """A bad argument: printed as one line, exit code 2."""
+
+
+def write_outputs(out: str | None, record: dict[str, Any], rrd: str | None) -> None:
+    """Write ``record`` to ``out`` (JSON, atomically) and say so, and name the recording ``rrd``
+    that the run wrote, with how to open it; either may be absent."""
+    if out:
+        write_json_atomic(out, record)
+        print(f"wrote {out}")
+    if rrd:
+        print(f"wrote {rrd} (open with: rerun {rrd})")
 
 
 def shown_default(value: Any) -> str:

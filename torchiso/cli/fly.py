@@ -15,7 +15,7 @@ from typing import Any
 
 import torch
 
-from ..core.io import check_writable, write_json_atomic
+from ..core.io import check_writable
 from ..uav.flight.pointmass import airframes
 from ..uav.flight.simulate import DT_RANGE_S, FlightResult, fly_plan, format_flight
 from ..uav.flight.wind import steady_wind
@@ -30,6 +30,7 @@ from .common import (
     positive_int,
     recorder,
     validated,
+    write_outputs,
 )
 
 #: Recorded draws and instants of a flight recording.
@@ -192,9 +193,5 @@ def run(args: argparse.Namespace) -> int:
         result = fly(opts, rec)
     summary = result.to_dict()
     print(format_flight(summary))
-    if args.out:
-        write_json_atomic(args.out, summary)
-        print(f"wrote {args.out}")
-    if args.rrd:
-        print(f"wrote {args.rrd} (open with: rerun {args.rrd})")
+    write_outputs(args.out, summary, args.rrd)
     return 0

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from ..algorithms.registry import get_algorithm
-from ..core.io import check_writable, write_json_atomic
+from ..core.io import check_writable
 from ..uav.closedloop import POLICIES, EventError, Events, Mission, events_from_dict
 from ..uav.closedloop.events import read_raw
 from ..uav.closedloop.timeline import MissionRecording
@@ -41,6 +41,7 @@ from .common import (
     resume_from,
     settings_of,
     validated,
+    write_outputs,
 )
 from .fly import check_envelopes, step_s
 from .signals import stopping
@@ -166,11 +167,7 @@ def run(args: argparse.Namespace) -> int:
     summary["scenario"] = opts.label
     summary["stopped"] = stopped
     print(format_summary(summary))
-    if args.out:
-        write_json_atomic(args.out, summary)
-        print(f"wrote {args.out}")
-    if args.rrd:
-        print(f"wrote {args.rrd} (open with: rerun {args.rrd})")
+    write_outputs(args.out, summary, args.rrd)
     if opts.checkpoint is not None and saved["n"] >= 0:
         print(f"wrote {opts.checkpoint} (continue with --resume {opts.checkpoint})")
     if args.export_dir and mission.plans:

@@ -49,6 +49,7 @@ from .common import (
     resume_from,
     settings_of,
     validated,
+    write_outputs,
 )
 from .fly import FlyOptions, add_flight_args, check_envelopes, fly
 from .signals import Stop, stopping
@@ -259,11 +260,7 @@ def _report(opts: PlanOptions, result: Any, stop: Stop,
     if flight is not None:
         record["flight"] = flight[1]
         print(format_flight(flight[1]))
-    if opts.out:
-        write_json_atomic(opts.out, record)
-        print(f"wrote {opts.out}")
-    if opts.rrd:
-        print(f"wrote {opts.rrd} (open with: rerun {opts.rrd})")
+    write_outputs(opts.out, record, opts.rrd)
     if result.interrupted:
         print(f"stopped by {stop.name or 'SIGINT'} at generation {result.history.shape[0]}",
               file=sys.stderr)
