@@ -9,7 +9,8 @@ a population ``(1, U, N, D)`` against representatives whose terms are computed o
 planner does), paths = ``U N``. Modes: ``eager`` (``TORCHISO_FUSED=0``), ``compiled`` (one
 ``torch.compile`` of the call on fixed chunks of 10,002 paths, looped, as ``run.py`` measures it;
 compile time excluded), ``fused`` (the default dispatch: the kernel above ``MIN_PATHS``). Also: the
-elevation-grid case (case 3 over a grid sampled from its terrain), where the kernel starts to pay
+elevation-grid case (case 3 over a grid sampled from its terrain), case 3 with declared zones
+(:func:`zoned_case`), where the kernel starts to pay
 (small batches, forced), eager measured before any kernel ran against after (numba's threads beside
 torch's), and the first call's time with a cold and a warm numba cache (subprocesses).
 """
@@ -63,6 +64,18 @@ def grid_case() -> Scenario:
     h = sc.terrain.height(torch.tensor(gx), torch.tensor(gy)).numpy() - sc.clearance_m - 5.0
     grid = ElevationGrid.regular(h, xs[0] - step / 2, ys[0] - step / 2, step, step)
     return dataclasses.replace(sc, terrain=RasterTerrain(grid))
+
+
+def zoned_case() -> Scenario:
+    """Case 3 with two no-fly zones (a circle up to 400 m, a square 150 m above the ground) and a
+    threat site across its paths."""
+    from torchiso.uav.zones import CircleZone, PolygonZone
+
+    square = ((30_000.0, 30_000.0), (60_000.0, 30_000.0), (60_000.0, 60_000.0), (30_000.0, 60_000.0))
+    return dataclasses.replace(Scenario.paper_case(3), zones=(
+        CircleZone(center_m=(20_000.0, 60_000.0), radius_m=8_000.0, ceiling_m=400.0),
+        PolygonZone(rings_m=(square,), ceiling_m=150.0, altitude_ref="agl"),
+        CircleZone(center_m=(70_000.0, 30_000.0), radius_m=9_000.0, kind="threat")))
 
 
 def population(problem: PlanningProblem, n: int, seed: int = 0) -> torch.Tensor:
@@ -182,13 +195,13 @@ def main() -> None:
     print(f"eager case 3 float32 at 10^4 before any kernel ran {x0.numel() // x0.shape[-1] / before:.3e}/s, "
           f"after {x0.numel() // x0.shape[-1] / after:.3e}/s ({before / after:.2f}x)", flush=True)
 
-    grid = grid_case()
-    for dtype in (torch.float32, torch.float64):
-        problem = PlanningProblem(grid, dtype=dtype)
-        for size in [s for s in args.sizes if s <= 100_000]:
-            n = size // u
-            x = population(problem, n)
-            report(f"grid case 3 {str(dtype)[6:]}", u * n, alternate(modes(problem, x, None), args.repeat))
+    for label, scenario in (("grid case 3", grid_case()), ("zoned case 3", zoned_case())):
+        for dtype in (torch.float32, torch.float64):
+            problem = PlanningProblem(scenario, dtype=dtype)
+            for size in [s for s in args.sizes if s <= 100_000]:
+                n = size // u
+                x = population(problem, n)
+                report(f"{label} {str(dtype)[6:]}", u * n, alternate(modes(problem, x, None), args.repeat))
 
     # where the kernel starts to pay: forced below the threshold
     for size in (300, 1000, 2000, 4000, 8000):

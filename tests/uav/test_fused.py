@@ -1,7 +1,8 @@
 """The fused CPU kernel of the path terms against the torch formulation it stands in for: the same
 terms to float rounding on random fleets and planned ones, over eqs. (1)-(3) and an elevation grid;
 a path's value independent of the batch around it (bit for bit); torch wherever the kernel must
-not run (gradients, the smooth cost, zones, small batches, the switch off, numba missing)."""
+not run (gradients, the smooth cost, small batches, the switch off, numba missing); the declared
+zones and the decoding in the kernel too."""
 
 import dataclasses
 
@@ -16,7 +17,7 @@ from torchiso.uav.cost import path_terms  # noqa: E402
 from torchiso.uav.ground.elevation import RasterTerrain  # noqa: E402
 from torchiso.uav.ground.grid import ElevationGrid  # noqa: E402
 from torchiso.uav.planner import plan  # noqa: E402
-from torchiso.uav.zones import CircleZone  # noqa: E402
+from torchiso.uav.zones import CircleZone, PolygonZone  # noqa: E402
 
 DTYPES = (torch.float32, torch.float64)
 #: The worst error of a term over a batch, relative to the batch's largest value of that term: a
@@ -177,17 +178,52 @@ def test_torch_runs_where_the_kernel_must_not(monkeypatch):
         route()
 
 
-def test_torch_runs_for_declared_zones_and_under_torch_func():
-    sc = Scenario.paper_case(3)
-    zoned = dataclasses.replace(sc, zones=(CircleZone((50_000.0, 50_000.0), 5_000.0, kind="no_fly"),))
-    problem = PlanningProblem(zoned, dtype=torch.float64)
-    x = _random(problem, 1000, 7)
+def _zoned(sc: Scenario) -> Scenario:
+    """``sc`` with no-fly zones and threat sites across the fleet's paths: circles and polygons
+    (one with a hole), unbounded, between limits above sea level and between limits above the
+    ground."""
+    square = ((30_000.0, 30_000.0), (60_000.0, 30_000.0), (60_000.0, 60_000.0), (30_000.0, 60_000.0))
+    hole = ((40_000.0, 40_000.0), (40_000.0, 50_000.0), (50_000.0, 50_000.0), (50_000.0, 40_000.0))
+    zones = (
+        CircleZone(center_m=(50_000.0, 50_000.0), radius_m=6_000.0, kind="no_fly"),
+        CircleZone(center_m=(20_000.0, 60_000.0), radius_m=8_000.0, kind="no_fly", floor_m=100.0,
+                   ceiling_m=400.0),
+        PolygonZone(rings_m=(square, hole), kind="no_fly", ceiling_m=150.0, altitude_ref="agl"),
+        CircleZone(center_m=(70_000.0, 30_000.0), radius_m=9_000.0, kind="threat"),
+        PolygonZone(rings_m=(((60_000.0, 60_000.0), (85_000.0, 55_000.0), (75_000.0, 85_000.0)),),
+                    kind="threat", floor_m=50.0, altitude_ref="agl"),
+    )
+    return dataclasses.replace(sc, zones=zones)
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("case", ["analytic", "grid"])
+def test_declared_zones_agree_with_torch(dtype, case):
+    sc = _zoned(Scenario.paper_case(3) if case == "analytic" else _grid_case())
+    problem = PlanningProblem(sc, dtype=dtype)
+    assert problem.params.no_fly is not None and problem.params.threat_zones is not None
+    x = _random(problem, 700, 7)
     paths, ground = problem._decoded(x, population=True)
     before = fused.routes["fused"]
-    path_terms(paths, problem.params, problem.surface, uav_dim=-2, ground=ground, fused=True)
-    assert fused.routes["fused"] == before
+    a = path_terms(paths, problem.params, problem.surface, uav_dim=-2, ground=ground, fused=True)
+    assert fused.routes["fused"] == before + 1
+    b = path_terms(paths, problem.params, problem.surface, uav_dim=-2, ground=ground, fused=False)
+    # the zones count: most random paths cross one, and the no-fly penalty applies
+    assert (b.no_fly > 0).float().mean() > 0.5 and (b.threat > 0).float().mean() > 0.5
+    _compare(a, b, dtype)
+    flip = (a.no_fly > 0) != (b.no_fly > 0)
+    assert flip.sum() <= 2
+    same = ~((a.collision > 0) != (b.collision > 0)) & ~flip
+    rel = ((a.single - b.single)[same].abs() / b.single[same].abs()).max().item()
+    assert rel <= 10 * PER_PATH[dtype], rel
+
+
+def test_torch_runs_under_torch_func():
+    sc = Scenario.paper_case(3)
     problem = PlanningProblem(sc, dtype=torch.float64)
-    paths = paths[:, :, :10]
+    x = _random(problem, 10, 7)
+    paths = problem._decoded(x, population=True)[0]
+    before = fused.routes["fused"]
 
     def total(p):
         return path_terms(p, problem.params, problem.surface, uav_dim=-2, fused=True).single.sum()
@@ -240,3 +276,35 @@ def test_a_planner_pins_one_route_so_its_chunks_keep_the_bits(monkeypatch):
     with fused.pinned(True):
         assert fused.wanted(10)
         assert not fused.wanted(10, fused=False)
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("case", ["analytic", "grid", "absolute"])
+def test_the_decoding_kernel_gives_the_bits_of_the_torch_decoding(dtype, case):
+    from torchiso.uav.encoding import PlaneEncoding
+
+    sc = _grid_case() if case == "grid" else Scenario.paper_case(3)
+    encoding = PlaneEncoding(sc, altitude="absolute" if case == "absolute" else "agl")
+    problem = PlanningProblem(sc, encoding=encoding, dtype=dtype)
+    x = _random(problem, 701, seed=11).expand(2, -1, -1, -1).contiguous()  # 8412 rows, odd blocks
+    x[1] = x[1].flip(-2)
+
+    def torch_decoding(v, index, extra):
+        wp, ground = encoding._waypoints(v, index, extra)
+        return encoding._assemble(wp, index, extra), ground
+
+    before = fused.routes["fused"]
+    with fused.pinned(True):  # the heights by the height kernels on both sides
+        pairs = [
+            (encoding.decode_population(x, with_ground=True), torch_decoding(x, slice(None), 1)),
+            (encoding.decode(x[:, :, 0], with_ground=True), torch_decoding(x[:, :, 0], slice(None), 0)),
+            (encoding.decode(x[:, 4], uav=4, with_ground=True), torch_decoding(x[:, 4], 4, 0)),
+        ]
+    for (paths, ground), (want_paths, want_ground) in pairs:
+        assert torch.equal(paths, want_paths)
+        assert (ground is None) == (want_ground is None) == (case == "absolute")
+        if ground is not None:
+            assert torch.equal(ground, want_ground)
+    assert fused.routes["fused"] == before  # the decoding is not an evaluation
+    x.requires_grad_(True)  # gradients: the torch decoding, differentiable
+    assert encoding.decode_population(x).requires_grad

@@ -20,10 +20,12 @@ from __future__ import annotations
 import math
 from typing import Literal
 
+import numpy as np
 import torch
 from torch import Tensor
 
-from .ground import Surface
+from . import fused
+from .ground import Surface, wants_grad
 from .scenario import Scenario
 
 __all__ = ["PlaneEncoding", "FreeEncoding"]
@@ -76,6 +78,10 @@ class _Encoding:
         """``(free waypoints (..., n, 3), terrain height under them (..., n) or None)``."""
         raise NotImplementedError
 
+    def _fused_paths(self, x: Tensor, index: slice | int, extra: int) -> tuple[Tensor, Tensor | None] | None:
+        """``(paths, ground)`` by the fused CPU kernel where it can stand in for torch, else None."""
+        return None
+
     def _assemble(self, wp: Tensor, index: slice | int, extra: int) -> Tensor:
         s, e = self._endpoints(wp.device, wp.dtype)
         s, e = s[index], e[index]
@@ -109,9 +115,11 @@ class _Encoding:
         else:
             self._check(x, 1)
             index = int(uav)
-        wp, ground = self._waypoints(x, index, 0)
-        paths = self._assemble(wp, index, 0)
-        return (paths, ground) if with_ground else paths
+        fast = self._fused_paths(x, index, 0)
+        if fast is None:
+            wp, ground = self._waypoints(x, index, 0)
+            fast = self._assemble(wp, index, 0), ground
+        return fast if with_ground else fast[0]
 
     def decode_population(
         self, x: Tensor, *, with_ground: bool = False
@@ -119,9 +127,11 @@ class _Encoding:
         """``x (*batch, U, N, D)`` -> ``(*batch, U, N, n+2, 3)`` (``with_ground``: as in
         :meth:`decode`)."""
         self._check(x, 3)
-        wp, ground = self._waypoints(x, slice(None), 1)
-        paths = self._assemble(wp, slice(None), 1)
-        return (paths, ground) if with_ground else paths
+        fast = self._fused_paths(x, slice(None), 1)
+        if fast is None:
+            wp, ground = self._waypoints(x, slice(None), 1)
+            fast = self._assemble(wp, slice(None), 1), ground
+        return fast if with_ground else fast[0]
 
 
 class PlaneEncoding(_Encoding):
@@ -207,6 +217,62 @@ class PlaneEncoding(_Encoding):
         else:
             wz = alt
         return torch.stack([wx, wy, wz], -1), ground
+
+    def _fused_paths(self, x: Tensor, index: slice | int, extra: int) -> tuple[Tensor, Tensor | None] | None:
+        """What :meth:`_waypoints` and the assembly compute, in one pass of the fused CPU kernel
+        (:func:`~torchiso.uav.fused.kernels.plane_paths`, the same bits) where it can stand in for
+        torch: a CPU batch without gradient whose size the route takes (the size rule of the
+        height kernels), a ground the kernel knows; else None."""
+        if (x.dtype not in (torch.float32, torch.float64) or not fused.eligible_tensor(x)
+                or wants_grad(x)):
+            return None
+        lead = x.shape[:-1]
+        rows = lead.numel()
+        if rows == 0:
+            return None
+        if self.altitude == "agl":
+            spec = getattr(self.surface(x.device, x.dtype), "kernel_ground", None)
+            spec = spec() if spec is not None else None
+            if spec is None or not fused.wanted(rows * self.n // fused.POINTS_PER_PATH):
+                return None
+        elif not fused.wanted(rows):
+            return None
+        base, normal, ends, zmax, dummies = self._kernel_geometry(x.dtype)
+        if isinstance(index, int):
+            base, normal, ends = base[index:index + 1], normal[index:index + 1], ends[index:index + 1]
+        inner = x.shape[-2] if extra else 1
+        coef, peaks, grid, geo = dummies
+        kind = 2
+        if self.altitude == "agl":
+            if spec[0] == "analytic":
+                kind, coef, peaks = 0, spec[1], spec[2]
+            else:
+                kind, grid, geo = 1, spec[1], spec[2]
+        paths = torch.empty(lead + (self.n + 2, 3), dtype=x.dtype)
+        ground = torch.empty(lead + (self.n,), dtype=x.dtype)
+        rows_x = x.reshape(rows, self.dim).contiguous()
+        fused.timed_first("plane_paths", fused.load().plane_paths, rows_x.numpy(), inner, base, normal,
+                          ends, zmax, kind, coef, peaks, grid, geo, paths.view(rows, self.n + 2, 3).numpy(),
+                          ground.view(rows, self.n).numpy())
+        return paths, (None if kind == 2 else ground)
+
+    def _kernel_geometry(self, dtype: torch.dtype) -> tuple:
+        """The kernel's per-UAV arrays on the CPU in ``dtype``: the points ``s0 + t_k d`` (the same
+        torch operations as :meth:`_waypoints`), the normals, ``S`` and ``E``, the ceiling, and
+        placeholders for the ground it does not read."""
+        key = ("kernel", dtype)
+        if key not in self._cache:
+            cpu = torch.device("cpu")
+            d, p, t = self._geometry(cpu, dtype)
+            s0, e0 = self._endpoints(cpu, dtype)
+            base = torch.stack([s0[:, 0:1] + t * d[:, 0:1], s0[:, 1:2] + t * d[:, 1:2]], -1)  # (U, n, 2)
+            np_dtype = torch.empty(0, dtype=dtype).numpy().dtype
+            dummies = (np.zeros(22, np_dtype), np.zeros((0, 6), np_dtype), np.zeros((2, 2), np_dtype),
+                       np.zeros(14, np_dtype))
+            self._cache[key] = (base.contiguous().numpy(), p.contiguous().numpy(),
+                                torch.stack([s0, e0], 1).contiguous().numpy(),
+                                np_dtype.type(self.scenario.space[2]), dummies)
+        return self._cache[key]
 
 
     def encode(self, paths: Tensor) -> Tensor:

@@ -415,6 +415,9 @@ def load_zones(path: str | os.PathLike, origin: GeoOrigin,
 #: Where a padding edge lies (both coordinates, metres): its squared distance, 1e30, exceeds every
 #: real one and still fits float32, with the products of a second derivative.
 _FAR_M = 1e15
+# what stands for an infinite limit or range in the fused kernel (its arithmetic assumes no
+# infinities); squared, still finite in float32
+_BIG_M = 1e18
 
 
 class ZoneSet:
@@ -489,6 +492,25 @@ class ZoneSet:
         self._ax, self._ay, self._ex, self._ey = t(a[..., 0]), t(a[..., 1]), t(e[..., 0]), t(e[..., 1])
         self._fx, self._fy = t(f[..., 0]), t(f[..., 1])
         self._slope, self._lo, self._hi = t(slope), t(lo), t(hi)
+
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """What the fused CPU kernel (:mod:`torchiso.uav.fused.kernels`) reads of these zones, in
+        this set's dtype: circles ``(K, 3)`` (centre, radius), the polygons' edges ``(P, E, 9)``
+        (``a``, ``e``, ``f``, slope, ``y`` range, as above), per zone ``(K + P, 3)`` floor, ceiling
+        and 1 where they are ``agl``, and ``(2,)`` whether a limit is finite and whether one is
+        ``agl``. Infinities become ``1e30`` m, which the kernel's arithmetic assumes absent."""
+        if getattr(self, "_kernel", None) is None:
+            def host(*tensors: Tensor) -> np.ndarray:
+                v = torch.stack([t.reshape(t.shape[:-1]) for t in tensors], -1).cpu().numpy()
+                return np.clip(v, -_BIG_M, _BIG_M)
+
+            circles = host(self._c_x, self._c_y, self._c_r)
+            edges = host(self._ax, self._ay, self._ex, self._ey, self._fx, self._fy, self._slope,
+                         self._lo, self._hi)
+            limits = host(self._floor, self._ceiling, self._agl.to(self.dtype))
+            flags = np.array([self._limited, self.needs_terrain], dtype=np.int64)
+            self._kernel = (circles, np.ascontiguousarray(edges), limits, flags)
+        return self._kernel
 
     def __len__(self) -> int:
         return len(self.zones)

@@ -1,10 +1,11 @@
 """The path terms of :mod:`.path` from the fused CPU kernel, where it can stand in for torch.
 
 :func:`fused_terms` gives the raw values of the model's terms that the kernel computes (fuel, eq.
-5; angle, eq. 6; height, eq. 7; threat, eqs. 8-10; the collision depth) for paths ``(*batch, n+2,
-3)``, or None where the torch formulation must run: another term table, declared zones, the smooth
-cost, a gradient, ``torch.compile`` or ``torch.func``, a device other than the CPU, a ground the
-kernel does not know (``kernel_ground``), numba missing, or a batch below the threshold
+5; angle, eq. 6; height, eq. 7; threat, eqs. 8-10, with the declared threat sites; the collision
+depth; the depth in declared no-fly zones) for paths ``(*batch, n+2, 3)``, or None where the torch
+formulation must run: another term table, the smooth cost, a gradient, ``torch.compile`` or
+``torch.func``, a device other than the CPU, a ground the kernel does not know
+(``kernel_ground``), numba missing, or a batch below the threshold
 (:mod:`torchiso.uav.fused`). The kernel agrees with torch to float rounding (``tests/uav/
 test_fused.py``); the weighted sum of eq. (4) and the penalties are then :mod:`.path`'s own.
 """
@@ -17,13 +18,14 @@ from torch import Tensor
 
 from .. import fused
 from ..ground import Surface, wants_grad
+from ..zones import ZoneSet
 from .params import CostParams
 from .terms import COST_TERMS
 
 __all__ = ["FUSED_TERMS", "fused_terms"]
 
 #: The terms the kernel computes, in its output's order.
-FUSED_TERMS = ("fuel", "angle", "height", "threat", "collision")
+FUSED_TERMS = ("fuel", "angle", "height", "threat", "collision", "no_fly")
 
 
 def fused_terms(paths: Tensor, params: CostParams, surface: Surface, safe_alt: Tensor,
@@ -33,8 +35,8 @@ def fused_terms(paths: Tensor, params: CostParams, surface: Surface, safe_alt: T
     ``safe_alt`` broadcasts against ``(*batch,)``; ``ground (*batch, n)``: the heights under the
     free waypoints, if the caller has them."""
     cp = params
-    if (smooth or fused_ is False or cp.terms is not COST_TERMS or cp.threat_zones is not None
-            or cp.no_fly is not None or paths.dtype not in (torch.float32, torch.float64)
+    if (smooth or fused_ is False or cp.terms is not COST_TERMS
+            or paths.dtype not in (torch.float32, torch.float64)
             or not fused.eligible_tensor(paths, ground) or wants_grad(paths, ground)):
         return None
     spec = getattr(surface, "kernel_ground", None)
@@ -52,8 +54,10 @@ def fused_terms(paths: Tensor, params: CostParams, surface: Surface, safe_alt: T
     g = ground.to(dt).reshape(n_paths, -1).contiguous() if have else pts.new_zeros(1, 1)
     safe = safe_alt.to(dt).expand(lead).reshape(-1).contiguous()
     frac = (torch.arange(cp.samples, dtype=dt) + 0.5) / cp.samples
-    out = torch.empty(5, n_paths, dtype=dt)
+    out = torch.empty(len(FUSED_TERMS), n_paths, dtype=dt)
     args = (pts.numpy(), g.numpy(), have, safe.numpy(), frac.numpy())
+    zones = (_zone_arrays(cp.threat_zones, dt), _zone_arrays(cp.no_fly, dt),
+             _scalar(dt, cp.no_fly_margin_m))
     if spec[0] == "analytic":
         _, coef, peaks, isotropic = spec
         coef = coef.copy()
@@ -65,15 +69,15 @@ def fused_terms(paths: Tensor, params: CostParams, surface: Surface, safe_alt: T
         if shared:
             cones[:, 3] = peaks[:, 3] ** 2
         fused.timed_first("analytic_terms", k.analytic_terms, *args, coef, peaks, cones, shared,
-                          out.numpy())
+                          *zones, out.numpy())
     else:
         if cp.peak_h.numel() > 0:
             return None
         _, heights, geo, highest = spec
         coef = _grid_coef(dt, margin_m)
         fused.timed_first("grid_terms", k.grid_terms, *args, coef, heights, geo, highest,
-                          _no_peaks(dt), out.numpy())
-    out = out.reshape(5, *lead)
+                          _no_peaks(dt), *zones, out.numpy())
+    out = out.reshape(len(FUSED_TERMS), *lead)
     return dict(zip(FUSED_TERMS, out, strict=True))
 
 
@@ -86,3 +90,21 @@ def _grid_coef(dtype: torch.dtype, margin_m: float) -> object:
 
 def _no_peaks(dtype: torch.dtype) -> object:
     return torch.zeros(0, 6, dtype=dtype).numpy()
+
+
+def _scalar(dtype: torch.dtype, value: float) -> object:
+    return torch.tensor(value, dtype=dtype).numpy()[()]
+
+
+_NO_ZONES: dict[torch.dtype, tuple] = {}
+
+
+def _zone_arrays(zones: ZoneSet | None, dtype: torch.dtype) -> tuple:
+    """``zones.kernel_arrays()``, or the empty set's arrays in ``dtype``."""
+    if zones is not None:
+        return zones.kernel_arrays()
+    if dtype not in _NO_ZONES:
+        f = torch.empty(0, dtype=dtype).numpy().dtype
+        _NO_ZONES[dtype] = (np.zeros((0, 3), f), np.zeros((0, 0, 9), f), np.zeros((0, 3), f),
+                            np.zeros(2, np.int64))
+    return _NO_ZONES[dtype]

@@ -100,10 +100,11 @@ def path_terms(
         thr, col, no_fly = _sampled(paths, cp.samples, None, cones, surface, margin, zones)
         inputs = TermInputs(paths, agl, safe, thr, col, no_fly, margin, zones, surface, envelope_m)
     else:
-        # the kernel's terms, the rest (no zones: no-fly 0; the envelope) from the same inputs
+        # the kernel's terms, the rest (the envelope; whether no-fly zones apply) from the same inputs
         _fused.use("fused")
         zero = torch.zeros_like(fast["fuel"])
-        inputs = TermInputs(paths, zero, safe, zero, zero, zero, margin, None, surface, envelope_m)
+        inputs = TermInputs(paths, zero, safe, fast["threat"], zero, fast["no_fly"], margin, zones, surface,
+                            envelope_m)
     # w_i k_i J_i added in the table's order, left to right, as eq. (4) is written: for the
     # model's table the same floating-point operations as the sum written out
     w = cp.weights

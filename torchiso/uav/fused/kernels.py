@@ -24,7 +24,7 @@ from numba import njit, prange, types
 from numba.extending import overload
 
 __all__ = ["FASTMATH", "LANES", "analytic_height", "analytic_terms", "atan2_pos", "exp_neg", "grid_height",
-           "grid_terms", "sincos"]
+           "grid_terms", "plane_paths", "sincos"]
 
 # -- exp and sin/cos that vectorise ---------------------------------------------------------------
 # LLVM calls libm once per lane for math.exp and math.sin (numba has no vector math library here);
@@ -352,18 +352,100 @@ def _waypoints(px, py, pz, gw, sf, margin, coef, peaks, have_ground, height, dep
             depth[lane] += max(margin - agl, zero)
 
 
+# -- declared zones -------------------------------------------------------------------------------
+# A zone set as torchiso.uav.zones.ZoneSet.kernel_arrays packs it: circles (K, 3), polygon edges
+# (P, E, 9), limits (K + P, 3), flags (2,) [a finite limit, an agl limit]. The signed depth and its
+# maximum over the zones as ZoneSet.deepest computes them, on the lanes of a block.
+
+_BIG = 1e18
+
+
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
+def _limit(h, z, g, lim, k):
+    """``min(h, z - floor, ceiling - z)`` of zone ``k``, its limits over the ground ``g`` if agl."""
+    lo, hi = lim[k, 0], lim[k, 1]
+    if lim[k, 2] > 0:
+        lo += g
+        hi += g
+    return min(h, min(z - lo, hi - z))
+
+
+@njit(inline="always")
+def _has(zones):
+    """The set holds a zone."""
+    return zones[0].shape[0] + zones[1].shape[0] > 0
+
+
+@njit(fastmath=FASTMATH, error_model="numpy")
+def _deepest_lanes(xs, ys, zs, gs, zones, out, parity, nearest, zero, one):
+    """The largest signed depth over ``zones`` (positive inside) at the points ``xs, ys, zs``
+    (metres, ``gs`` the ground under them where a limit is agl) into ``out``; ``parity``,
+    ``nearest``: scratch of the lanes' size."""
+    circles, edges, lim, flags = zones
+    lanes = xs.shape[0]
+    limited = flags[0] != 0
+    for lane in range(lanes):
+        out[lane] = -_BIG
+    for k in range(circles.shape[0]):
+        cx, cy, r = circles[k, 0], circles[k, 1], circles[k, 2]
+        for lane in range(lanes):
+            dx = xs[lane] - cx
+            dy = ys[lane] - cy
+            h = r - math.sqrt(dx * dx + dy * dy)
+            if limited:
+                h = _limit(h, zs[lane], gs[lane], lim, k)
+            out[lane] = max(out[lane], h)
+    for q in range(edges.shape[0]):
+        for lane in range(lanes):
+            parity[lane] = 0
+            nearest[lane] = _BIG
+        for e in range(edges.shape[1]):
+            ax, ay, ex, ey = edges[q, e, 0], edges[q, e, 1], edges[q, e, 2], edges[q, e, 3]
+            fx, fy, slope = edges[q, e, 4], edges[q, e, 5], edges[q, e, 6]
+            lo, hi = edges[q, e, 7], edges[q, e, 8]
+            for lane in range(lanes):
+                vx = xs[lane] - ax
+                vy = ys[lane] - ay
+                # even-odd: the edge spans the point's line (half-open) and crosses east of it
+                cross = ys[lane] >= lo and ys[lane] < hi and vx < vy * slope
+                parity[lane] += 1 if cross else 0
+                t = min(max(vx * fx + vy * fy, zero), one)
+                rx = vx - t * ex
+                ry = vy - t * ey
+                nearest[lane] = min(nearest[lane], rx * rx + ry * ry)
+        k = circles.shape[0] + q
+        for lane in range(lanes):
+            d = math.sqrt(nearest[lane])
+            h = d if parity[lane] & 1 else -d
+            if limited:
+                h = _limit(h, zs[lane], gs[lane], lim, k)
+            out[lane] = max(out[lane], h)
+
+
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
+def _add_depth(xs, ys, zs, gs, zones, plus, acc, d, parity, nearest, zero, one):
+    """``acc += max(deepest + plus, 0)`` on the lanes, the deepest over ``zones``."""
+    _deepest_lanes(xs, ys, zs, gs, zones, d, parity, nearest, zero, one)
+    for lane in range(xs.shape[0]):
+        acc[lane] += max(d[lane] + plus, zero)
+
+
 @njit(parallel=True, fastmath=FASTMATH, error_model="numpy", cache=True)
-def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, shared, out):
-    """The five path terms of ``pts (N, P, 3)`` over eqs. (1)-(3)'s terrain into ``out (5, N)``:
-    fuel, angle, height, threat, collision depth. ``ground (N, P-2)``: the heights under the free
-    waypoints if ``have_ground``; ``safe (N,)`` safth; ``frac (m,)`` the sample fractions;
-    ``cones (C, 4)``: ``(H, x, y, 1/xs^2)`` per cone; ``shared``: the cones stand on the
-    (isotropic) peaks, the same rows in the same order."""
+def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, shared, sites, no_fly,
+                   nf_margin, out):
+    """The six path terms of ``pts (N, P, 3)`` over eqs. (1)-(3)'s terrain into ``out (6, N)``:
+    fuel, angle, height, threat, collision depth, no-fly depth. ``ground (N, P-2)``: the heights
+    under the free waypoints if ``have_ground``; ``safe (N,)`` safth; ``frac (m,)`` the sample
+    fractions; ``cones (C, 4)``: ``(H, x, y, 1/xs^2)`` per cone; ``shared``: the cones stand on the
+    (isotropic) peaks, the same rows in the same order; ``sites``, ``no_fly``: the declared zones
+    (``ZoneSet.kernel_arrays``, empty for none), ``nf_margin`` the no-fly margin (m)."""
     n_paths, n_pts = pts.shape[0], pts.shape[1]
     dt = pts.dtype
     n_blocks = (n_paths + LANES - 1) // LANES
     margin, cot, d_min, z1_max = coef[7], coef[8], coef[9], coef[10]
     zero, one, slack = coef[12], coef[13], coef[15]
+    any_sites, any_no_fly = _has(sites), _has(no_fly)
+    zone_ground = (any_sites and sites[3][1] != 0) or (any_no_fly and no_fly[3][1] != 0)
     for blk in prange(n_blocks):
         b0 = blk * LANES
         px = np.empty((n_pts, LANES), dt)
@@ -371,17 +453,26 @@ def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, sha
         pz = np.empty((n_pts, LANES), dt)
         gw = np.empty((max(n_pts - 2, 1), LANES), dt)
         sf = np.empty(LANES, dt)
-        acc = np.empty((5, LANES), dt)
+        acc = np.empty((6, LANES), dt)
         sx = np.empty(LANES, dt)
         sy = np.empty(LANES, dt)
         sz = np.empty(LANES, dt)
         thr = np.empty(LANES, dt)
         top = np.empty(LANES, dt)
+        gs = np.zeros(LANES, dt)
+        d = np.empty(LANES, dt)
+        near = np.empty(LANES, dt)
+        parity = np.empty(LANES, np.int64)
         _load(pts, ground, safe, b0, px, py, pz, gw, sf, have_ground)
         _polyline(px, py, pz, acc[0], acc[1])
         _waypoints(px, py, pz, gw, sf, margin, coef, peaks, have_ground, acc[2], acc[4], thr)
         for lane in range(LANES):
             acc[3, lane] = zero
+            acc[5, lane] = zero
+        if any_no_fly:
+            for w in range(n_pts - 2):
+                _add_depth(px[w + 1], py[w + 1], pz[w + 1], gw[w], no_fly, nf_margin, acc[5], d, parity,
+                           near, zero, one)
         for s in range(n_pts - 1):
             for j in range(frac.shape[0]):
                 f = frac[j]
@@ -421,6 +512,12 @@ def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, sha
                             u = (sx[lane] - cx) * ix
                             v = (sy[lane] - cy) * iy
                             top[lane] += h / _exp_series(u * u + v * v, one, coef)
+                if zone_ground:  # a zone's agl limit: the exact ground at every sample
+                    _ground_lanes(sx, sy, gs, d, coef, peaks)
+                if any_sites:
+                    _add_depth(sx, sy, sz, gs, sites, zero, thr, d, parity, near, zero, one)
+                if any_no_fly:
+                    _add_depth(sx, sy, sz, gs, no_fly, nf_margin, acc[5], d, parity, near, zero, one)
                 # the exact ground only below the clearance over its bound (module docstring);
                 # counted first, so that the branchy loop runs only where a lane needs it
                 low = 0
@@ -434,7 +531,7 @@ def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, sha
                             g = _ground(sx[lane], sy[lane], coef, peaks)
                             acc[4, lane] += max(g + margin - sz[lane], zero)
         for lane in range(min(LANES, n_paths - b0)):
-            for t in range(5):
+            for t in range(6):
                 out[t, b0 + lane] = acc[t, lane]
 
 
@@ -462,6 +559,14 @@ def _bilinear(x, y, grid, geo):
     return top + tr * (bottom - top)
 
 
+@njit(fastmath=FASTMATH, error_model="numpy")
+def _bilinear_lanes(xs, ys, out, grid, geo):
+    """:func:`_bilinear` at the points ``xs, ys (LANES,)`` into ``out``, with the height kernels'
+    floating-point flags whatever the caller's."""
+    for lane in range(xs.shape[0]):
+        out[lane] = _bilinear(xs[lane], ys[lane], grid, geo)
+
+
 @njit(parallel=True, fastmath=FASTMATH, error_model="numpy", cache=True)
 def grid_height(x, y, grid, geo, out):
     """The grid's bilinear height at the points ``x, y (N,)`` metres into ``out (N,)``."""
@@ -470,7 +575,8 @@ def grid_height(x, y, grid, geo, out):
 
 
 @njit(parallel=True, fastmath=FASTMATH, error_model="numpy", cache=True)
-def grid_terms(pts, ground, have_ground, safe, frac, coef, grid, geo, highest, no_peaks, out):
+def grid_terms(pts, ground, have_ground, safe, frac, coef, grid, geo, highest, no_peaks, sites, no_fly,
+               nf_margin, out):
     """:func:`analytic_terms` over an elevation grid (no cones): ``grid (rows, cols)`` metres,
     ``geo`` the affine pixel map (centre x, y, 1/scale, col and row coefficients) and the clamps
     (0, cols - 1, rows - 1, cols - 2, rows - 2),
@@ -479,7 +585,9 @@ def grid_terms(pts, ground, have_ground, safe, frac, coef, grid, geo, highest, n
     n_paths, n_pts = pts.shape[0], pts.shape[1]
     dt = pts.dtype
     n_blocks = (n_paths + LANES - 1) // LANES
-    margin, zero = coef[7], coef[12]
+    margin, zero, one = coef[7], coef[12], coef[13]
+    any_sites, any_no_fly = _has(sites), _has(no_fly)
+    zone_ground = (any_sites and sites[3][1] != 0) or (any_no_fly and no_fly[3][1] != 0)
     for blk in prange(n_blocks):
         b0 = blk * LANES
         px = np.empty((n_pts, LANES), dt)
@@ -487,7 +595,14 @@ def grid_terms(pts, ground, have_ground, safe, frac, coef, grid, geo, highest, n
         pz = np.empty((n_pts, LANES), dt)
         gw = np.empty((max(n_pts - 2, 1), LANES), dt)
         sf = np.empty(LANES, dt)
-        acc = np.empty((5, LANES), dt)
+        acc = np.empty((6, LANES), dt)
+        sx = np.empty(LANES, dt)
+        sy = np.empty(LANES, dt)
+        sz = np.empty(LANES, dt)
+        gs = np.zeros(LANES, dt)
+        d = np.empty(LANES, dt)
+        near = np.empty(LANES, dt)
+        parity = np.empty(LANES, np.int64)
         _load(pts, ground, safe, b0, px, py, pz, gw, sf, have_ground)
         _polyline(px, py, pz, acc[0], acc[1])
         if not have_ground:
@@ -497,6 +612,11 @@ def grid_terms(pts, ground, have_ground, safe, frac, coef, grid, geo, highest, n
         _waypoints(px, py, pz, gw, sf, margin, coef, no_peaks, True, acc[2], acc[4], sf)
         for lane in range(LANES):
             acc[3, lane] = zero
+            acc[5, lane] = zero
+        if any_no_fly:
+            for w in range(n_pts - 2):
+                _add_depth(px[w + 1], py[w + 1], pz[w + 1], gw[w], no_fly, nf_margin, acc[5], d, parity,
+                           near, zero, one)
         for s in range(n_pts - 1):
             for j in range(frac.shape[0]):
                 f = frac[j]
@@ -507,9 +627,78 @@ def grid_terms(pts, ground, have_ground, safe, frac, coef, grid, geo, highest, n
                         y = py[s, lane] + (py[s + 1, lane] - py[s, lane]) * f
                         g = _bilinear(x, y, grid, geo)
                         acc[4, lane] += max(g + margin - z, zero)
+                if any_sites or any_no_fly:
+                    for lane in range(LANES):
+                        sx[lane] = px[s, lane] + (px[s + 1, lane] - px[s, lane]) * f
+                        sy[lane] = py[s, lane] + (py[s + 1, lane] - py[s, lane]) * f
+                        sz[lane] = pz[s, lane] + (pz[s + 1, lane] - pz[s, lane]) * f
+                    if zone_ground:
+                        _bilinear_lanes(sx, sy, gs, grid, geo)
+                    if any_sites:
+                        _add_depth(sx, sy, sz, gs, sites, zero, acc[3], d, parity, near, zero, one)
+                    if any_no_fly:
+                        _add_depth(sx, sy, sz, gs, no_fly, nf_margin, acc[5], d, parity, near, zero, one)
         for lane in range(min(LANES, n_paths - b0)):
-            for t in range(5):
+            for t in range(6):
                 out[t, b0 + lane] = acc[t, lane]
+
+
+# -- decoding ---------------------------------------------------------------------------------
+# The plane encoding's waypoints (torchiso.uav.encoding.PlaneEncoding) in the same floating-point
+# operations as its torch formulation: strict IEEE here (no contraction into fused multiply-adds),
+# the ground by the height kernels' own routines, so that a decoded path has the bits of the torch
+# decoding followed by analytic_height or grid_height.
+
+
+@njit(parallel=True, error_model="numpy", cache=True)
+def plane_paths(x, inner, base, normal, ends, zmax, kind, coef, peaks, grid, geo, paths, ground):
+    """Decision vectors ``x (R, 2n)`` (lateral offsets, then altitudes) -> ``paths (R, n+2, 3)``
+    and ``ground (R, n)`` in place. Row ``r`` flies UAV ``u = (r // inner) % U``: ``base (U, n,
+    2)`` its points on ``S -> E`` at ``t_k``, ``normal (U, 2)`` the left unit normal, ``ends (U, 2,
+    3)`` ``S`` and ``E``. ``kind`` 0: altitudes above eqs. (1)-(3)'s terrain (``coef``,
+    ``peaks``), 1: above the grid (``grid``, ``geo``), 2: absolute (``ground`` untouched);
+    above terrain, ``z = min(ground + a, zmax)``. Rows in blocks of :data:`LANES`, the last one
+    padded with its last row."""
+    n_rows = x.shape[0]
+    n = ground.shape[1]
+    n_uavs = base.shape[0]
+    dt = x.dtype
+    for blk in prange((n_rows + LANES - 1) // LANES):
+        b0 = blk * LANES
+        xs = np.empty(LANES, dt)
+        ys = np.empty(LANES, dt)
+        zs = np.empty(LANES, dt)
+        tmp = np.empty(LANES, dt)
+        uav = np.empty(LANES, np.int64)
+        for lane in range(LANES):
+            uav[lane] = (min(b0 + lane, n_rows - 1) // inner) % n_uavs
+        for k in range(n):
+            for lane in range(LANES):
+                i = min(b0 + lane, n_rows - 1)
+                u = uav[lane]
+                off = x[i, k]
+                xs[lane] = base[u, k, 0] + off * normal[u, 0]
+                ys[lane] = base[u, k, 1] + off * normal[u, 1]
+            if kind == 0:
+                _ground_lanes(xs, ys, zs, tmp, coef, peaks)
+            elif kind == 1:
+                _bilinear_lanes(xs, ys, zs, grid, geo)
+            for lane in range(min(LANES, n_rows - b0)):
+                i = b0 + lane
+                alt = x[i, n + k]
+                paths[i, k + 1, 0] = xs[lane]
+                paths[i, k + 1, 1] = ys[lane]
+                if kind == 2:
+                    paths[i, k + 1, 2] = alt
+                else:
+                    ground[i, k] = zs[lane]
+                    paths[i, k + 1, 2] = min(zs[lane] + alt, zmax)
+        for lane in range(min(LANES, n_rows - b0)):
+            i = b0 + lane
+            u = uav[lane]
+            for c in range(3):
+                paths[i, 0, c] = ends[u, 0, c]
+                paths[i, n + 1, c] = ends[u, 1, c]
 
 
 def threading_layer() -> str:
