@@ -141,7 +141,7 @@ def _exp_neg(q):
         c0, c1, c2, c3, c4, c5, c6, c7 = c
 
         def impl(q):
-            k = math.floor(q * log2e + half)
+            k = np.floor(q * log2e + half)
             r = (k * ln2_hi - q) + k * ln2_lo
             p = c7 * r + c6
             p = p * r + c5
@@ -155,7 +155,7 @@ def _exp_neg(q):
     c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13 = c
 
     def impl64(q):
-        k = math.floor(q * log2e + half)
+        k = np.floor(q * log2e + half)
         r = (k * ln2_hi - q) + k * ln2_lo
         p = c13 * r + c12
         p = p * r + c11
@@ -190,7 +190,7 @@ def _sincos(v):
     wide = not f32
 
     def impl(v):
-        k = math.floor(v * two_over_pi + half)
+        k = np.floor(v * two_over_pi + half)
         r = ((v - k * p1) - k * p2) - k * p3
         r2 = r * r
         if wide:
@@ -545,8 +545,8 @@ def _bilinear(x, y, grid, geo):
     row = geo[6] + geo[7] * u + geo[8] * v
     col = min(max(col, geo[9]), geo[10])
     row = min(max(row, geo[9]), geo[11])
-    c0 = min(math.floor(col), geo[12])
-    r0 = min(math.floor(row), geo[13])
+    c0 = min(np.floor(col), geo[12])
+    r0 = min(np.floor(row), geo[13])
     tc = col - c0
     tr = row - r0
     ci, ri = int(c0), int(r0)
@@ -620,18 +620,19 @@ def grid_terms(pts, ground, have_ground, safe, frac, coef, grid, geo, highest, n
         for s in range(n_pts - 1):
             for j in range(frac.shape[0]):
                 f = frac[j]
+                low = 0
                 for lane in range(LANES):
-                    z = pz[s, lane] + (pz[s + 1, lane] - pz[s, lane]) * f
-                    if z < highest + margin:
-                        x = px[s, lane] + (px[s + 1, lane] - px[s, lane]) * f
-                        y = py[s, lane] + (py[s + 1, lane] - py[s, lane]) * f
-                        g = _bilinear(x, y, grid, geo)
-                        acc[4, lane] += max(g + margin - z, zero)
-                if any_sites or any_no_fly:
+                    sx[lane] = px[s, lane] + (px[s + 1, lane] - px[s, lane]) * f
+                    sy[lane] = py[s, lane] + (py[s + 1, lane] - py[s, lane]) * f
+                    sz[lane] = pz[s, lane] + (pz[s + 1, lane] - pz[s, lane]) * f
+                    low += 1 if sz[lane] < highest + margin else 0
+                if low > 0:
+                    # every lane, with no branch in the lanes' loop: above the grid's
+                    # highest plus the margin the depth is 0 all the same
                     for lane in range(LANES):
-                        sx[lane] = px[s, lane] + (px[s + 1, lane] - px[s, lane]) * f
-                        sy[lane] = py[s, lane] + (py[s + 1, lane] - py[s, lane]) * f
-                        sz[lane] = pz[s, lane] + (pz[s + 1, lane] - pz[s, lane]) * f
+                        g = _bilinear(sx[lane], sy[lane], grid, geo)
+                        acc[4, lane] += max(g + margin - sz[lane], zero)
+                if any_sites or any_no_fly:
                     if zone_ground:
                         _bilinear_lanes(sx, sy, gs, grid, geo)
                     if any_sites:
