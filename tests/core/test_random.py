@@ -90,11 +90,14 @@ def test_the_extreme_words_give_numbers_in_range(monkeypatch):
         def __init__(self, word: int) -> None:
             self.word = word
 
-        def random_raw(self, n: int) -> np.ndarray:
+        def raw(self, n: int) -> np.ndarray:
             return np.full(n, self.word, dtype=np.uint64)
 
+        def unit(self, out: torch.Tensor) -> bool:
+            return False  # the conversion of R
+
     for word, top in ((0, 0.0), (2**64 - 1, 1.0 - 2.0**-24)):
-        monkeypatch.setattr(R.np.random, "SFC64", lambda seed, word=word: Constant(word))
+        monkeypatch.setattr(R, "Stream", lambda seed, word=word: Constant(word))
         u = R.rand(BIG, torch.Generator().manual_seed(0))
         assert torch.all(u == top)  # never 1.0
         z = R.randn(BIG, torch.Generator().manual_seed(0))
@@ -147,3 +150,25 @@ def test_cpu_draws_under_another_default_device():
         for draw, n in ((R.rand, R.RAND_MIN_NUMEL), (R.randn, R.RANDN_MIN_NUMEL)):
             out = draw((n,), torch.Generator(device="cpu").manual_seed(0), device="cpu")
             assert out.device.type == "cpu" and torch.isfinite(out).all()
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_numbas_words_are_numpys_whole_and_in_row_windows(dtype, monkeypatch):
+    pytest.importorskip("numba")
+    from torchiso.core import sfc64
+
+    assert sfc64.fast() is not None
+    shape = (3, 4001, 37)  # several blocks, odd rows and columns
+
+    def draws():
+        g = torch.Generator().manual_seed(9)
+        out = [R.rand(shape, g, dtype=dtype), R.randn(shape, g, dtype=dtype)]
+        for start, count in ((0, 1500), (1500, 2000), (3500, 501)):  # the rows of three ranks
+            with R.row_window(shape[-2], start, count):
+                out += [R.rand((3, count, 37), g, dtype=dtype), R.randn((3, count, 37), g, dtype=dtype)]
+        return out
+
+    fast = draws()
+    monkeypatch.setitem(sfc64._state, "kernels", None)  # NumPy's random_raw
+    for a, b in zip(fast, draws(), strict=True):
+        assert torch.equal(a, b)

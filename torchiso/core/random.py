@@ -25,6 +25,8 @@ from collections.abc import Callable, Iterator, Sequence
 import numpy as np
 import torch
 
+from .sfc64 import Stream
+
 __all__ = ["RAND_MIN_NUMEL", "RANDN_MIN_NUMEL", "rand", "randint", "randn", "row_window"]
 
 #: Smallest CPU draws made from SFC64 words (uniform, normal). Measured on 2 cores: seeding and
@@ -84,17 +86,21 @@ def _pieces(kept: np.ndarray, a: int, b: int) -> Iterator[tuple[int, int]]:
             yield lo - a, hi - a
 
 
-def _seeded(generator: torch.Generator | None) -> np.random.SFC64:
+def _seeded(generator: torch.Generator | None) -> Stream:
     # device given: under torch.set_default_device the draw must still come from the CPU generator
     seed = torch.randint(0, 2**63 - 1, (1,), generator=generator, device="cpu")
-    return np.random.SFC64(int(seed.item()))
+    return Stream(int(seed.item()))
 
 
-def _words(words: np.random.SFC64, n: int, dtype: torch.dtype) -> np.ndarray:
+def _word_count(n: int, dtype: torch.dtype) -> int:
+    """The words that ``n`` float32/float64 numbers take."""
+    return n if _UNIT_BITS[dtype] > 32 else -(-n // 2)
+
+
+def _words(words: Stream, n: int, dtype: torch.dtype) -> np.ndarray:
     """The next raw words as ``n`` integers, one per float32/float64 number."""
-    bits = _UNIT_BITS[dtype]
-    raw = words.random_raw(n if bits > 32 else -(-n // 2))
-    return raw.view(np.int64) if bits > 32 else raw.view(np.int32)[:n]
+    raw = words.raw(_word_count(n, dtype))
+    return raw.view(np.int64) if _UNIT_BITS[dtype] > 32 else raw.view(np.int32)[:n]
 
 
 def _to_unit(w: np.ndarray, out: torch.Tensor) -> torch.Tensor:
@@ -105,9 +111,10 @@ def _to_unit(w: np.ndarray, out: torch.Tensor) -> torch.Tensor:
     return out.copy_(torch.from_numpy(w).bitwise_and_((1 << bits) - 1)).mul_(2.0**-bits)
 
 
-def _fill_unit(words: np.random.SFC64, out: torch.Tensor) -> None:
+def _fill_unit(words: Stream, out: torch.Tensor) -> None:
     """Fill the contiguous 1-d float32/float64 ``out`` with ``U[0, 1)`` from the next words."""
-    _to_unit(_words(words, out.numel(), out.dtype), out)
+    if not words.unit(out):
+        _to_unit(_words(words, out.numel(), out.dtype), out)
 
 
 def _blocks(out: torch.Tensor) -> tuple[torch.Tensor, ...]:
@@ -117,7 +124,7 @@ def _blocks(out: torch.Tensor) -> tuple[torch.Tensor, ...]:
 def _start(
     shape: Sequence[int], generator: torch.Generator | None, device: torch.device | str | None,
     dtype: torch.dtype | None, minimum: int, plain: Callable[..., torch.Tensor], *, empty: bool = True,
-) -> tuple[torch.Tensor | None, np.random.SFC64 | None]:
+) -> tuple[torch.Tensor | None, Stream | None]:
     """``(plain PyTorch draw, None)`` for small, non-CPU or other-dtype draws, else
     ``(empty output, seeded SFC64)`` (``(None, seeded SFC64)`` without ``empty``)."""
     shape = tuple(shape)
@@ -191,7 +198,7 @@ def randint(
     return torch.randint(low, high, full, generator=generator, device=device).narrow(-2, start, count)
 
 
-Pieces = Callable[[np.random.SFC64, np.ndarray, int, torch.Tensor], None]
+Pieces = Callable[[Stream, np.ndarray, int, torch.Tensor], None]
 
 
 def _windowed(shape: tuple[int, ...], generator: torch.Generator | None, device: torch.device | str | None,
@@ -209,25 +216,37 @@ def _windowed(shape: tuple[int, ...], generator: torch.Generator | None, device:
     return out
 
 
-def _unit_pieces(words: np.random.SFC64, kept: np.ndarray, total: int, out: torch.Tensor) -> None:
+def _unit_pieces(words: Stream, kept: np.ndarray, total: int, out: torch.Tensor) -> None:
     at = 0
     for a in range(0, min(total, int(kept[-1, 1])), BLOCK):
         b = min(a + BLOCK, total)
-        w = _words(words, b - a, out.dtype)  # every block's words, kept or not: one stream
-        for lo, hi in _pieces(kept, a, b):
+        pieces = list(_pieces(kept, a, b))
+        if not pieces:  # every block's words, kept or not: one stream
+            words.skip(_word_count(b - a, out.dtype))
+            continue
+        size = sum(hi - lo for lo, hi in pieces)
+        if words.unit_ranges(b - a, pieces, out[at : at + size]):
+            at += size
+            continue
+        w = _words(words, b - a, out.dtype)
+        for lo, hi in pieces:
             _to_unit(w[lo:hi], out[at : at + hi - lo])
             at += hi - lo
 
 
-def _normal_pieces(words: np.random.SFC64, kept: np.ndarray, total: int, out: torch.Tensor) -> None:
+def _normal_pieces(words: Stream, kept: np.ndarray, total: int, out: torch.Tensor) -> None:
     # number i < half of a block is the cosine of pair i (uniforms i and half + i), number half + i
     # its sine: a kept range is a range of pairs for each, whose uniforms are two ranges of words
     at = 0
     for a in range(0, min(total, int(kept[-1, 1])), BLOCK):
         b = min(a + BLOCK, total)
         half = (b - a + 1) // 2
+        pieces = list(_pieces(kept, a, b))
+        if not pieces:
+            words.skip(_word_count(2 * half, out.dtype))
+            continue
         w = _words(words, 2 * half, out.dtype)
-        for lo, hi in _pieces(kept, a, b):
+        for lo, hi in pieces:
             for first, last, wave in ((lo, min(hi, half), torch.cos),
                                       (max(lo, half) - half, hi - half, torch.sin)):
                 k = last - first
