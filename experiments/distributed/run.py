@@ -11,7 +11,9 @@ OMP_NUM_THREADS=1. They are measured interleaved (1, 2-eval, 2, 1, ...) so that 
 machine's load falls on all; the 1-minute load average is recorded before each. Each run times
 ``--gens`` generations after a first one (the initial population, and the warm-up). The projection
 for an evaluation ``--faster`` times faster divides each run's measured fitness part by it.
-Writes experiments/distributed/results.json.
+Writes experiments/distributed/results.json (``--results``). Every process runs with
+``THP_MEM_ALLOC_ENABLE=1`` unless the caller's environment sets it (the worker imports torch
+first, so torchiso's own default would come too late).
 """
 
 from __future__ import annotations
@@ -182,7 +184,8 @@ def launch(procs: int, args: argparse.Namespace, out: Path, algorithm: str, eval
         f.unlink()
     me = [__file__, "--worker", "--out", str(out), "--pop", str(args.pop), "--gens", str(args.gens),
           "--algorithm", algorithm, *(["--eval-only"] if eval_only else [])]
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
+    # the worker imports torch before torchiso: the huge-page switch is set here, as torchiso sets it
+    env = {"THP_MEM_ALLOC_ENABLE": "1", **os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
     if procs == 1:
         cmd = [sys.executable, *me]
     else:
@@ -241,6 +244,7 @@ def main() -> None:
     p.add_argument("--in-process", action="store_true",
                    help="only the ratios in this process: the whole update against each rank's share")
     p.add_argument("--parts", type=int, default=2, help="ranks for --in-process")
+    p.add_argument("--results", default="results.json", help="file in this folder for the series")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--algorithm", default="iso", help=argparse.SUPPRESS)
     p.add_argument("--eval-only", action="store_true", help=argparse.SUPPRESS)
@@ -282,7 +286,7 @@ def main() -> None:
                       f"peak RSS {rss} MiB, load {load:.2f}, plan {ranks[0]['best_x_sha256']}", flush=True)
         summary[alg] = summarize([r for r in runs if r["algorithm"] == alg], args.faster)
         print(json.dumps({alg: summary[alg]}, indent=1), flush=True)
-    (HERE / "results.json").write_text(json.dumps(
+    (HERE / args.results).write_text(json.dumps(
         {"settings": {"case": 3, "algorithms": args.algorithms, "pop_per_uav": args.pop, "gens": args.gens,
                       "reps": args.reps, "faster": args.faster, "cpus": os.cpu_count(),
                       "torch": torch.__version__, "machine": platform.machine(),
