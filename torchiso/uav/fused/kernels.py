@@ -430,6 +430,35 @@ def _add_depth(xs, ys, zs, gs, zones, plus, acc, d, parity, nearest, zero, one):
         acc[lane] += max(d[lane] + plus, zero)
 
 
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
+def _scratch(n_pts, dt):
+    """A block's arrays: the points ``px, py, pz (P, LANES)``, the ground under the free waypoints
+    ``gw``, safth ``sf``, the six terms ``acc``, a sample's ``sx, sy, sz``, the ground there ``gs``
+    (zones' agl limits), and the zones' scratch ``d, near, parity``."""
+    return (np.empty((n_pts, LANES), dt), np.empty((n_pts, LANES), dt), np.empty((n_pts, LANES), dt),
+            np.empty((max(n_pts - 2, 1), LANES), dt), np.empty(LANES, dt), np.empty((6, LANES), dt),
+            np.empty(LANES, dt), np.empty(LANES, dt), np.empty(LANES, dt), np.zeros(LANES, dt),
+            np.empty(LANES, dt), np.empty(LANES, dt), np.empty(LANES, np.int64))
+
+
+@njit(inline="always")
+def _zone_ground(sites, no_fly):
+    """A zone's limit is agl: the ground is needed at every sample."""
+    return (_has(sites) and sites[3][1] != 0) or (_has(no_fly) and no_fly[3][1] != 0)
+
+
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
+def _start_block(px, py, pz, gw, acc, no_fly, nf_margin, d, parity, near, zero, one):
+    """The threat and no-fly sums set to 0, then the no-fly depth at the free waypoints."""
+    for lane in range(LANES):
+        acc[3, lane] = zero
+        acc[5, lane] = zero
+    if _has(no_fly):
+        for w in range(px.shape[0] - 2):
+            _add_depth(px[w + 1], py[w + 1], pz[w + 1], gw[w], no_fly, nf_margin, acc[5], d, parity,
+                       near, zero, one)
+
+
 @njit(parallel=True, fastmath=FASTMATH, error_model="numpy", cache=True)
 def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, shared, sites, no_fly,
                    nf_margin, out):
@@ -444,35 +473,16 @@ def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, sha
     n_blocks = (n_paths + LANES - 1) // LANES
     margin, cot, d_min, z1_max = coef[7], coef[8], coef[9], coef[10]
     zero, one, slack = coef[12], coef[13], coef[15]
-    any_sites, any_no_fly = _has(sites), _has(no_fly)
-    zone_ground = (any_sites and sites[3][1] != 0) or (any_no_fly and no_fly[3][1] != 0)
+    any_sites, any_no_fly, zone_ground = _has(sites), _has(no_fly), _zone_ground(sites, no_fly)
     for blk in prange(n_blocks):
         b0 = blk * LANES
-        px = np.empty((n_pts, LANES), dt)
-        py = np.empty((n_pts, LANES), dt)
-        pz = np.empty((n_pts, LANES), dt)
-        gw = np.empty((max(n_pts - 2, 1), LANES), dt)
-        sf = np.empty(LANES, dt)
-        acc = np.empty((6, LANES), dt)
-        sx = np.empty(LANES, dt)
-        sy = np.empty(LANES, dt)
-        sz = np.empty(LANES, dt)
+        px, py, pz, gw, sf, acc, sx, sy, sz, gs, d, near, parity = _scratch(n_pts, dt)
         thr = np.empty(LANES, dt)
         top = np.empty(LANES, dt)
-        gs = np.zeros(LANES, dt)
-        d = np.empty(LANES, dt)
-        near = np.empty(LANES, dt)
-        parity = np.empty(LANES, np.int64)
         _load(pts, ground, safe, b0, px, py, pz, gw, sf, have_ground)
         _polyline(px, py, pz, acc[0], acc[1])
         _waypoints(px, py, pz, gw, sf, margin, coef, peaks, have_ground, acc[2], acc[4], thr)
-        for lane in range(LANES):
-            acc[3, lane] = zero
-            acc[5, lane] = zero
-        if any_no_fly:
-            for w in range(n_pts - 2):
-                _add_depth(px[w + 1], py[w + 1], pz[w + 1], gw[w], no_fly, nf_margin, acc[5], d, parity,
-                           near, zero, one)
+        _start_block(px, py, pz, gw, acc, no_fly, nf_margin, d, parity, near, zero, one)
         for s in range(n_pts - 1):
             for j in range(frac.shape[0]):
                 f = frac[j]
@@ -586,23 +596,10 @@ def grid_terms(pts, ground, have_ground, safe, frac, coef, grid, geo, highest, n
     dt = pts.dtype
     n_blocks = (n_paths + LANES - 1) // LANES
     margin, zero, one = coef[7], coef[12], coef[13]
-    any_sites, any_no_fly = _has(sites), _has(no_fly)
-    zone_ground = (any_sites and sites[3][1] != 0) or (any_no_fly and no_fly[3][1] != 0)
+    any_sites, any_no_fly, zone_ground = _has(sites), _has(no_fly), _zone_ground(sites, no_fly)
     for blk in prange(n_blocks):
         b0 = blk * LANES
-        px = np.empty((n_pts, LANES), dt)
-        py = np.empty((n_pts, LANES), dt)
-        pz = np.empty((n_pts, LANES), dt)
-        gw = np.empty((max(n_pts - 2, 1), LANES), dt)
-        sf = np.empty(LANES, dt)
-        acc = np.empty((6, LANES), dt)
-        sx = np.empty(LANES, dt)
-        sy = np.empty(LANES, dt)
-        sz = np.empty(LANES, dt)
-        gs = np.zeros(LANES, dt)
-        d = np.empty(LANES, dt)
-        near = np.empty(LANES, dt)
-        parity = np.empty(LANES, np.int64)
+        px, py, pz, gw, sf, acc, sx, sy, sz, gs, d, near, parity = _scratch(n_pts, dt)
         _load(pts, ground, safe, b0, px, py, pz, gw, sf, have_ground)
         _polyline(px, py, pz, acc[0], acc[1])
         if not have_ground:
@@ -610,13 +607,7 @@ def grid_terms(pts, ground, have_ground, safe, frac, coef, grid, geo, highest, n
                 for lane in range(LANES):
                     gw[w, lane] = _bilinear(px[w + 1, lane], py[w + 1, lane], grid, geo)
         _waypoints(px, py, pz, gw, sf, margin, coef, no_peaks, True, acc[2], acc[4], sf)
-        for lane in range(LANES):
-            acc[3, lane] = zero
-            acc[5, lane] = zero
-        if any_no_fly:
-            for w in range(n_pts - 2):
-                _add_depth(px[w + 1], py[w + 1], pz[w + 1], gw[w], no_fly, nf_margin, acc[5], d, parity,
-                           near, zero, one)
+        _start_block(px, py, pz, gw, acc, no_fly, nf_margin, d, parity, near, zero, one)
         for s in range(n_pts - 1):
             for j in range(frac.shape[0]):
                 f = frac[j]
