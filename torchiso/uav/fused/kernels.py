@@ -1,11 +1,13 @@
 """The single-path terms of eqs. (1)-(10) as one numba kernel over blocks of paths (CPU).
 
 Computes, per path of ``pts (N, P, 3)`` (metres), what :func:`~torchiso.uav.cost.path.path_terms`
-computes in torch: fuel (eq. 5), angle (eq. 6), height (eq. 7), threat (eqs. 8-10) and the
-collision depth (samples and free waypoints), in one pass that keeps each path in registers and
-L1. Paths are taken in blocks of :data:`LANES` laid out as structure of arrays, so that every loop
-over a block's lanes has one fixed trip count and vectorises; a short last block repeats its last
-path, so that every path runs the same instructions wherever it stands in the batch.
+computes in torch: fuel (eq. 5), angle (eq. 6), height (eq. 7), threat (eqs. 8-10, with declared
+threat sites), the collision depth and the no-fly depth (samples and free waypoints), in one pass
+that keeps each path in registers and L1; and the plane encoding's decoding
+(:func:`plane_paths`, the torch decoding's bits). Paths are taken in blocks of :data:`LANES` laid
+out as structure of arrays, so that every loop over a block's lanes has one fixed trip count and
+vectorises; a short last block repeats its last path, so that every path runs the same
+instructions wherever it stands in the batch.
 
 The ground's exact height (eq. 1's five sines and cosines, eq. 2's exponentials) is needed at a
 sample only if the sample lies below the clearance over the highest the ground can be there:
