@@ -129,51 +129,33 @@ def _taylor_exp(degree):
     return [1.0 / math.factorial(i) for i in range(degree + 1)]
 
 
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
+def _horner(x, top, rest):
+    """``(..((top x + rest[0]) x + rest[1]) ..) x + rest[-1]``: a polynomial, highest degree first
+    (a loop over the constant tuple that LLVM unrolls, the dtype's degree set by the tuple)."""
+    p = top
+    for a in rest:
+        p = p * x + a
+    return p
+
+
 @overload(exp_neg, fastmath=FASTMATH)
 def _exp_neg(q):
     f32 = q == types.float32
     t = np.float32 if f32 else np.float64
     c = [t(v) for v in _taylor_exp(7 if f32 else 13)]
+    top, rest = c[-1], tuple(reversed(c[:-1]))
     log2e = t(_LOG2E)
     # ln 2 in two parts, the first with few bits so that k * ln2_hi is exact
     ln2_hi, ln2_lo = t(0.693145751953125), t(1.42860682030941723212e-6)
     half, one = t(0.5), t(1.0)
     b0, b1, b2, b3, b4, b5, b6 = (t(2.0 ** -(2 ** j)) for j in range(7))
-    if f32:
-        c0, c1, c2, c3, c4, c5, c6, c7 = c
 
-        def impl(q):
-            k = np.floor(q * log2e + half)
-            r = (k * ln2_hi - q) + k * ln2_lo
-            p = c7 * r + c6
-            p = p * r + c5
-            p = p * r + c4
-            p = p * r + c3
-            p = p * r + c2
-            p = p * r + c1
-            p = p * r + c0
-            return p * _pow2_neg(int(k), b0, b1, b2, b3, b4, b5, b6, one)
-        return impl
-    c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13 = c
-
-    def impl64(q):
+    def impl(q):
         k = np.floor(q * log2e + half)
         r = (k * ln2_hi - q) + k * ln2_lo
-        p = c13 * r + c12
-        p = p * r + c11
-        p = p * r + c10
-        p = p * r + c9
-        p = p * r + c8
-        p = p * r + c7
-        p = p * r + c6
-        p = p * r + c5
-        p = p * r + c4
-        p = p * r + c3
-        p = p * r + c2
-        p = p * r + c1
-        p = p * r + c0
-        return p * _pow2_neg(int(k), b0, b1, b2, b3, b4, b5, b6, one)
-    return impl64
+        return _horner(r, top, rest) * _pow2_neg(int(k), b0, b1, b2, b3, b4, b5, b6, one)
+    return impl
 
 
 @overload(sincos, fastmath=FASTMATH)
@@ -185,25 +167,18 @@ def _sincos(v):
         p1, p2, p3 = t(1.5703125), t(4.837512969970703125e-4), t(7.549789948768648e-8)
     else:
         p1, p2, p3 = t(1.57079632673412561417), t(6.07710050650619224932e-11), t(0.0)
-    s = [t((-1) ** i / math.factorial(2 * i + 1)) for i in range(8)]
-    c = [t((-1) ** i / math.factorial(2 * i)) for i in range(9)]
-    s1, s2, s3, s4, s5, s6, s7 = s[1:]
-    c1, c2, c3, c4, c5, c6, c7, c8 = c[1:]
-    wide = not f32
+    # the series of sin r / r - 1 and cos r - 1 in r^2, to degree 9/8 (float32) or 15/16 (float64)
+    s = [t((-1) ** i / math.factorial(2 * i + 1)) for i in range(1, 5 if f32 else 8)]
+    c = [t((-1) ** i / math.factorial(2 * i)) for i in range(1, 5 if f32 else 9)]
+    s_top, s_rest = s[-1], tuple(reversed(s[:-1]))
+    c_top, c_rest = c[-1], tuple(reversed(c[:-1]))
 
     def impl(v):
         k = np.floor(v * two_over_pi + half)
         r = ((v - k * p1) - k * p2) - k * p3
         r2 = r * r
-        if wide:
-            ps = ((((((s7 * r2 + s6) * r2 + s5) * r2 + s4) * r2 + s3) * r2 + s2) * r2 + s1) * r2
-            pc = (((((((c8 * r2 + c7) * r2 + c6) * r2 + c5) * r2 + c4) * r2 + c3) * r2 + c2) * r2
-                  + c1) * r2
-        else:
-            ps = (((s4 * r2 + s3) * r2 + s2) * r2 + s1) * r2
-            pc = (((c4 * r2 + c3) * r2 + c2) * r2 + c1) * r2
-        sr = r + r * ps
-        cr = one + pc
+        sr = r + r * (_horner(r2, s_top, s_rest) * r2)
+        cr = one + _horner(r2, c_top, c_rest) * r2
         q = int(k) & 3
         sw = sr if q & 1 == 0 else cr
         cw = cr if q & 1 == 0 else sr
