@@ -21,33 +21,53 @@ def threads():
     torch.set_num_threads(saved)
 
 
-def _expected_uniform(seed_generator: torch.Generator, n: int, dtype: torch.dtype) -> np.ndarray:
-    """The documented construction, in NumPy: the seed, the words, their low 24 / 53 bits."""
-    seed = int(torch.randint(0, 2**63 - 1, (1,), generator=seed_generator).item())
+def _block_uniforms(seed: int, block: int, n: int, dtype: torch.dtype) -> np.ndarray:
+    """The documented construction, in NumPy: block ``block``'s own SFC64 stream, spawned from the
+    draw's seed by ``SeedSequence``, its first words and their low 24 / 53 bits."""
     bits = 24 if dtype == torch.float32 else 53
-    raw = np.random.SFC64(seed).random_raw(-(-n // 2) if bits == 24 else n)
+    stream = np.random.SFC64(np.random.SeedSequence(seed, spawn_key=(block,)))
+    raw = stream.random_raw(-(-n // 2) if bits == 24 else n)
     words = raw.view(np.uint32)[:n] if bits == 24 else raw
     return (words & np.uint64((1 << bits) - 1)).astype(np.float64) * 2.0**-bits
 
 
+def _seed(seed_generator: torch.Generator) -> int:
+    return int(torch.randint(0, 2**63 - 1, (1,), generator=seed_generator).item())
+
+
+def _expected_uniform(seed_generator: torch.Generator, n: int, dtype: torch.dtype) -> np.ndarray:
+    seed = _seed(seed_generator)
+    return np.concatenate([_block_uniforms(seed, b, min(R.BLOCK, n - lo), dtype)
+                           for b, lo in enumerate(range(0, n, R.BLOCK))])
+
+
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_uniform_is_the_documented_construction(dtype):
-    n = 2 * R.BLOCK + 3  # blocks continue one stream
+    n = 2 * R.BLOCK + 3  # every block a stream of its own
     u = R.rand((n,), torch.Generator().manual_seed(4), dtype=dtype)
     expected = _expected_uniform(torch.Generator().manual_seed(4), n, dtype)
     assert u.dtype == dtype
     assert np.array_equal(u.double().numpy(), expected)
 
 
+def test_blocks_are_independent_streams():
+    """No block repeats another's words (a stream continued across blocks, or one seed for all,
+    would show as shared runs of words)."""
+    u = R.rand((3 * R.BLOCK,), torch.Generator().manual_seed(4), dtype=torch.float64).view(3, -1)
+    firsts = u[:, :64]
+    assert len({tuple(row.tolist()) for row in firsts}) == 3
+    assert not np.isin(u[1].numpy(), u[0].numpy()).mean() > 1e-3
+
+
 @pytest.mark.parametrize("dtype, tol", [(torch.float64, 1e-12), (torch.float32, 5e-6)])
 def test_normal_is_box_muller_of_the_uniforms_block_by_block(dtype, tol):
     n = R.BLOCK + 5  # one whole block, then a block of 5
     z = R.randn((n,), torch.Generator().manual_seed(9), dtype=dtype).double().numpy()
-    u = _expected_uniform(torch.Generator().manual_seed(9), R.BLOCK + 6, dtype)
+    seed = _seed(torch.Generator().manual_seed(9))
     expected = []
-    for lo, k in ((0, R.BLOCK), (R.BLOCK, 5)):
+    for b, k in enumerate((R.BLOCK, 5)):
         half = (k + 1) // 2
-        block = u[lo : lo + 2 * half]
+        block = _block_uniforms(seed, b, 2 * half, dtype)
         radius, angle = np.sqrt(-2.0 * np.log1p(-block[:half])), 2.0 * np.pi * block[half:]
         expected += [radius * np.cos(angle), (radius * np.sin(angle))[: k - half]]
     assert np.allclose(z, np.concatenate(expected), rtol=tol, atol=tol)
@@ -97,7 +117,7 @@ def test_the_extreme_words_give_numbers_in_range(monkeypatch):
             return False  # the conversion of R
 
     for word, top in ((0, 0.0), (2**64 - 1, 1.0 - 2.0**-24)):
-        monkeypatch.setattr(R, "Stream", lambda seed, word=word: Constant(word))
+        monkeypatch.setattr(R, "Stream", lambda seed, block, word=word: Constant(word))
         u = R.rand(BIG, torch.Generator().manual_seed(0))
         assert torch.all(u == top)  # never 1.0
         z = R.randn(BIG, torch.Generator().manual_seed(0))

@@ -2,12 +2,13 @@
 
 Every generation of every algorithm draws a few random numbers per coordinate (``r1, r2`` of
 eqs. 18-19, ``u, v`` of eq. 24). On the CPU, a large float32 or float64 draw is made from the raw
-64-bit words of NumPy's SFC64 generator, seeded by one number drawn from the caller's generator:
-uniforms keep the low 24 or 53 bits of a word (the resolution of ``torch.rand``), normals are
-Box-Muller pairs, made in blocks of :data:`BLOCK` numbers. Smaller draws, other dtypes and all
+64-bit words of NumPy's SFC64 generator: one number drawn from the caller's generator seeds the
+draw, and each block of :data:`BLOCK` numbers takes its own SFC64 stream, spawned from that seed
+by NumPy's ``SeedSequence``; uniforms keep the low 24 or 53 bits of a word (the resolution of
+``torch.rand``), normals are Box-Muller pairs of the block's uniforms. Smaller draws, other dtypes and all
 draws on other devices are one plain ``torch.rand`` / ``torch.randn``. Inside a
-:func:`row_window`, a process makes only its rows of a draw (docs/MODEL.md, "The update's rows
-across processes").
+:func:`row_window`, a process makes only the blocks that hold its rows of a draw (docs/MODEL.md,
+"The update's rows across processes").
 
 Key choice: the result depends only on the caller's generator, the shape and the dtype, never on
 the number of threads, and the caller's generator advances by the one seed drawn from it, so
@@ -49,8 +50,9 @@ def row_window(rows: int, start: int, count: int) -> Iterator[None]:
     returns rows ``start .. start + count`` along ``-2`` of the draw of ``shape`` with ``rows``
     rows, and advances the generator as that whole draw does. Row blocks split across processes
     use it (:mod:`torchiso.core.blocks`): each makes only its rows of a draw, and all of them
-    draw what one process draws. Only the kept numbers of a large CPU draw are converted; the
-    raw words before them are made and dropped (SFC64 has no jump ahead)."""
+    draw what one process draws. A large CPU draw makes only the blocks that hold kept numbers,
+    each up to its last kept number, and converts only those (every block is a stream of its
+    own)."""
     global _window
     outer, _window = _window, (rows, start, count)
     try:
@@ -86,10 +88,9 @@ def _pieces(kept: np.ndarray, a: int, b: int) -> Iterator[tuple[int, int]]:
             yield lo - a, hi - a
 
 
-def _seeded(generator: torch.Generator | None) -> Stream:
+def _seeded(generator: torch.Generator | None) -> int:
     # device given: under torch.set_default_device the draw must still come from the CPU generator
-    seed = torch.randint(0, 2**63 - 1, (1,), generator=generator, device="cpu")
-    return Stream(int(seed.item()))
+    return int(torch.randint(0, 2**63 - 1, (1,), generator=generator, device="cpu").item())
 
 
 def _word_count(n: int, dtype: torch.dtype) -> int:
@@ -124,9 +125,9 @@ def _blocks(out: torch.Tensor) -> tuple[torch.Tensor, ...]:
 def _start(
     shape: Sequence[int], generator: torch.Generator | None, device: torch.device | str | None,
     dtype: torch.dtype | None, minimum: int, plain: Callable[..., torch.Tensor], *, empty: bool = True,
-) -> tuple[torch.Tensor | None, Stream | None]:
+) -> tuple[torch.Tensor | None, int | None]:
     """``(plain PyTorch draw, None)`` for small, non-CPU or other-dtype draws, else
-    ``(empty output, seeded SFC64)`` (``(None, seeded SFC64)`` without ``empty``)."""
+    ``(empty output, the draw's seed)`` (``(None, seed)`` without ``empty``)."""
     shape = tuple(shape)
     dev = torch.device(device) if device is not None else (
         generator.device if generator is not None else torch.device("cpu"))
@@ -146,10 +147,10 @@ def rand(
     """``U[0, 1)`` numbers of ``shape``, like ``torch.rand(shape, generator=generator)``."""
     if _window is not None:
         return _windowed(tuple(shape), generator, device, dtype, RAND_MIN_NUMEL, torch.rand, _unit_pieces)
-    out, words = _start(shape, generator, device, dtype, RAND_MIN_NUMEL, torch.rand)
-    if words is not None:
-        for part in _blocks(out):
-            _fill_unit(words, part)  # successive blocks continue one stream
+    out, seed = _start(shape, generator, device, dtype, RAND_MIN_NUMEL, torch.rand)
+    if seed is not None:
+        for block, part in enumerate(_blocks(out)):
+            _fill_unit(Stream(seed, block), part)
     return out
 
 
@@ -164,16 +165,16 @@ def randn(
     if _window is not None:
         return _windowed(tuple(shape), generator, device, dtype, RANDN_MIN_NUMEL, torch.randn,
                          _normal_pieces)
-    out, words = _start(shape, generator, device, dtype, RANDN_MIN_NUMEL, torch.randn)
-    if words is None:
+    out, seed = _start(shape, generator, device, dtype, RANDN_MIN_NUMEL, torch.randn)
+    if seed is None:
         return out
     blocks = _blocks(out)
     u = torch.empty(blocks[0].numel() + 1, dtype=out.dtype, device=out.device)
-    for part in blocks:
+    for block, part in enumerate(blocks):
         k = part.numel()
         half = (k + 1) // 2
         u1, u2 = u[: 2 * half].view(2, half)
-        _fill_unit(words, u[: 2 * half])
+        _fill_unit(Stream(seed, block), u[: 2 * half])
         radius, angle = _polar(u1, u2)
         torch.cos(angle, out=part[:half]).mul_(radius)
         torch.sin(angle[: k - half], out=part[half:]).mul_(radius[: k - half])
@@ -198,7 +199,7 @@ def randint(
     return torch.randint(low, high, full, generator=generator, device=device).narrow(-2, start, count)
 
 
-Pieces = Callable[[Stream, np.ndarray, int, torch.Tensor], None]
+Pieces = Callable[[int, np.ndarray, int, torch.Tensor], None]
 
 
 def _windowed(shape: tuple[int, ...], generator: torch.Generator | None, device: torch.device | str | None,
@@ -206,35 +207,35 @@ def _windowed(shape: tuple[int, ...], generator: torch.Generator | None, device:
               pieces: Pieces) -> torch.Tensor:
     """The kept rows of the draw of the whole window (see :func:`row_window`)."""
     full, start, count = _widened(shape)
-    whole, words = _start(full, generator, device, dtype, minimum, plain, empty=False)
-    if words is None:
+    whole, seed = _start(full, generator, device, dtype, minimum, plain, empty=False)
+    if seed is None:
         return whole.narrow(-2, start, count)
     dtype = dtype if dtype is not None else torch.get_default_dtype()
     out = torch.empty(shape, dtype=dtype, device="cpu" if device is None else device)
     if out.numel():
-        pieces(words, _kept(full, start, count), math.prod(full), out.view(-1))
+        pieces(seed, _kept(full, start, count), math.prod(full), out.view(-1))
     return out
 
 
-def _unit_pieces(words: Stream, kept: np.ndarray, total: int, out: torch.Tensor) -> None:
+def _unit_pieces(seed: int, kept: np.ndarray, total: int, out: torch.Tensor) -> None:
     at = 0
     for a in range(0, min(total, int(kept[-1, 1])), BLOCK):
-        b = min(a + BLOCK, total)
-        pieces = list(_pieces(kept, a, b))
-        if not pieces:  # every block's words, kept or not: one stream
-            words.skip(_word_count(b - a, out.dtype))
+        pieces = list(_pieces(kept, a, min(a + BLOCK, total)))
+        if not pieces:  # a block of other rows: its stream is never made
             continue
+        words = Stream(seed, a // BLOCK)
         size = sum(hi - lo for lo, hi in pieces)
-        if words.unit_ranges(b - a, pieces, out[at : at + size]):
+        end = pieces[-1][1]  # the block's words past its last kept number are not needed
+        if words.unit_ranges(end, pieces, out[at : at + size]):
             at += size
             continue
-        w = _words(words, b - a, out.dtype)
+        w = _words(words, end, out.dtype)
         for lo, hi in pieces:
             _to_unit(w[lo:hi], out[at : at + hi - lo])
             at += hi - lo
 
 
-def _normal_pieces(words: Stream, kept: np.ndarray, total: int, out: torch.Tensor) -> None:
+def _normal_pieces(seed: int, kept: np.ndarray, total: int, out: torch.Tensor) -> None:
     # number i < half of a block is the cosine of pair i (uniforms i and half + i), number half + i
     # its sine: a kept range is a range of pairs for each, whose uniforms are two ranges of words
     at = 0
@@ -243,9 +244,8 @@ def _normal_pieces(words: Stream, kept: np.ndarray, total: int, out: torch.Tenso
         half = (b - a + 1) // 2
         pieces = list(_pieces(kept, a, b))
         if not pieces:
-            words.skip(_word_count(2 * half, out.dtype))
             continue
-        w = _words(words, 2 * half, out.dtype)
+        w = _words(Stream(seed, a // BLOCK), 2 * half, out.dtype)
         for lo, hi in pieces:
             for first, last, wave in ((lo, min(hi, half), torch.cos),
                                       (max(lo, half) - half, hi - half, torch.sin)):

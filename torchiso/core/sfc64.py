@@ -1,8 +1,9 @@
 """NumPy's SFC64 words, made by a numba loop where numba is installed (the same words, faster).
 
-:class:`Stream` is the generator of one draw of :mod:`.random`: seeded as ``np.random.SFC64(seed)``
-is, it makes that generator's raw 64-bit words (``random_raw``), skips words without making them,
-and fills float32/float64 ``U[0, 1)`` numbers straight from them, converted as :mod:`.random`
+:class:`Stream` is the generator of one block of a draw of :mod:`.random`: seeded as
+``np.random.SFC64(SeedSequence(seed, spawn_key=(block,)))`` is (NumPy's way to independent
+streams), it makes that generator's raw 64-bit words (``random_raw``) and fills float32/float64
+``U[0, 1)`` numbers straight from them, converted as :mod:`.random`
 converts (the low 24 or 53 bits of a number, exactly, times a power of 2). The words are Chris
 Doty-Humphrey's SFC64 step, as NumPy's C code writes it; NumPy calls that step through a function
 pointer, one word at a time (2.7 ns a word on the 2-core test machine), where the loop here runs
@@ -37,10 +38,12 @@ def fast() -> Any:
 
 
 class Stream:
-    """The words of ``np.random.SFC64(seed)``, by numba where it is installed."""
+    """The words of block ``block`` of the draw seeded with ``seed``: those of
+    ``np.random.SFC64(np.random.SeedSequence(seed, spawn_key=(block,)))``, by numba where it is
+    installed."""
 
-    def __init__(self, seed: int) -> None:
-        self._numpy = np.random.SFC64(seed)
+    def __init__(self, seed: int, block: int) -> None:
+        self._numpy = np.random.SFC64(np.random.SeedSequence(seed, spawn_key=(block,)))
         self._fast = fast()
         if self._fast is not None:
             self._words = np.array(self._numpy.state["state"]["state"], dtype=np.uint64)
@@ -53,17 +56,10 @@ class Stream:
         self._fast.words(self._words, out)
         return out
 
-    def skip(self, n: int) -> None:
-        """Pass the next ``n`` words by."""
-        if self._fast is None:
-            self._numpy.random_raw(n, output=False)
-        else:
-            self._fast.skip(self._words, n)
-
     def unit_ranges(self, n: int, ranges: list[tuple[int, int]], out: torch.Tensor) -> bool:
         """Of the next ``n`` numbers (their words), the ``U[0, 1)`` numbers at the sorted, disjoint
-        ``ranges`` ``[lo, hi)`` into the contiguous 1-d ``out``, in order; False (nothing made,
-        nothing stepped) without numba."""
+        ``ranges`` ``[lo, hi)`` into the contiguous 1-d ``out``, in order (the words of all ``n``
+        made); False (nothing made) without numba."""
         if self._fast is None:
             return False
         bounds = np.asarray(ranges, dtype=np.int64).reshape(-1, 2)

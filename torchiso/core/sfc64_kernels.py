@@ -4,7 +4,7 @@ from them in the same pass (imported only where numba is installed, on a first l
 import numpy as np
 from numba import njit
 
-__all__ = ["skip", "unit32", "unit64", "unit_ranges", "words"]
+__all__ = ["unit32", "unit64", "unit_ranges", "words"]
 
 # unsigned constants: an int64 in a uint64 expression would make numba compute in float64
 _U = np.uint64
@@ -26,15 +26,6 @@ def words(state, out):
     a, b, c, w = state[0], state[1], state[2], state[3]
     for i in range(out.shape[0]):
         a, b, c, w, out[i] = step(a, b, c, w)
-    state[0], state[1], state[2], state[3] = a, b, c, w
-
-
-@njit(cache=True)
-def skip(state, n):
-    """Step over ``n`` words."""
-    a, b, c, w = state[0], state[1], state[2], state[3]
-    for _ in range(n):
-        a, b, c, w, _tmp = step(a, b, c, w)
     state[0], state[1], state[2], state[3] = a, b, c, w
 
 
