@@ -20,6 +20,27 @@ def step(a, b, c, w):
     return b ^ (b >> S11), c + (c << S3), ((c << S24) | (c >> S40)) + tmp, w + ONE, tmp
 
 
+@njit(inline="always")
+def pairs32(a, b, c, w, tmp, dst):
+    """``dst`` (even length) filled two float32 numbers a word; returns the state and last word.
+    (Indexing a slice from 0 lets the loop run as fast as :func:`unit32`'s; an offset index of
+    unknown sign kept a wraparound test in the chain, 1.8x slower.)"""
+    for i in range(dst.shape[0] // 2):
+        a, b, c, w, tmp = step(a, b, c, w)
+        dst[2 * i] = np.float32(tmp & M24) * F24
+        dst[2 * i + 1] = np.float32((tmp >> S32) & M24) * F24
+    return a, b, c, w, tmp
+
+
+@njit(inline="always")
+def ones64(a, b, c, w, tmp, dst):
+    """``dst`` filled one float64 number a word; returns the state and the last word."""
+    for i in range(dst.shape[0]):
+        a, b, c, w, tmp = step(a, b, c, w)
+        dst[i] = np.float64(tmp & M53) * F53
+    return a, b, c, w, tmp
+
+
 @njit(cache=True)
 def words(state, out):
     """The next words into ``out (n,) uint64``; ``state (4,) uint64`` advanced in place."""
@@ -35,11 +56,10 @@ def unit32(state, out):
     ``2i + 1`` from its high half (NumPy's int32 view), the low 24 bits of each times 2^-24."""
     a, b, c, w = state[0], state[1], state[2], state[3]
     n = out.shape[0]
-    for i in range((n + 1) // 2):
+    a, b, c, w, tmp = pairs32(a, b, c, w, _U(0), out[: n - n % 2])
+    if n % 2:
         a, b, c, w, tmp = step(a, b, c, w)
-        out[2 * i] = np.float32(tmp & M24) * F24
-        if 2 * i + 1 < n:
-            out[2 * i + 1] = np.float32((tmp >> S32) & M24) * F24
+        out[n - 1] = np.float32(tmp & M24) * F24
     state[0], state[1], state[2], state[3] = a, b, c, w
 
 
@@ -47,9 +67,7 @@ def unit32(state, out):
 def unit64(state, out):
     """``U[0, 1)`` float64 numbers into ``out``, one a word: its low 53 bits times 2^-53."""
     a, b, c, w = state[0], state[1], state[2], state[3]
-    for i in range(out.shape[0]):
-        a, b, c, w, tmp = step(a, b, c, w)
-        out[i] = np.float64(tmp & M53) * F53
+    a, b, c, w, _tmp = ones64(a, b, c, w, _U(0), out)
     state[0], state[1], state[2], state[3] = a, b, c, w
 
 
@@ -71,9 +89,7 @@ def unit_ranges(state, n, per_word, lo, hi, out):
                 a, b, c, w, tmp = step(a, b, c, w)
                 made += 1
         if per_word == 1:
-            for i in range(end - k):
-                a, b, c, w, tmp = step(a, b, c, w)
-                out[at + i] = np.float64(tmp & M53) * F53
+            a, b, c, w, tmp = ones64(a, b, c, w, tmp, out[at : at + end - k])
             made += end - k
             at += end - k
             continue
@@ -85,10 +101,7 @@ def unit_ranges(state, n, per_word, lo, hi, out):
             at += 1
             k += 1
         pairs = (end - k) // 2
-        for i in range(pairs):
-            a, b, c, w, tmp = step(a, b, c, w)
-            out[at + 2 * i] = np.float32(tmp & M24) * F24
-            out[at + 2 * i + 1] = np.float32((tmp >> S32) & M24) * F24
+        a, b, c, w, tmp = pairs32(a, b, c, w, tmp, out[at : at + 2 * pairs])
         made += pairs
         at += 2 * pairs
         k += 2 * pairs
