@@ -10,15 +10,24 @@ import torch
 from torchiso.algorithms.operators import encircle, levy
 from torchiso.algorithms.sheep.iso import ISOParams, interact, moves
 from torchiso.algorithms.wolves.gwo import hunt
-from torchiso.core.blocks import BLOCK_NUMBERS, MIN_BLOCK_ROWS, block_rows, map_rows, row_blocks
+from torchiso.core.blocks import (
+    BLOCK_NUMBERS,
+    CPU_BLOCK_NUMBERS,
+    MIN_BLOCK_ROWS,
+    block_rows,
+    map_rows,
+    row_blocks,
+)
 from torchiso.core.box import Box
 from torchiso.core.contract import Context, PopulationState
 
 
-def test_block_rows_follows_the_shape_only():
-    assert block_rows((6,), 20) == BLOCK_NUMBERS // 120 == 69905
-    assert block_rows((), 30) == BLOCK_NUMBERS // 30
-    assert block_rows((10, 6), 20) == 6990  # the population study's N = 5000 is one block
+def test_block_rows_follows_the_shape_and_the_device_kind_only():
+    assert block_rows((6,), 20) == CPU_BLOCK_NUMBERS // 120 == 2184
+    assert block_rows((6,), 20, "cpu") == block_rows((6,), 20, torch.device("cpu")) == 2184
+    assert block_rows((6,), 20, "cuda") == BLOCK_NUMBERS // 120 == 69905  # no device is needed
+    assert block_rows((), 30) == CPU_BLOCK_NUMBERS // 30
+    assert block_rows((30, 6), 20) == 72  # the comparison study's 50 rows are one block
     assert block_rows((10**6,), 100) == MIN_BLOCK_ROWS
 
 

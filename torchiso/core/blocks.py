@@ -7,11 +7,13 @@ needs the whole population (leaders, partners, the spread of the flock) is compu
 Per-coordinate draws are made block by block, each block drawing what a whole-population update
 of its rows draws; draws of one number per individual or fewer are drawn whole.
 
-Key choice: the block size follows from the shape alone, ``R = max(MIN_BLOCK_ROWS, BLOCK_NUMBERS
-// (prod(batch) * D))`` rows (:data:`MIN_BLOCK_ROWS`, :data:`BLOCK_NUMBERS`), never from a memory
-budget, a device count or a number of threads, so the same seed gives the same run under any
-``max_memory``. Across processes (:func:`set_row_exchange`), a row-separable update (``split=True``)
-is split inside the same blocks, each process drawing its rows of each block's draws
+Key choice: the block size follows from the shape and the device kind alone, ``R =
+max(MIN_BLOCK_ROWS, numbers // (prod(batch) * D))`` rows (:data:`MIN_BLOCK_ROWS`;
+:data:`CPU_BLOCK_NUMBERS` on the CPU, where a block's passes then run in the cache,
+:data:`BLOCK_NUMBERS` elsewhere), never from a memory budget, a device count or a number of
+threads, so the same seed gives the same run under any ``max_memory``. Across processes
+(:func:`set_row_exchange`), a row-separable update (``split=True``) is split inside the same
+blocks, each process drawing its rows of each block's draws
 (:func:`torchiso.core.random.row_window`). The seed contract and why a block's moves are the whole
 tensor's: docs/MODEL.md, "Optimizer core", "Row blocks", and "One run across processes".
 """
@@ -26,18 +28,26 @@ import torch
 
 from . import random
 
-__all__ = ["BLOCK_NUMBERS", "MIN_BLOCK_ROWS", "MIN_SPLIT_ROWS", "SPLIT_ALIGN", "RowExchange", "block_rows",
-           "map_rows", "row_blocks", "row_exchange", "set_row_exchange", "split_bounds", "update_rows"]
+__all__ = ["BLOCK_NUMBERS", "CPU_BLOCK_NUMBERS", "MIN_BLOCK_ROWS", "MIN_SPLIT_ROWS", "SPLIT_ALIGN",
+           "RowExchange", "block_rows", "map_rows", "row_blocks", "row_exchange", "set_row_exchange",
+           "split_bounds", "update_rows"]
 
-#: Numbers per block of the population: 2^23 (32 MiB of float32).
+#: Numbers per block of the population on a GPU (or another device): 2^23 (32 MiB of float32),
+#: where each block is a round of kernel launches.
 BLOCK_NUMBERS = 1 << 23
+#: Numbers per block on the CPU: 2^18 (1 MiB of float32), so that a block's temporaries stay in
+#: the cache between the update's passes: GWO's update at 10^5 per UAV of case 3 ran 1.4x faster
+#: than in blocks of 2^23, and a split update's processes each draw whole blocks
+#: (docs/MODEL.md, "Row blocks").
+CPU_BLOCK_NUMBERS = 1 << 18
 #: Fewest rows per block, so that a huge batch cannot turn the update into a loop over rows.
 MIN_BLOCK_ROWS = 64
 
 
-def block_rows(batch_shape: Sequence[int], dim: int) -> int:
+def block_rows(batch_shape: Sequence[int], dim: int, device: torch.device | str | None = None) -> int:
     """Rows per block for populations ``(*batch_shape, N, dim)`` of any ``N``."""
-    return max(MIN_BLOCK_ROWS, BLOCK_NUMBERS // max(1, math.prod(batch_shape) * dim))
+    numbers = CPU_BLOCK_NUMBERS if device is None or torch.device(device).type == "cpu" else BLOCK_NUMBERS
+    return max(MIN_BLOCK_ROWS, numbers // max(1, math.prod(batch_shape) * dim))
 
 
 def row_blocks(n: int, rows: int) -> list[slice]:

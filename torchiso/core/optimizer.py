@@ -137,7 +137,7 @@ class Optimizer(Observable):
         self.generator = make_generator(seed, generator, self.box.lower.device)
         self.x0 = None if x0 is None else self._check_seeds(x0)
         if block_rows is None:
-            block_rows = default_block_rows(self.batch_shape, self.dim)
+            block_rows = default_block_rows(self.batch_shape, self.dim, self.box.lower.device)
         elif isinstance(block_rows, bool) or not isinstance(block_rows, int) or block_rows < 1:
             raise ValueError(f"block_rows must be a positive integer, got {block_rows!r}")
         self.block_rows = block_rows
