@@ -192,3 +192,24 @@ def test_numbas_words_are_numpys_whole_and_in_row_windows(dtype, monkeypatch):
     monkeypatch.setitem(sfc64._state, "kernels", None)  # NumPy's random_raw
     for a, b in zip(fast, draws(), strict=True):
         assert torch.equal(a, b)
+
+
+def test_a_window_makes_only_the_blocks_that_hold_its_rows(monkeypatch):
+    """Every block is a stream of its own, so a process's rows of a split draw cost only the
+    blocks that hold them (SFC64 cannot jump ahead within a stream)."""
+    made = []
+    real = R.Stream
+
+    def recording(seed, block):
+        made.append(block)
+        return real(seed, block)
+
+    monkeypatch.setattr(R, "Stream", recording)
+    rows, dim = 4 * R.BLOCK // 64, 64  # four blocks, 2^13 rows of each
+    whole = R.rand((1, rows, dim), torch.Generator().manual_seed(3), dtype=torch.float64)
+    assert made == [0, 1, 2, 3]
+    made.clear()
+    with R.row_window(rows, rows // 4, rows // 4):  # the second block's rows alone
+        part = R.rand((1, rows // 4, dim), torch.Generator().manual_seed(3), dtype=torch.float64)
+    assert made == [1]
+    assert torch.equal(part, whole[:, rows // 4 : rows // 2])
