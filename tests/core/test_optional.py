@@ -86,3 +86,10 @@ def test_the_hint_quotes_the_extra_for_every_shell():
     assert install_hint("cocoex", "bbob") == ('pip install "torchiso[bbob]" '
                                               "(or pip install coco-experiment)")
     assert install_hint("rasterio") == "pip install rasterio"
+
+
+def test_importable_says_whether_a_module_imports():
+    from torchiso.core.optional import importable
+
+    assert importable("numpy")
+    assert not importable("torchiso_no_such_module")

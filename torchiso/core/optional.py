@@ -10,6 +10,15 @@ from types import ModuleType
 PIP_PACKAGES = {"cocoex": "coco-experiment"}
 
 
+def importable(module: str) -> bool:
+    """Whether ``import module`` succeeds (tried once: a failed import is not retried)."""
+    try:
+        importlib.import_module(module)
+    except ImportError:
+        return False
+    return True
+
+
 def pip_package(module: str) -> str:
     """The pip distribution that provides the top-level ``module``."""
     top = module.split(".")[0]

@@ -18,6 +18,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from .optional import importable
+
 __all__ = ["Stream", "fast"]
 
 _state: dict[str, Any] = {}
@@ -26,11 +28,8 @@ _state: dict[str, Any] = {}
 def fast() -> Any:
     """The numba loops (compiled on first use, cached on disk), or None without numba."""
     if "kernels" not in _state:
-        try:
-            import numba  # noqa: F401
-        except ImportError:
-            _state["kernels"] = None
-        else:
+        _state["kernels"] = None
+        if importable("numba"):
             from . import sfc64_kernels
 
             _state["kernels"] = sfc64_kernels

@@ -28,6 +28,8 @@ from types import ModuleType
 
 import torch
 
+from ...core.optional import importable
+
 __all__ = ["ENV", "MIN_PATHS", "POINTS_PER_PATH", "available", "eligible_tensor", "first_call_s",
            "load", "pinned", "routes", "timed_first", "use", "wanted"]
 
@@ -48,12 +50,7 @@ _state: dict[str, object] = {}
 def available() -> bool:
     """numba imports (the ``fast`` extra)."""
     if "numba" not in _state:
-        try:
-            import numba  # noqa: F401
-        except ImportError:
-            _state["numba"] = False
-        else:
-            _state["numba"] = True
+        _state["numba"] = importable("numba")
     return bool(_state["numba"])
 
 
