@@ -6,18 +6,12 @@ The reference implementation of "Coordinated Path Planning for UAVs Based on She
 recordings of every generation. The rooms of the package are described in ``docs/ARCHITECTURE.md``.
 """
 
-import os as _os
-import sys as _sys
-
-# Large CPU tensors on transparent huge pages, PyTorch's opt-in (read at its first allocation, so
-# only when torchiso is imported before torch). A fresh 48 MB tensor then costs 25 page faults
-# instead of 12,000, which made a large generation's update 1.5x faster; THP_MEM_ALLOC_ENABLE=0
-# turns it off ("Speed and devices" in the README, docs/ARCHITECTURE.md).
-if "torch" not in _sys.modules:
-    _os.environ.setdefault("THP_MEM_ALLOC_ENABLE", "1")
-
-from . import _compat  # noqa: E402
-from ._version import __version__  # noqa: E402
+# first, before torch's first allocation: huge pages for large tensors, freed memory kept for reuse
+from . import (
+    _allocator,  # noqa: F401  (configures the process's allocator when imported)
+    _compat,
+)
+from ._version import __version__
 from .algorithms import (
     ALGORITHMS,
     CGWO,

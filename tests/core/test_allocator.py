@@ -1,0 +1,60 @@
+"""Importing torchiso sets glibc to keep freed memory for the next evaluation, unless the user
+chose glibc's thresholds, and PyTorch's huge pages only when imported before torch."""
+
+import os
+import platform
+import subprocess
+import sys
+
+import pytest
+
+GLIBC = platform.libc_ver()[0] == "glibc"
+# fresh tensors of 0.2-8 MB, made and freed as an evaluation's temporaries are; prints the flag
+# and the minor page faults of the last 50 rounds
+FAULTS = """
+import resource, torchiso, torch
+from torchiso import _allocator
+def rounds(n):
+    for _ in range(n):
+        kept = [torch.ones(k * 50_000) for k in (1, 3, 9, 27, 40)]
+        del kept
+rounds(5)
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+rounds(50)
+print(_allocator.glibc_thresholds_set, resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+"""
+HUGE = "import os, sys; {first}; print(os.environ.get('THP_MEM_ALLOC_ENABLE'))"
+KNOBS = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_", "GLIBC_TUNABLES",
+         "THP_MEM_ALLOC_ENABLE")
+
+
+def _run(code: str, **env: str) -> list[str]:
+    base = {k: v for k, v in os.environ.items() if k not in KNOBS}
+    out = subprocess.run([sys.executable, "-c", code], env={**base, **env}, capture_output=True,
+                         text=True, check=True)
+    return out.stdout.split()
+
+
+@pytest.mark.skipif(not GLIBC, reason="glibc's thresholds")
+def test_freed_memory_is_kept_for_the_next_evaluation():
+    flag, faults = _run(FAULTS)
+    assert flag == "True"
+    # 50 rounds of 12 MB of fresh tensors: without the thresholds, thousands of faults
+    assert int(faults) < 50, faults
+
+
+@pytest.mark.skipif(not GLIBC, reason="glibc's thresholds")
+@pytest.mark.parametrize("knob", [{"MALLOC_TRIM_THRESHOLD_": "131072"},
+                                  {"GLIBC_TUNABLES": "glibc.malloc.perturb=0"}])
+def test_a_users_choice_of_glibc_thresholds_stands(knob):
+    assert _run(FAULTS, **knob)[0] == "False"
+
+
+@pytest.mark.parametrize(("first", "preset", "want"), [
+    ("import torchiso", None, "1"),
+    ("import torchiso", "0", "0"),
+    ("import torch; import torchiso", None, "None"),
+])
+def test_torchiso_opts_into_huge_pages_only_before_torch_and_never_over_a_choice(first, preset, want):
+    env = {} if preset is None else {"THP_MEM_ALLOC_ENABLE": preset}
+    assert _run(HUGE.format(first=first), **env)[-1] == want
