@@ -126,12 +126,45 @@ def test_shared_cone_offsets_give_the_same_bits(terrain):
     assert torch.equal(s.sample_height(x, y, None), s.height(x, y))
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("margin", [0.0, 1e-3, 10.0])
+def test_the_depth_below_the_ground_skips_eq_1_only_where_it_cannot_matter(dtype, margin, monkeypatch):
+    s = Terrain.paper().surface("cpu", dtype)
+    g = torch.Generator().manual_seed(1)
+    n = 60_000
+    x = torch.rand(n, generator=g, dtype=dtype) * 100_000.0
+    y = torch.rand(n, generator=g, dtype=dtype) * 100_000.0
+    ground = s.height(x, y)
+    ceiling = s.base_bound_m + margin
+    # a third around the ground, a third at the ceiling's rounding, a third low above the datum
+    k = n // 3
+    z = torch.cat([ground[:k] + 3.0 * torch.randn(k, generator=g, dtype=dtype),
+                   torch.full((k,), ceiling, dtype=dtype).nextafter(
+                       torch.randn(k, generator=g, dtype=dtype)),
+                   torch.rand(n - 2 * k, generator=g, dtype=dtype) * 50.0])
+    z2 = s.peaks_height(x, y)
+    want = torch.maximum(s.base(x, y), z2).add_(margin).sub_(z).relu_()
+    points = []
+    base = s.base
+    monkeypatch.setattr(s, "base", lambda xm, ym: points.append(xm.numel()) or base(xm, ym))
+    got = s.depth_below(x, y, z, margin, z2.clone())
+    assert torch.equal(got, want)
+    assert (want > 0).any() and (want == 0).any()
+    # eq. (1) ran once, at the points below the bound on both counts, and not at the others
+    ceiling_t = torch.full((), s.base_bound_m, dtype=dtype).add_(margin)  # in the dtype's rounding
+    need = int(((z2 < s.base_bound_m) & (z < ceiling_t)).sum())
+    assert points == [need] and 0 < need < n // 2
+    assert torch.equal(s.depth_below(x, y, z, margin, None), want)
+
+
 def test_a_grid_ignores_the_cones_offsets():
     s = _grid_terrain().surface("cpu", torch.float64)
     x = torch.tensor([1_000.0, 5_000.0], dtype=torch.float64)
     y = torch.tensor([7_000.0, 100.0], dtype=torch.float64)
     assert s.share_cone_offsets(x[None], y[None]) == (None, None)
     assert torch.equal(s.sample_height(x, y, None), s.height(x, y))
+    z = torch.tensor([2_000.0, 0.0], dtype=torch.float64)
+    assert torch.equal(s.depth_below(x, y, z, 5.0, None), (s.height(x, y) + 5.0 - z).clamp(min=0.0))
 
 
 def test_sources_are_the_registry_rows(tmp_path):

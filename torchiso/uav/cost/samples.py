@@ -140,8 +140,7 @@ def _sample_terms(
     threat, no_fly = _zone_terms(x, y, z, p[:, 1:-1], zones, terrain, threat, zero)
     if terrain is None:
         return torch.stack([threat, zero, no_fly])
-    ground = terrain.sample_height(x, y, z2)
-    underground = ground.add_(margin).sub_(z).relu_().sum((1, 2))
+    underground = terrain.depth_below(x, y, z, margin, z2).sum((1, 2))
     return torch.stack([threat, underground, no_fly])
 
 

@@ -38,6 +38,10 @@ def wants_grad(*tensors: Tensor | None) -> bool:
 
 __all__ = ["AnalyticSurface", "Peak", "Terrain", "PAPER_COEFFICIENTS", "PAPER_PEAKS", "wants_grad"]
 
+#: From this many points on, :meth:`AnalyticSurface.depth_below` evaluates eq. (1) only where it
+#: can matter; below it the indexing costs more than the sines it saves.
+SPARSE_BASE_MIN_POINTS = 1 << 14
+
 #: Coefficients a..g of eq. (1) used in §3.2.
 PAPER_COEFFICIENTS: dict[str, float] = {
     "a": 0.1,
@@ -213,9 +217,7 @@ class AnalyticSurface:
         if self._kernel is None:
             np_dtype = torch.empty(0, dtype=self.dtype).numpy().dtype
             t = self.terrain
-            # |z1| <= |sin| + |b| + |c| + |e + g| + |f|, with a slack far above float rounding
-            z1_max = 1.0 + abs(t.b) + abs(t.c) + abs(t.e + t.g) + abs(t.f) + 1e-3
-            coef = np.array([t.a, t.b, t.c, t.d, t.e + t.g, t.f, 1e-3, 0.0, 0.0, 0.0, z1_max,
+            coef = np.array([t.a, t.b, t.c, t.d, t.e + t.g, t.f, 1e-3, 0.0, 0.0, 0.0, self.base_bound_m,
                              80.0, 0.0, 1.0, 0.5, 1.0 + 1e-5, math.sin(t.a), math.cos(t.a),
                              1 / 6, 1 / 24, 1 / 120, 1 / 720],
                             dtype=np_dtype)
@@ -224,6 +226,13 @@ class AnalyticSurface:
                              dtype=np_dtype).reshape(-1, 6)
             self._kernel = ("analytic", coef, peaks, self.isotropic)
         return self._kernel
+
+    @property
+    def base_bound_m(self) -> float:
+        """A bound on ``|z1|`` everywhere, metres: eq. (1)'s coefficients summed (``|sin| <= 1``),
+        with a slack far above float rounding. Where ``z2`` reaches it, eq. (3) is ``z2``."""
+        t = self.terrain
+        return 1.0 + abs(t.b) + abs(t.c) + abs(t.e + t.g) + abs(t.f) + 1e-3
 
     def base(self, x_m: Tensor, y_m: Tensor) -> Tensor:
         """Eq. (1): base terrain ``z1`` in metres at horizontal position ``(x_m, y_m)`` metres.
@@ -323,6 +332,31 @@ class AnalyticSurface:
         if peaks_m is None:
             peaks_m = self.peaks_height(x_m, y_m)
         return torch.maximum(self.base(x_m, y_m), peaks_m)
+
+    def depth_below(self, x_m: Tensor, y_m: Tensor, z_m: Tensor, margin_m: float,
+                    peaks_m: Tensor | None) -> Tensor:
+        """How far each point lies below ``margin_m`` above eq. (3)'s ground, 0 at or above it
+        (metres, the shape of the points), with ``z2 = peaks_m`` where the cones' offsets gave it.
+
+        On the CPU eq. (1) runs only at the points where it can change the result: where ``z2``
+        is below :attr:`base_bound_m` (elsewhere eq. 3 is ``z2``) and the point lies below that
+        bound plus the margin (elsewhere the depth is 0 whatever ``z1`` is). The result is the
+        same bit for bit (``docs/MODEL.md``, "The ground")."""
+        if peaks_m is None:
+            peaks_m = self.peaks_height(x_m, y_m)
+        if (x_m.device.type != "cpu" or x_m.numel() < SPARSE_BASE_MIN_POINTS
+                or torch.compiler.is_compiling() or wants_grad(x_m, y_m, z_m, peaks_m)):
+            # elsewhere a mask's indices cost a device synchronisation or more than they save;
+            # compiled, the loop fuses
+            return self.sample_height(x_m, y_m, peaks_m).add_(margin_m).sub_(z_m).relu_()
+        bound = self.base_bound_m
+        # the ceiling in the dtype's rounding, as the depth below adds the margin
+        ceiling = torch.full((), bound, dtype=z_m.dtype).add_(margin_m)
+        at = ((peaks_m < bound) & (z_m < ceiling)).nonzero(as_tuple=True)
+        ground = peaks_m
+        if at[0].numel():
+            ground[at] = torch.maximum(self.base(x_m[at], y_m[at]), ground[at])
+        return ground.add_(margin_m).sub_(z_m).relu_()
 
     def height(self, x_m: Tensor, y_m: Tensor) -> Tensor:
         """Eq. (3): terrain height ``z = max(z1, z2)`` in metres.

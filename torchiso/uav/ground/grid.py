@@ -243,6 +243,10 @@ class RasterSurface:
     def sample_height(self, x_m: Tensor, y_m: Tensor, peaks_m: Tensor | None) -> Tensor:
         return self.height(x_m, y_m)
 
+    def depth_below(self, x_m: Tensor, y_m: Tensor, z_m: Tensor, margin_m: float,
+                    peaks_m: Tensor | None) -> Tensor:
+        return self.height(x_m, y_m).add_(margin_m).sub_(z_m).relu_()
+
     def __repr__(self) -> str:
         w, s, e, n = self.grid.bounds_m
         return (

@@ -59,6 +59,14 @@ class Surface(Protocol):
         (None: computed here). May run in place on temporaries (not on ``x_m``, ``y_m``)."""
         ...
 
+    def depth_below(self, x_m: Tensor, y_m: Tensor, z_m: Tensor, margin_m: float,
+                    peaks_m: Tensor | None) -> Tensor:
+        """How far each point ``(x_m, y_m, z_m)`` (one shape) lies below ``margin_m`` above the
+        ground, 0 at or above it: ``relu(height + margin_m - z_m)``, bit for bit, metres. The
+        collision term's query; a surface may skip what cannot change it. ``peaks_m`` as in
+        :meth:`sample_height`, and may be overwritten."""
+        ...
+
 
 @runtime_checkable
 class Ground(Protocol):
