@@ -9,7 +9,9 @@ Sections (all timings are medians of a fixed number of repeats, after a warm-up
 call below 10^5 paths):
 
 1. ``PlanningProblem.fleet_fitness`` of paper case 3 (U = 6 UAVs) on ``(U, N, D)`` decision vectors with fixed
-   representatives, total paths ``U N`` from 10^2 to 10^6, float32 and float64; eager, compiled
+   representatives, total paths ``U N`` from 10^2 to 10^6, float32 and float64; eager (the default
+   route: ``fused`` where the fused CPU kernel took the calls, from ``MIN_PATHS`` paths with numba
+   installed, ``eager`` where torch did), compiled
    (``maybe_compile(problem.fleet_fitness, True, dynamic=False)``, a fresh static-shape compilation per
    size, compile time reported apart) and compiled on fixed chunks of ``CHUNK_PATHS`` paths looped
    by the caller (as ``Planner(compile=True, chunk_size=...)`` would run it; the last chunk is
@@ -54,6 +56,7 @@ import torchiso
 from torchiso.core.compile import maybe_compile
 from torchiso.problems.benchmarks import FUNCTIONS
 from torchiso.uav import PlanningProblem, Scenario
+from torchiso.uav import fused as fused_route
 from torchiso.uav.planner import BYTES_PER_PATH_POINT, Planner, plan
 
 CHUNK_PATHS = 10_002  # paths per compiled chunk (1667 per UAV): the fastest compiled size measured
@@ -64,6 +67,7 @@ PLANNER_SIZES = (1_000, 10_000, 100_000, 1_000_000)
 TARGETS = {
     "cpu_compiled": 1e6,
     "cpu_eager": 1e5,
+    "cpu_fused": 1.5e6,
     "iso_1e6_s": 1.0,
     "cuda_paths": 1e8,
 }
@@ -191,10 +195,12 @@ def bench_fitness(device: torch.device, quick: bool, log: Callable[[str], None])
             eager = functools.partial(problem.fleet_fitness, x, reps)
             if paths < 100_000:  # warm-up; above, one call's overhead is negligible
                 eager()
+            kernel_calls = fused_route.routes["fused"]
             t = median_time(eager, nreps, device)
-            rows.append(dict(mode="eager", dtype=dname, n_per_uav=n, paths=paths, reps=nreps,
+            mode = "fused" if fused_route.routes["fused"] > kernel_calls else "eager"
+            rows.append(dict(mode=mode, dtype=dname, n_per_uav=n, paths=paths, reps=nreps,
                              median_s=t, paths_per_s=paths / t))
-            log(f"fitness eager    {dname} paths={paths:>8} {paths / t:12.0f} paths/s")
+            log(f"fitness {mode:8} {dname} paths={paths:>8} {paths / t:12.0f} paths/s")
             # --quick compiles float32 only, and on CUDA only the largest size
             compile_here = paths <= compile_max and not (quick and (
                 dtype != torch.float32 or (device.type == "cuda" and paths < max(totals))))
@@ -399,8 +405,12 @@ def targets(result: dict, device: torch.device) -> list[dict]:
                         target=TARGETS["cpu_compiled"], met=compiled >= TARGETS["cpu_compiled"]))
         out.append(dict(what="path evals/s, eager, float32 (best size)", measured=best("eager"),
                         target=TARGETS["cpu_eager"], met=best("eager") >= TARGETS["cpu_eager"]))
+        if any(r["mode"] == "fused" for r in rows):
+            out.append(dict(what="path evals/s, fused kernel, float32 (best size)",
+                            measured=best("fused"), target=TARGETS["cpu_fused"],
+                            met=best("fused") >= TARGETS["cpu_fused"]))
     else:
-        top = max(compiled, best("eager"))
+        top = max(compiled, best("eager"), best("fused"))
         out.append(dict(what="path evals/s on CUDA, float32 (best)", measured=top,
                         target=TARGETS["cuda_paths"], met=top >= TARGETS["cuda_paths"]))
     iso = [r for r in result["iso_generation"] if r["n"] == 1_000_000]
