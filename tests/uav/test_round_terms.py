@@ -106,3 +106,41 @@ def test_a_generation_evaluates_the_candidates_and_the_new_best_once(monkeypatch
     assert seen[0] == (1, 2)
     for (pop0, fleet0), (pop1, fleet1) in itertools.pairwise(seen):
         assert pop1 - pop0 == 1 and fleet1 - fleet0 in (0, 1)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_a_round_in_inference_mode_gives_normal_tensors_of_the_same_bits(dtype):
+    pr = PlanningProblem(Scenario.paper_case(3), dtype=dtype)  # caches empty: the round fills them
+    x = _population(pr, (2, 9), seed=4)
+    reps = x[..., 2, :].clone()
+    alone, none = pr.fitness(x, None)
+    f, f_reps = pr.fitness(x, reps)
+    cost = pr.representatives_breakdown(reps)
+    assert none is None
+    for t in (alone, f, f_reps, *cost):
+        assert not t.is_inference()
+    # the same numbers as the calls outside a round, which autograd could run through
+    fresh = PlanningProblem(pr.scenario, dtype=dtype)
+    assert torch.equal(alone, fresh.single_costs(x))
+    assert torch.equal(f, fresh.fleet_fitness(x, reps))
+    assert torch.equal(f_reps, fresh.representatives_fitness(fresh.representative_terms(reps)))
+    for a, b in zip(cost, fresh.breakdown(reps), strict=True):
+        assert torch.equal(a, b)
+    f.add_(1.0)  # the optimizer's state may be edited in place
+
+
+def test_caches_filled_in_a_round_serve_gradients_afterwards():
+    pr = PlanningProblem(Scenario.paper_case(3))
+    x = _population(pr, (1, 5), seed=5)
+    pr.fitness(x, None)  # the encoding's geometry and endpoints are built inside inference mode
+    assert pr.encoding._cache and not any(
+        t.is_inference() for v in pr.encoding._cache.values() if isinstance(v, tuple)
+        for t in v if isinstance(t, torch.Tensor))
+    reps = x[..., 0, :].clone().requires_grad_()
+    pr.objective(reps, smooth=True).sum().backward()
+    assert reps.grad is not None and torch.isfinite(reps.grad).all()
+    # a round through which autograd runs is not in inference mode
+    cand = x.clone().requires_grad_()
+    f, _ = pr.fitness(cand, reps.detach())
+    f.sum().backward()
+    assert cand.grad is not None

@@ -18,7 +18,8 @@ measurement and the shapes: docs/MODEL.md, "Encoding (decision vector -> path)".
 from __future__ import annotations
 
 import math
-from typing import Literal
+from collections.abc import Callable
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -46,10 +47,17 @@ class _Encoding:
     def surface(self, device: torch.device, dtype: torch.dtype) -> Surface:
         """The scenario's terrain on ``device``/``dtype`` (built once): eqs. (1)-(3), or the
         elevation grid, whose heights the above-terrain altitudes are measured from."""
-        key = ("surface", device, dtype)
-        if key not in self._cache:
-            self._cache[key] = self.scenario.terrain.surface(device, dtype)
-        return self._cache[key]
+        return self._cached(("surface", device, dtype), lambda: self.scenario.terrain.surface(device, dtype))
+
+    def _cached(self, key: tuple, build: Callable[[], Any]) -> Any:
+        """``self._cache[key]``, built by ``build`` on first use outside inference mode: a cache
+        first filled inside an evaluation round (:meth:`PlanningProblem.fitness
+        <torchiso.uav.problem.PlanningProblem.fitness>`) must serve gradients later."""
+        hit = self._cache.get(key)
+        if hit is None:
+            with torch.inference_mode(False):
+                hit = self._cache[key] = build()
+        return hit
 
     # bounds as nested Python lists, (U, D)
     def _bounds_lists(self) -> tuple[list[list[float]], list[list[float]]]:
@@ -66,13 +74,10 @@ class _Encoding:
         )
 
     def _endpoints(self, device: torch.device, dtype: torch.dtype) -> tuple[Tensor, Tensor]:
-        key = ("ends", device, dtype)
-        if key not in self._cache:
-            sc = self.scenario
-            s = torch.tensor([u.start for u in sc.uavs], dtype=dtype, device=device)
-            e = torch.tensor([u.target for u in sc.uavs], dtype=dtype, device=device)
-            self._cache[key] = (s, e)
-        return self._cache[key]
+        uavs = self.scenario.uavs
+        return self._cached(("ends", device, dtype), lambda: (
+            torch.tensor([u.start for u in uavs], dtype=dtype, device=device),
+            torch.tensor([u.target for u in uavs], dtype=dtype, device=device)))
 
     def _waypoints(self, x: Tensor, index: slice | int, extra: int) -> tuple[Tensor, Tensor | None]:
         """``(free waypoints (..., n, 3), terrain height under them (..., n) or None)``."""
@@ -193,12 +198,12 @@ class PlaneEncoding(_Encoding):
         return lower, upper
 
     def _geometry(self, device: torch.device, dtype: torch.dtype) -> tuple[Tensor, Tensor, Tensor]:
-        key = ("plane", device, dtype)
-        if key not in self._cache:
+        def build() -> tuple[Tensor, Tensor, Tensor]:
             frame = torch.tensor(self._frame(), dtype=dtype, device=device)  # (U, 5)
             t = torch.arange(1, self.n + 1, dtype=dtype, device=device) / (self.n + 1)
-            self._cache[key] = (frame[:, 0:2], frame[:, 2:4], t)
-        return self._cache[key]
+            return frame[:, 0:2], frame[:, 2:4], t
+
+        return self._cached(("plane", device, dtype), build)
 
     def _waypoints(self, x: Tensor, index: slice | int, extra: int) -> tuple[Tensor, Tensor | None]:
         n = self.n
@@ -260,8 +265,7 @@ class PlaneEncoding(_Encoding):
         """The kernel's per-UAV arrays on the CPU in ``dtype``: the points ``s0 + t_k d`` (the same
         torch operations as :meth:`_waypoints`), the normals, ``S`` and ``E``, the ceiling, and
         placeholders for the ground it does not read."""
-        key = ("kernel", dtype)
-        if key not in self._cache:
+        def build() -> tuple:
             cpu = torch.device("cpu")
             d, p, t = self._geometry(cpu, dtype)
             s0, e0 = self._endpoints(cpu, dtype)
@@ -269,10 +273,11 @@ class PlaneEncoding(_Encoding):
             np_dtype = torch.empty(0, dtype=dtype).numpy().dtype
             dummies = (np.zeros(22, np_dtype), np.zeros((0, 6), np_dtype), np.zeros((2, 2), np_dtype),
                        np.zeros(14, np_dtype))
-            self._cache[key] = (base.contiguous().numpy(), p.contiguous().numpy(),
-                                torch.stack([s0, e0], 1).contiguous().numpy(),
-                                np_dtype.type(self.scenario.space[2]), dummies)
-        return self._cache[key]
+            return (base.contiguous().numpy(), p.contiguous().numpy(),
+                    torch.stack([s0, e0], 1).contiguous().numpy(),
+                    np_dtype.type(self.scenario.space[2]), dummies)
+
+        return self._cached(("kernel", dtype), build)
 
 
     def encode(self, paths: Tensor) -> Tensor:

@@ -42,6 +42,7 @@ from .cost import (
     path_terms,
 )
 from .encoding import FreeEncoding, PlaneEncoding
+from .ground import wants_grad
 from .scenario import Scenario
 from .vehicle import vehicle_params
 from .zones import CircleZone, Zone, ZoneSet
@@ -110,6 +111,12 @@ def _routed(method: Callable[..., Any]) -> Callable[..., Any]:
             return method(self, *args, **kwargs)
 
     return routed
+
+
+def _normal(t: Any) -> Any:
+    """``t``, a tensor made in inference mode copied into a normal one (which autograd, in-place
+    edits and the optimizer's state accept outside inference mode)."""
+    return t.clone() if isinstance(t, Tensor) and t.is_inference() else t
 
 
 def _key(x: Tensor) -> tuple[Any, ...] | None:
@@ -260,8 +267,19 @@ class PlanningProblem:
         No path is evaluated twice in a round: the candidates' terms of a first-round call are
         kept for the call that scores the same tensor against the representatives, and the
         representatives' terms for every call given the same tensor (the chunks of a round, and
-        :meth:`representatives_breakdown` of the round before)."""
+        :meth:`representatives_breakdown` of the round before).
+
+        Without autograd the round runs in ``torch.inference_mode`` (its few hundred small
+        operations skip autograd's bookkeeping: the same kernels, the same bits), and what it
+        returns is a normal tensor."""
         self._check("x", x)
+        if wants_grad(x, representatives):
+            return self._round_fitness(x, representatives)
+        with torch.inference_mode():
+            f, f_rep = self._round_fitness(x, representatives)
+        return _normal(f), _normal(f_rep)
+
+    def _round_fitness(self, x: Tensor, representatives: Tensor | None) -> tuple[Tensor, Tensor | None]:
         if representatives is None:
             own = self._population_kernel(x)
             key = _key(x)
@@ -299,8 +317,12 @@ class PlanningProblem:
         """The fleet cost of eq. (4) of ``representatives (*batch, U, D)``, equal to
         :meth:`breakdown` bit for bit, from the terms that the next round's :meth:`fitness`
         against the same tensor then reuses (the planner's history: one evaluation of the
-        representatives a generation)."""
-        return fleet_breakdown(self._representatives(representatives)[0], self.params)
+        representatives a generation), in inference mode as a round is."""
+        if wants_grad(representatives):
+            return fleet_breakdown(self._representatives(representatives)[0], self.params)
+        with torch.inference_mode():
+            cost = fleet_breakdown(self._representatives(representatives)[0], self.params)
+        return type(cost)(*(_normal(t) for t in cost))
 
     def routed(self, fused: bool | None) -> PlanningProblem:
         """This problem with every evaluation taking the fused CPU kernel (``True``, wherever
