@@ -205,16 +205,30 @@ class PlaneEncoding(_Encoding):
 
         return self._cached(("plane", device, dtype), build)
 
+    def _plane_points(self, device: torch.device, dtype: torch.dtype, index: slice | int,
+                      extra: int) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """The points ``S + t_k (E - S)`` of the waypoints' planes (x, then y) and the planes'
+        normals (x, y), of the UAVs ``index`` with ``extra`` axes before the waypoints': what a
+        waypoint adds its offset times the normal to (``s + t d + o p``, summed left to right,
+        so the cached ``s + t d`` is the same number)."""
+        def build() -> tuple[Tensor, Tensor, Tensor, Tensor]:
+            d, p, t = self._geometry(device, dtype)
+            s0, _ = self._endpoints(device, dtype)
+            d, p, s0 = d[index], p[index], s0[index]
+            for _ in range(extra):
+                d, p, s0 = d.unsqueeze(-2), p.unsqueeze(-2), s0.unsqueeze(-2)
+            return (s0[..., 0:1] + t * d[..., 0:1], s0[..., 1:2] + t * d[..., 1:2],
+                    p[..., 0:1], p[..., 1:2])
+
+        which = index if isinstance(index, int) else (index.start, index.stop, index.step)
+        return self._cached(("plane points", device, dtype, which, extra), build)
+
     def _waypoints(self, x: Tensor, index: slice | int, extra: int) -> tuple[Tensor, Tensor | None]:
         n = self.n
-        d, p, t = self._geometry(x.device, x.dtype)
-        s0, _ = self._endpoints(x.device, x.dtype)
-        d, p, s0 = d[index], p[index], s0[index]
-        for _ in range(extra):
-            d, p, s0 = d.unsqueeze(-2), p.unsqueeze(-2), s0.unsqueeze(-2)
+        base_x, base_y, p_x, p_y = self._plane_points(x.device, x.dtype, index, extra)
         off, alt = x[..., :n], x[..., n:]
-        wx = s0[..., 0:1] + t * d[..., 0:1] + off * p[..., 0:1]
-        wy = s0[..., 1:2] + t * d[..., 1:2] + off * p[..., 1:2]
+        wx = base_x + off * p_x
+        wy = base_y + off * p_y
         ground = None
         if self.altitude == "agl":
             ground = self.surface(x.device, x.dtype).height(wx, wy)

@@ -14,6 +14,7 @@ once, and combines sums and window extrema over the other UAVs (``O(U^2)`` per b
 
 from __future__ import annotations
 
+import functools
 import math
 
 import torch
@@ -73,12 +74,20 @@ def contributions(cost: CostBreakdown, params: CostParams) -> dict[str, Tensor]:
     return out
 
 
+@functools.cache
+def _eye(u: int, device: torch.device) -> Tensor:
+    """The ``(u, u)`` boolean identity, made once per size and device (outside inference mode, so
+    that autograd may save it)."""
+    with torch.inference_mode(False):
+        return torch.eye(u, dtype=torch.bool, device=device)
+
+
 def _others(values: Tensor, reduce: str) -> Tensor:
     """For ``values (*batch, U)``: the sum / max / min over the *other* UAVs, ``(*batch, U)``.
 
     With ``U = 1`` the result is the identity of the reduction (0, -inf, +inf)."""
     u = values.shape[-1]
-    eye = torch.eye(u, dtype=torch.bool, device=values.device)
+    eye = _eye(u, values.device)
     mat = values.unsqueeze(-2).expand(values.shape[:-1] + (u, u))
     if reduce == "sum":
         return mat.masked_fill(eye, 0.0).sum(-1)
