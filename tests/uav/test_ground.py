@@ -157,6 +157,31 @@ def test_the_depth_below_the_ground_skips_eq_1_only_where_it_cannot_matter(dtype
     assert torch.equal(s.depth_below(x, y, z, margin, None), want)
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_eq_1_with_the_surfaces_numbers_is_eq_1_with_python_numbers(dtype):
+    t = Terrain.paper()
+    s = t.surface("cpu", dtype)
+    g = torch.Generator().manual_seed(2)
+    x, y = (torch.rand(3, 7, 11, generator=g, dtype=torch.float64) * 100_000.0 for _ in range(2))
+
+    def written(x_m, y_m):  # eq. (1) as written, in the points' own dtype
+        x_km, y_km = x_m * 1e-3, y_m * 1e-3
+        r = torch.sqrt(x_km * x_km + y_km * y_km)
+        return (torch.sin(y_km + t.a) + torch.sin(x_km) * t.b + torch.cos(r * t.d) * t.c
+                + torch.cos(y_km) * (t.e + t.g) + torch.sin(r * t.f) * t.f)
+
+    xd, yd = x.to(dtype), y.to(dtype)
+    with torch.inference_mode():
+        assert torch.equal(s.base(xd, yd), written(xd, yd))
+    # points of another dtype than the surface's keep their own precision
+    other = torch.float32 if dtype == torch.float64 else torch.float64
+    assert torch.equal(s.base(x.to(other), y.to(other)), written(x.to(other), y.to(other)))
+    # and a gradient runs through the Python numbers
+    xg = xd.clone().requires_grad_()
+    s.base(xg, yd).sum().backward()
+    assert torch.isfinite(xg.grad).all()
+
+
 def test_a_grid_ignores_the_cones_offsets():
     s = _grid_terrain().surface("cpu", torch.float64)
     x = torch.tensor([1_000.0, 5_000.0], dtype=torch.float64)

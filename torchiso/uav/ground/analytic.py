@@ -15,10 +15,11 @@ metre-sized ripple, and the in-place kernels with their autograd twins: ``docs/M
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -180,6 +181,18 @@ class Terrain:
         }
 
 
+class _Eq1(NamedTuple):
+    """The numbers of eq. (1) as the analytic surface multiplies and adds them."""
+
+    milli: Tensor | float  # km per m
+    a: Tensor | float
+    b: Tensor | float
+    c: Tensor | float
+    d: Tensor | float
+    e_plus_g: Tensor | float
+    f: Tensor | float
+
+
 class AnalyticSurface:
     """A :class:`Terrain` on one device and dtype: ``height(x_m, y_m)`` and the pieces of it that
     the fused cost shares with the threat cones (eq. 2 from offsets or squared distances).
@@ -208,6 +221,12 @@ class AnalyticSurface:
         # dtype (no float64 needed on the device)
         self.exponent_scale = torch.tensor(
             [-1.0 / (1000.0 * p.slope_km[0]) ** 2 for p in peaks], dtype=dtype, device=dev)
+        # eq. (1)'s numbers as 0-dim tensors of this dtype: a Python number costs each operation
+        # a conversion to the dtype (2 us of the 4 a small operation takes); the same values
+        one = functools.partial(torch.tensor, dtype=dtype, device=dev)
+        t = terrain
+        self._eq1 = _Eq1(one(1e-3), one(t.a), one(t.b), one(t.c), one(t.d), one(t.e + t.g), one(t.f))
+        self._eq1_numbers = _Eq1(1e-3, t.a, t.b, t.c, t.d, t.e + t.g, t.f)
         self._kernel: tuple | None = None
 
     def kernel_ground(self) -> tuple:
@@ -240,8 +259,12 @@ class AnalyticSurface:
         ``x_m`` and ``y_m`` broadcast against each other; the result has their broadcast shape.
         """
         x_m, y_m = torch.broadcast_tensors(torch.as_tensor(x_m), torch.as_tensor(y_m))
-        x = x_m * 1e-3
-        y = y_m * 1e-3
+        # the surface's 0-dim numbers in its own dtype (a graph being compiled, a gradient and
+        # points of another dtype take the Python numbers)
+        own = (x_m.dtype == self.dtype and x_m.device == self.device
+               and not (torch.compiler.is_compiling() or wants_grad(x_m, y_m)))
+        k = self._eq1 if own else self._eq1_numbers
+        x, y = x_m * k.milli, y_m * k.milli
         if wants_grad(x, y):
             r = torch.sqrt(x * x + y * y)
             return (torch.sin(y + self.a) + torch.sin(x) * self.b + torch.cos(r * self.d) * self.c
@@ -249,11 +272,11 @@ class AnalyticSurface:
         r = (x * x).add_(y * y).sqrt_()
         # summed left to right as written, in place on temporaries: this runs at every threat
         # sample of every path
-        z = (y + self.a).sin_()
-        z.add_(x.sin_().mul_(self.b))
-        z.add_((r * self.d).cos_().mul_(self.c))
-        z.add_(y.cos_().mul_(self.e + self.g))  # e cos(y) + g cos(y)
-        return z.add_(r.mul_(self.f).sin_().mul_(self.f))
+        z = (y + k.a).sin_()
+        z.add_(x.sin_().mul_(k.b))
+        z.add_((r * k.d).cos_().mul_(k.c))
+        z.add_(y.cos_().mul_(k.e_plus_g))  # e cos(y) + g cos(y)
+        return z.add_(r.mul_(k.f).sin_().mul_(k.f))
 
     def peaks_height(self, x_m: Tensor, y_m: Tensor) -> Tensor:
         """Eq. (2): ``z2`` in metres (sum of the Gaussian peaks), broadcast shape of inputs."""
