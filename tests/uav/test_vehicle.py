@@ -310,3 +310,25 @@ def test_the_report_and_result_json_carry_the_margins_and_the_depth(fleet):
     paper = plan_record(plan(base, "gwo", 8, 3, seed=0))
     assert "envelope" not in paper["uavs"][0] and paper["uavs"][0]["cost"]["envelope_m"] == 0.0
     assert "Vehicle envelope" not in format_plan(paper)
+
+
+def test_a_rounds_scores_are_the_fleets_with_envelopes(fleet):
+    """The round scores each candidate against what the other UAVs' representatives bring
+    (``fleet_others``, made once a round): with envelopes their narrowest window, the fleet
+    total of the assembled fleet."""
+    for sc in fleet:
+        pr = PlanningProblem(sc, dtype=F64)
+        lo, hi = pr.bounds()
+        g = torch.Generator().manual_seed(3)
+        x = lo[:, None] + (hi - lo)[:, None] * torch.rand(pr.n_uavs, 5, lo.shape[-1], generator=g,
+                                                          dtype=F64)
+        reps = x[:, 0].clone()
+        f, f_reps = pr.fitness(x, reps)
+        want = torch.empty_like(f)
+        for u in range(pr.n_uavs):
+            for i in range(x.shape[1]):
+                fleet_x = reps.clone()
+                fleet_x[u] = x[u, i]
+                want[u, i] = pr.objective(fleet_x)
+        torch.testing.assert_close(f, want, rtol=1e-12, atol=0.0)
+        torch.testing.assert_close(f_reps, pr.objective(reps).expand(pr.n_uavs), rtol=1e-12, atol=0.0)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import copy
 import functools
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import torch
 from torch import Tensor
@@ -32,11 +32,13 @@ from .cost import (
     COST_TERMS,
     CostBreakdown,
     CostParams,
+    FleetOthers,
     PathTerms,
     Surface,
     contributions,
     evaluate,
     fleet_breakdown,
+    fleet_others,
     fleet_totals,
     normalisation,
     path_terms,
@@ -113,6 +115,15 @@ def _routed(method: Callable[..., Any]) -> Callable[..., Any]:
     return routed
 
 
+class _Representatives(NamedTuple):
+    """A round's representatives as the candidates' scores need them: their single-path terms,
+    what they bring to each other UAV's fleet total, their own fitness."""
+
+    terms: PathTerms
+    fitness: Tensor
+    others: FleetOthers
+
+
 def _normal(t: Any) -> Any:
     """``t``, a tensor made in inference mode copied into a normal one (which autograd, in-place
     edits and the optimizer's state accept outside inference mode)."""
@@ -156,7 +167,7 @@ class PlanningProblem:
         self.fused: bool | None = None
         self._population_kernel = self.population_terms
         # the representatives of the running round and their terms and fitness (see fitness)
-        self._round: tuple[Tensor, int, Tensor, PathTerms, Tensor] | None = None
+        self._round: tuple[Tensor, int, Tensor, _Representatives] | None = None
         # the first round's terms of the candidates scored alone, kept for their second call
         self._alone: dict[tuple[Any, ...], tuple[Tensor, PathTerms]] = {}
 
@@ -292,26 +303,28 @@ class PlanningProblem:
             own = self._population_kernel(x)
         else:
             own = kept[1]
-        rep, f_rep = self._representatives(representatives)
-        return fleet_totals(own, rep, self.params), f_rep
+        rep = self._representatives(representatives)
+        return fleet_totals(own, rep.terms, self.params, others=rep.others), rep.fitness
 
-    def _representatives(self, representatives: Tensor) -> tuple[PathTerms, Tensor]:
-        """The terms and fitness of ``representatives``, computed once for the same values."""
+    def _representatives(self, representatives: Tensor) -> _Representatives:
+        """The terms, the others' contributions and the fitness of ``representatives``, computed
+        once for the same values."""
         version = -1 if representatives.is_inference() else representatives._version
         cached = self._round
         if cached is not None and cached[0] is representatives and cached[1] == version >= 0:
-            return cached[3], cached[4]
+            return cached[3]
         self._check("representatives", representatives)
         if (cached is not None and cached[2].shape == representatives.shape
                 and torch.equal(cached[2], representatives)):
             # no part found a better best: the same values in the same batch, the same bits
-            rep, f_rep = cached[3], cached[4]
+            rep = cached[3]
         else:
-            rep = self.representative_terms(representatives)
-            f_rep = self.representatives_fitness(rep)
+            terms = self.representative_terms(representatives)
+            others = fleet_others(terms, self.params)
+            rep = _Representatives(terms, self.representatives_fitness(terms, others=others), others)
         # a copy of the values: the caller's tensor may change in place
-        self._round = (representatives, version, representatives.clone(), rep, f_rep)
-        return rep, f_rep
+        self._round = (representatives, version, representatives.clone(), rep)
+        return rep
 
     def representatives_breakdown(self, representatives: Tensor) -> CostBreakdown:
         """The fleet cost of eq. (4) of ``representatives (*batch, U, D)``, equal to
@@ -319,9 +332,9 @@ class PlanningProblem:
         against the same tensor then reuses (the planner's history: one evaluation of the
         representatives a generation), in inference mode as a round is."""
         if wants_grad(representatives):
-            return fleet_breakdown(self._representatives(representatives)[0], self.params)
+            return fleet_breakdown(self._representatives(representatives).terms, self.params)
         with torch.inference_mode():
-            cost = fleet_breakdown(self._representatives(representatives)[0], self.params)
+            cost = fleet_breakdown(self._representatives(representatives).terms, self.params)
         return type(cost)(*(_normal(t) for t in cost))
 
     def routed(self, fused: bool | None) -> PlanningProblem:
@@ -366,11 +379,12 @@ class PlanningProblem:
         paths, ground = self._decoded(representatives, population=False)
         return path_terms(paths, self.params, self.surface, uav_dim=-1, ground=ground, smooth=smooth)
 
-    def representatives_fitness(self, rep_terms: PathTerms) -> Tensor:
+    def representatives_fitness(self, rep_terms: PathTerms, *, others: FleetOthers | None = None) -> Tensor:
         """Each representative's co-evolution fitness, ``(*batch, U)``: :meth:`fleet_fitness` of
-        the representatives as a population of one (the same numbers, from their terms alone)."""
+        the representatives as a population of one (the same numbers, from their terms alone;
+        ``others``: their :func:`~torchiso.uav.cost.fleet.fleet_others`, if made already)."""
         own = type(rep_terms)(*(t.unsqueeze(-1) for t in rep_terms))
-        return fleet_totals(own, rep_terms, self.params).squeeze(-1)
+        return fleet_totals(own, rep_terms, self.params, others=others).squeeze(-1)
 
     def contributions(self, cost: CostBreakdown) -> dict[str, Tensor]:
         """``w_i k_i J_i`` averaged over the UAVs for each path term of ``params.terms``, and

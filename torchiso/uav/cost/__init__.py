@@ -13,7 +13,7 @@ Every function takes its parameters explicitly (numbers, tensors, the terrain su
 """
 
 from .coop import coop_cost, coop_from_windows, time_windows
-from .fleet import contributions, evaluate, fleet_breakdown, fleet_totals
+from .fleet import FleetOthers, contributions, evaluate, fleet_breakdown, fleet_others, fleet_totals
 from .params import CostParams, normalisation
 from .path import path_terms
 from .penalty import (
@@ -47,6 +47,7 @@ __all__ = [
     "SMOOTH_SCALE_M",
     "CostBreakdown",
     "CostParams",
+    "FleetOthers",
     "PathTerms",
     "Reference",
     "Report",
@@ -63,6 +64,7 @@ __all__ = [
     "coop_from_windows",
     "evaluate",
     "fleet_breakdown",
+    "fleet_others",
     "fleet_totals",
     "fuel_cost",
     "height_cost",

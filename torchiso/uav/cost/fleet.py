@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import NamedTuple
 
 import torch
 from torch import Tensor
@@ -26,7 +27,7 @@ from .params import CostParams
 from .path import path_terms
 from .terms import CostBreakdown, PathTerms
 
-__all__ = ["contributions", "evaluate", "fleet_breakdown", "fleet_totals"]
+__all__ = ["FleetOthers", "contributions", "evaluate", "fleet_breakdown", "fleet_others", "fleet_totals"]
 
 
 def evaluate(paths: Tensor, params: CostParams, surface: Surface, *,
@@ -96,24 +97,42 @@ def _others(values: Tensor, reduce: str) -> Tensor:
     return mat.masked_fill(eye, math.inf).amin(-1)
 
 
-def fleet_totals(own: PathTerms, rep: PathTerms, params: CostParams) -> Tensor:
+class FleetOthers(NamedTuple):
+    """What the representatives of the other UAVs bring to a candidate's fleet total, each
+    ``(*batch, U, 1)`` (UAV ``u``: over the others): the sum of their single-path costs, the
+    latest of their earliest arrivals, the earliest of their latest ones, and the shortest of
+    their lengths (without envelopes) or the narrowest of their windows (with them)."""
+
+    single_sum: Tensor
+    t_early_max: Tensor
+    t_late_min: Tensor
+    narrowest: Tensor
+
+
+def fleet_others(rep: PathTerms, params: CostParams) -> FleetOthers:
+    """:class:`FleetOthers` of the representatives' terms ``rep (*batch, U)``: computed once for
+    every call of a round that scores candidates against the same representatives."""
+    narrow = rep.length if params.vehicle is None else rep.t_late - rep.t_early
+    return FleetOthers(_others(rep.single, "sum").unsqueeze(-1), _others(rep.t_early, "max").unsqueeze(-1),
+                       _others(rep.t_late, "min").unsqueeze(-1), _others(narrow, "min").unsqueeze(-1))
+
+
+def fleet_totals(own: PathTerms, rep: PathTerms, params: CostParams, *,
+                 others: FleetOthers | None = None) -> Tensor:
     """Co-evolution fitness (§2.3, Fig. 5) from single-path terms: individual ``i`` of UAV ``u``
     (``own``, ``(*batch, U, N)``) scored by the fleet ``total`` of that individual flown with the
     representatives of the other UAVs (``rep``, ``(*batch, U)``); ``(*batch, U, N)``, equal to
     :func:`evaluate` of each assembled fleet (the table's path terms are in ``single``; its
-    fleet term is eq. 12's)."""
+    fleet term is eq. 12's). ``others``: :func:`fleet_others` of ``rep``, if made already."""
     cp = params
     u = cp.n_uavs
-    single = (own.single + _others(rep.single, "sum").unsqueeze(-1)) / u
-    lo_o = _others(rep.t_early, "max").unsqueeze(-1)
-    hi_o = _others(rep.t_late, "min").unsqueeze(-1)
-    t_lo = torch.maximum(lo_o, own.t_early)
-    t_hi = torch.minimum(hi_o, own.t_late)
+    o = fleet_others(rep, cp) if others is None else others
+    single = (own.single + o.single_sum) / u
+    t_lo = torch.maximum(o.t_early_max, own.t_early)
+    t_hi = torch.minimum(o.t_late_min, own.t_late)
     if cp.vehicle is None:
-        lmin_o = _others(rep.length, "min").unsqueeze(-1)
-        t_min = _narrowest(torch.minimum(lmin_o, own.length), own, None, cp)
+        t_min = _narrowest(torch.minimum(o.narrowest, own.length), own, None, cp)
     else:
-        width_o = _others(rep.t_late - rep.t_early, "min").unsqueeze(-1)
-        t_min = _narrowest(own.length, own, None, cp, width_o)
+        t_min = _narrowest(own.length, own, None, cp, o.narrowest)
     w_coop = cp.terms.weight(cp.terms.fleet[0], cp.weights)
     return single + w_coop * coop_from_windows(t_lo, t_hi, t_min)
