@@ -214,20 +214,21 @@ def reference_leaders(
     beta is a cumulative minimum over qualifiers, and so on. Among equal candidates the first wins,
     as the strict ``<`` of the loop does.
     """
-    inf = float("inf")
+    ranks = leaders.shape[-2]
     out_x, out_f = [], []
-    eligible = torch.ones_like(f, dtype=torch.bool)
-    for r in range(leaders.shape[-2]):
-        cand = torch.where(eligible, f, torch.full_like(f, inf))
-        old = scores[..., r : r + 1]
-        running = torch.minimum(torch.cummin(cand, dim=-1).values, old)  # (*batch, N)
+    cand, inf = f, None  # every wolf qualifies for alpha
+    for r in range(ranks):
+        old = scores[..., r]
         # best qualifier of this rank, compared with the old leader (old wins ties: strict <)
         fmin, idx = cand.min(dim=-1)
-        take = fmin < old.squeeze(-1)
+        take = fmin < old
         new_x = gather_rows(x, idx.unsqueeze(-1)).squeeze(-2)
         out_x.append(torch.where(take.unsqueeze(-1), new_x, leaders[..., r, :]))
-        out_f.append(torch.where(take, fmin, old.squeeze(-1)))
-        eligible = eligible & (f > running)
+        out_f.append(torch.where(take, fmin, old))
+        if r + 1 < ranks:  # who qualifies for the next rank: above this rank's running score
+            running = torch.minimum(torch.cummin(cand, dim=-1).values, old.unsqueeze(-1))  # (*batch, N)
+            inf = torch.full_like(f, math.inf) if inf is None else inf
+            cand = torch.where(f > running, cand, inf)
     return torch.stack(out_x, dim=-2), torch.stack(out_f, dim=-1)
 
 
