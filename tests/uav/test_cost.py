@@ -363,3 +363,34 @@ def test_threat_and_collision_in_one_pass(dtype, device):
         C.threat_and_collision(paths, surface, sc.tan_theta, sc.d_t_min, 10, margin=10.0,
                                chunk=256), both)
     torch.testing.assert_close(C.collision_cost(paths, surface, 10, margin=10.0), both[1])
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_the_threat_pass_in_place_has_the_bits_of_the_formula_out_of_place(dtype, device):
+    # the pass writes the exponents of eq. (2) and the cones' t into buffers it is done with;
+    # the same kernels out of place give the same numbers
+    from torchiso.uav.cost.samples import _sample_terms
+
+    sc = Scenario.paper_case(3)
+    pp = problem(sc, dtype=dtype, device=device)
+    g = torch.Generator(device=device).manual_seed(7)
+    paths = pp.decode_population(Box(*pp.bounds()).uniform(200, g)).flatten(0, 1)  # (1200, P, 3)
+    cp, surface = pp.params, pp.surface
+    frac = (torch.arange(cp.samples, device=device, dtype=dtype) + 0.5) / cp.samples
+    cones = (cp.peak_h, cp.peak_xy, cp.cot_theta, cp.d_t_min)
+    got = _sample_terms(paths, frac, cones, surface, cp.clearance_m)
+
+    a, d = paths[:, :-1, :], paths[:, 1:, :] - paths[:, :-1, :]
+    x, y, z = (torch.addcmul(a[..., i:i + 1], d[..., i:i + 1], frac) for i in range(3))
+    col = (-1, 1, 1, 1)
+    dx = x.unsqueeze(0) - cp.peak_xy[:, 0].view(col)
+    dy = y.unsqueeze(0) - cp.peak_xy[:, 1].view(col)
+    below = torch.nn.functional.threshold(cp.peak_h.view(col) - z.unsqueeze(0), 0.0, -math.inf)
+    d2 = dx.mul(dx).addcmul(dy, dy)
+    e = torch.mul(d2, surface.exponent_scale.view(col)).clamp(min=-80.0).exp()
+    z2 = torch.tensordot(surface.peak_h, e, dims=1)
+    t = torch.rsub(d2.sqrt(), cp.d_t_min).add(below, alpha=cp.cot_theta).clamp(min=0.0)
+    depth = torch.maximum(surface.base(x, y), z2).add(cp.clearance_m).sub(z).relu()
+    assert torch.equal(got[0], t.sum((0, 2, 3)))
+    assert torch.equal(got[1], depth.sum((1, 2)))
+    assert (got[0] > 0).any() and (got[1] > 0).any()  # both terms are exercised

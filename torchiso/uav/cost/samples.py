@@ -16,6 +16,7 @@ Definitions, the zones and the measured speed: ``docs/MODEL.md``, "Cost, eqs. (4
 
 from __future__ import annotations
 
+import functools
 import math
 
 import torch
@@ -34,6 +35,14 @@ __all__ = [
     "threat_cost",
     "waypoint_clearance",
 ]
+
+
+@functools.cache
+def _scalar(value: float, dtype: torch.dtype) -> Tensor:
+    """``value`` as a 0-dim CPU tensor of ``dtype``, which an operation takes as the number it
+    holds (a Python number in its place would make the operation out of place)."""
+    with torch.inference_mode(False):
+        return torch.tensor(value, dtype=dtype)
 
 
 def _surface(terrain: Ground | Surface, like: Tensor) -> Surface:
@@ -131,8 +140,10 @@ def _sample_terms(
         # a ground standing on the same peaks computes its part of them from the same offsets
         d2, z2 = (None, None) if terrain is None else terrain.share_cone_offsets(dx, dy)
         dist = (dx.square().addcmul_(dy, dy) if d2 is None else d2).sqrt_()
-        # t = R_T(h) + d_Tmin - d_T
-        t = torch.rsub(dist, d_min).add_(below, alpha=cot).clamp_(min=0.0)
+        # t = R_T(h) + d_Tmin - d_T, in the distances' memory (the kernel of rsub, the same bits;
+        # a fresh buffer of this size costs its traffic)
+        t = (torch.rsub(dist, d_min) if compiling else torch.sub(_scalar(d_min, dist.dtype), dist, out=dist)
+             ).add_(below, alpha=cot).clamp_(min=0.0)
         if compiling:
             # the compiled loop fuses the mask, and runs much slower with the threshold
             t = t.mul_(below > 0)

@@ -294,17 +294,24 @@ class AnalyticSurface:
             return self.peaks_from_squared_distance(dx.mul_(dx).addcmul_(dy, dy))
         return self.peaks_from_offsets(dx, dy)
 
-    def peaks_from_squared_distance(self, d2_m2: Tensor) -> Tensor:
+    def peaks_from_squared_distance(self, d2_m2: Tensor, scratch: Tensor | None = None) -> Tensor:
         """Eq. (2) for isotropic peaks from the squared horizontal distances ``(K, ...)``
-        (m^2) of the points to each peak's centre; ``d2_m2`` is left as it is.
+        (m^2) of the points to each peak's centre; ``d2_m2`` is left as it is, and the
+        exponents are made in ``scratch`` (a tensor of ``d2_m2``'s shape the caller is done
+        with) where one is given.
 
         Three passes over ``(K, ...)`` where the offsets take seven: the threat cones of eq. (10)
         need the same distances, so the caller computes them once for both."""
         if not self.isotropic:
             raise ValueError("peaks_from_squared_distance: the peaks are not isotropic (xs != ys)")
         col = (-1,) + (1,) * (d2_m2.dim() - 1)
-        # exponents beyond 80 clamped, as in peaks_from_offsets
-        e = torch.mul(d2_m2, self.exponent_scale.view(col))
+        scale = self.exponent_scale.view(col)
+        # exponents beyond 80 clamped, as in peaks_from_offsets; the same product written into
+        # memory still in cache rather than a fresh buffer (the pass is bound by memory traffic)
+        if scratch is None or wants_grad(d2_m2) or torch.compiler.is_compiling():
+            e = torch.mul(d2_m2, scale)
+        else:
+            e = torch.mul(d2_m2, scale, out=scratch)
         if wants_grad(e):
             return torch.tensordot(self.peak_h, torch.exp(torch.clamp(e, min=-80.0)), dims=1)
         return self._weighted_sum(e.clamp_(min=-80.0).exp_())
@@ -346,7 +353,7 @@ class AnalyticSurface:
         distances, others the offsets). ``dx_m``, ``dy_m`` are overwritten."""
         if self.isotropic:
             d2 = dx_m.mul_(dx_m).addcmul_(dy_m, dy_m)
-            return d2, self.peaks_from_squared_distance(d2)
+            return d2, self.peaks_from_squared_distance(d2, scratch=dy_m)
         d2 = dx_m.square().addcmul_(dy_m, dy_m)
         return d2, self.peaks_from_offsets(dx_m, dy_m)
 
