@@ -1,5 +1,6 @@
 """Cost terms, eqs. (4)-(12): hand-computed values, invariants, co-evolution fitness."""
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -394,3 +395,19 @@ def test_the_threat_pass_in_place_has_the_bits_of_the_formula_out_of_place(dtype
     assert torch.equal(got[0], t.sum((0, 2, 3)))
     assert torch.equal(got[1], depth.sum((1, 2)))
     assert (got[0] > 0).any() and (got[1] > 0).any()  # both terms are exercised
+
+
+def test_the_weighted_scale_is_each_weight_times_its_column_and_follows_scale():
+    pp = problem(Scenario.paper_case(3), dtype=torch.float32)
+    cp = pp.params
+    w = [cp.terms.weight(row, cp.weights) for row in cp.terms.path]
+    by_column = torch.stack([w[i] * cp.scale[:, i] for i in range(len(w))], -1)
+    assert torch.equal(cp.weighted_scale(), by_column)  # the products the cost wrote per column
+    assert cp.weighted_scale() is cp.weighted_scale()  # kept
+    with torch.no_grad():
+        cp.scale[0, 0] *= 2.0  # an edit in place is seen
+    assert cp.weighted_scale()[0, 0] == w[0] * cp.scale[0, 0]
+    scale = cp.scale.clone().requires_grad_()
+    learnt = dataclasses.replace(cp, scale=scale)
+    learnt.weighted_scale().sum().backward()  # a learnt scale takes its gradient
+    assert torch.equal(scale.grad, torch.tensor(w).expand_as(scale))

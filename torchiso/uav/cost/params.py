@@ -17,6 +17,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import torch
 from torch import Tensor
 
 from ..vehicle import VehicleParams
@@ -74,6 +75,21 @@ class CostParams:
     @property
     def n_uavs(self) -> int:
         return self.safe_alt.shape[0]
+
+    def weighted_scale(self) -> Tensor:
+        """``w_i k_i`` of every path term, ``(U, P)``: ``scale`` times each term's weight (the
+        same products as one weight times one column). Made once and kept while ``scale`` keeps
+        its values; made anew where it takes a gradient or a graph is being compiled."""
+        weights = [TermTable.weight(row, self.weights) for row in self.terms.path]
+        if torch.compiler.is_compiling() or self.scale.requires_grad or self.scale.is_inference():
+            return self.scale * self.scale.new_tensor(weights)
+        key = (self.scale.data_ptr(), self.scale._version, self.scale.device, self.scale.dtype)
+        kept = self.__dict__.get("_weighted_scale")
+        if kept is None or kept[0] != key:
+            with torch.inference_mode(False):
+                kept = (key, self.scale * self.scale.new_tensor(weights))
+            object.__setattr__(self, "_weighted_scale", kept)  # a cache, not a field
+        return kept[1]
 
 
 def normalisation(

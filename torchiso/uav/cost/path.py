@@ -83,7 +83,7 @@ def path_terms(
         )
     table = cp.terms
     safe = _per_uav(cp.safe_alt, uav, uav_dim)
-    k = _per_uav(cp.scale, uav, uav_dim)
+    wk = _per_uav(cp.weighted_scale(), uav, uav_dim)  # w_i k_i
     margin = cp.clearance_m + (SMOOTH_MARGIN_M if smooth else 0.0)
     zones = None
     if cp.threat_zones is not None or cp.no_fly is not None:
@@ -107,13 +107,12 @@ def path_terms(
                             envelope_m)
     # w_i k_i J_i added in the table's order, left to right, as eq. (4) is written: for the
     # model's table the same floating-point operations as the sum written out
-    w = cp.weights
     values: list[Tensor] = []
     single: Tensor | None = None
-    for i, (value, index, weight) in enumerate(table.path_plan):
+    for i, value in enumerate(table.path_plan):
         raw = value(inputs) if fast is None else fast[table.path_names[i]]
         values.append(raw)
-        part = ((weight if index is None else w[index]) * k[..., i]) * raw
+        part = wk[..., i] * raw
         single = part if single is None else single + part
     penalty = smooth_collision_penalty if smooth else collision_penalty
     for name, (value, applies) in zip(table.penalty_names, table.penalty_plan, strict=True):

@@ -209,7 +209,7 @@ class TermTable:
             f"and ``total`` (``mean_u single + w {coop}``); per UAV the penalties' depths: "
             f"{_listed(self.penalty)}.")
         # what the hot path reads per call, resolved once
-        self.path_plan = tuple((r.value, r.weight_index, r.weight) for r in self.path)
+        self.path_plan = tuple(r.value for r in self.path)  # weighted by CostParams.weighted_scale
         self.penalty_plan = tuple((r.value, r.applies) for r in self.penalty)
 
     def extended(self, *rows: Term) -> TermTable:
