@@ -129,6 +129,20 @@ def test_a_round_in_inference_mode_gives_normal_tensors_of_the_same_bits(dtype):
     f.add_(1.0)  # the optimizer's state may be edited in place
 
 
+def test_the_planner_hands_out_normal_tensors_of_what_it_keeps_as_the_round_made_it():
+    planner = Planner(Scenario.paper_case(3), "gwo", 8, 3, seed=0)
+    planner.run()
+    kept = planner.problem.representatives_breakdown(planner.best_x, copy=False)
+    assert all(t.is_inference() for t in kept)  # what the planner keeps a generation, uncopied
+    for t in (*planner.cost, planner.history, planner.uav_history, *planner.contributions().values()):
+        assert not t.is_inference()
+    state = planner.state_dict()
+    assert not any(t.is_inference() for t in (*state["history"], *state["last"].values()))
+    for a, b in zip(planner.cost, planner.problem.breakdown(planner.best_x), strict=True):
+        assert torch.equal(a, b)
+    planner.cost.total.add_(0.0)  # a user may edit what is handed out
+
+
 def test_caches_filled_in_a_round_serve_gradients_afterwards():
     pr = PlanningProblem(Scenario.paper_case(3))
     x = _population(pr, (1, 5), seed=5)

@@ -223,6 +223,8 @@ class Planner(Observable):
         """Fleet cost of the representatives after the last generation."""
         if self._last is None:
             raise RuntimeError("no generation has been evaluated yet")
+        if any(t.is_inference() for t in self._last):  # as the round made it: copied on first read
+            self._last = type(self._last)(*(t.clone() if t.is_inference() else t for t in self._last))
         return self._last
 
     @property
@@ -271,8 +273,9 @@ class Planner(Observable):
         return self.cost.total
 
     def _after_generation(self, coevolution: CoEvolution) -> None:
-        # the representatives' terms, which the next round's fitness reuses
-        self._last = coevolution.problem.representatives_breakdown(self.best_x)
+        # the representatives' terms, which the next round's fitness reuses; the cost as the
+        # round made it (the history stacks and the state clones it, `cost` copies it out)
+        self._last = coevolution.problem.representatives_breakdown(self.best_x, copy=False)
         self._history.append(self._last.total)
         self._uav_history.append(self._last.single)
         self._run_generation_hooks()

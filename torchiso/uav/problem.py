@@ -326,16 +326,18 @@ class PlanningProblem:
         self._round = (representatives, version, representatives.clone(), rep)
         return rep
 
-    def representatives_breakdown(self, representatives: Tensor) -> CostBreakdown:
+    def representatives_breakdown(self, representatives: Tensor, *, copy: bool = True) -> CostBreakdown:
         """The fleet cost of eq. (4) of ``representatives (*batch, U, D)``, equal to
         :meth:`breakdown` bit for bit, from the terms that the next round's :meth:`fitness`
         against the same tensor then reuses (the planner's history: one evaluation of the
-        representatives a generation), in inference mode as a round is."""
+        representatives a generation), in inference mode as a round is. ``copy=False``: its
+        tensors as the round made them, inference tensors without autograd, which can be read,
+        stacked and cloned but not edited in place outside inference mode."""
         if wants_grad(representatives):
             return fleet_breakdown(self._representatives(representatives).terms, self.params)
         with torch.inference_mode():
             cost = fleet_breakdown(self._representatives(representatives).terms, self.params)
-        return type(cost)(*(_normal(t) for t in cost))
+        return type(cost)(*(_normal(t) for t in cost)) if copy else cost
 
     def routed(self, fused: bool | None) -> PlanningProblem:
         """This problem with every evaluation taking the fused CPU kernel (``True``, wherever
