@@ -411,3 +411,15 @@ def test_the_weighted_scale_is_each_weight_times_its_column_and_follows_scale():
     learnt = dataclasses.replace(cp, scale=scale)
     learnt.weighted_scale().sum().backward()  # a learnt scale takes its gradient
     assert torch.equal(scale.grad, torch.tensor(w).expand_as(scale))
+
+
+def test_the_sample_fractions_are_made_once_and_serve_autograd():
+    from torchiso.uav.cost.samples import _fractions
+
+    with torch.inference_mode():
+        frac = _fractions(7, torch.float64, torch.device("cpu"))  # first made inside a round
+    assert not frac.is_inference() and frac is _fractions(7, torch.float64, torch.device("cpu"))
+    assert torch.equal(frac, (torch.arange(7, dtype=torch.float64) + 0.5) / 7)
+    p = torch.rand(2, 5, 3, dtype=torch.float64, requires_grad=True)
+    C.sample_points(p, 7).sum().backward()  # autograd saves them
+    assert p.grad is not None

@@ -45,6 +45,20 @@ def _scalar(value: float, dtype: torch.dtype) -> Tensor:
         return torch.tensor(value, dtype=dtype)
 
 
+def _fractions(m: int, dtype: torch.dtype, device: torch.device) -> Tensor:
+    """``(m,)``: the sections' centres ``(j - 1/2) / m`` along a segment, made once per
+    ``(m, dtype, device)`` (and in a graph being compiled, where the graph holds them)."""
+    if torch.compiler.is_compiling():
+        return (torch.arange(m, dtype=dtype, device=device) + 0.5) / m
+    return _kept_fractions(m, dtype, device)
+
+
+@functools.cache
+def _kept_fractions(m: int, dtype: torch.dtype, device: torch.device) -> Tensor:
+    with torch.inference_mode(False):  # autograd may save them
+        return (torch.arange(m, dtype=dtype, device=device) + 0.5) / m
+
+
 def _surface(terrain: Ground | Surface, like: Tensor) -> Surface:
     """A terrain given as data is bound to ``like``'s device and dtype (one-off callers)."""
     if isinstance(terrain, Surface):
@@ -77,7 +91,7 @@ def waypoint_clearance(paths: Tensor, terrain: Ground | Surface,
 def sample_points(paths: Tensor, m: int) -> Tensor:
     """Eq. (8) samples: ``(*batch, P, 3)`` -> ``(*batch, P-1, m, 3)``, the centres of the ``m``
     equal sections of every segment."""
-    frac = (torch.arange(m, dtype=paths.dtype, device=paths.device) + 0.5) / m
+    frac = _fractions(m, paths.dtype, paths.device)
     a = paths[..., :-1, :]
     d = paths[..., 1:, :] - a
     return a.unsqueeze(-2) + frac[:, None] * d.unsqueeze(-2)
@@ -192,7 +206,7 @@ def _sampled(
     if chunk is None:
         # on the CPU the (K, chunk, S, m) intermediates then stay in cache
         chunk = 512 if flat.device.type == "cpu" else 65536
-    frac = (torch.arange(m, dtype=paths.dtype, device=paths.device) + 0.5) / m
+    frac = _fractions(m, paths.dtype, paths.device)
     # compiled, the batch is not split: the loop would be unrolled into the graph (compile time
     # growing with the batch), and one fused kernel over 10^4 paths measured 1.5x faster
     if b <= chunk or torch.compiler.is_compiling():

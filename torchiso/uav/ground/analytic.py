@@ -37,6 +37,14 @@ def wants_grad(*tensors: Tensor | None) -> bool:
         isinstance(t, Tensor) and t.requires_grad for t in tensors)
 
 
+def _tensor(v: Any, like: Tensor | None = None) -> Tensor:
+    """``torch.as_tensor(v)`` (in ``like``'s dtype and device), without an operation where ``v``
+    is such a tensor already: the ground is asked for heights several times a generation."""
+    if isinstance(v, Tensor) and (like is None or (v.dtype == like.dtype and v.device == like.device)):
+        return v
+    return torch.as_tensor(v) if like is None else torch.as_tensor(v, dtype=like.dtype, device=like.device)
+
+
 __all__ = ["AnalyticSurface", "Peak", "Terrain", "PAPER_COEFFICIENTS", "PAPER_PEAKS", "wants_grad"]
 
 #: From this many points on, :meth:`AnalyticSurface.depth_below` evaluates eq. (1) only where it
@@ -258,7 +266,7 @@ class AnalyticSurface:
 
         ``x_m`` and ``y_m`` broadcast against each other; the result has their broadcast shape.
         """
-        x_m, y_m = torch.broadcast_tensors(torch.as_tensor(x_m), torch.as_tensor(y_m))
+        x_m, y_m = torch.broadcast_tensors(_tensor(x_m), _tensor(y_m))
         # the surface's 0-dim numbers in its own dtype (a graph being compiled, a gradient and
         # points of another dtype take the Python numbers)
         own = (x_m.dtype == self.dtype and x_m.device == self.device
@@ -280,7 +288,7 @@ class AnalyticSurface:
 
     def peaks_height(self, x_m: Tensor, y_m: Tensor) -> Tensor:
         """Eq. (2): ``z2`` in metres (sum of the Gaussian peaks), broadcast shape of inputs."""
-        x_m, y_m = torch.broadcast_tensors(torch.as_tensor(x_m), torch.as_tensor(y_m))
+        x_m, y_m = torch.broadcast_tensors(_tensor(x_m), _tensor(y_m))
         if not self.terrain.peaks:
             return torch.zeros_like(x_m)
         centres = self.peak_xy
@@ -395,8 +403,8 @@ class AnalyticSurface:
             x_m, y_m: horizontal coordinates in metres, any broadcastable shapes; float
                 tensors on this surface's device and dtype.
         """
-        x_m = torch.as_tensor(x_m)
-        y_m = torch.as_tensor(y_m, dtype=x_m.dtype, device=x_m.device)
+        x_m = _tensor(x_m)
+        y_m = _tensor(y_m, like=x_m)
         fast = self._fused_height(x_m, y_m)
         if fast is not None:
             return fast
