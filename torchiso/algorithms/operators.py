@@ -215,21 +215,22 @@ def reference_leaders(
     as the strict ``<`` of the loop does.
     """
     ranks = leaders.shape[-2]
-    out_x, out_f = [], []
+    best_f, best_i = [], []
     cand, inf = f, None  # every wolf qualifies for alpha
     for r in range(ranks):
-        old = scores[..., r]
-        # best qualifier of this rank, compared with the old leader (old wins ties: strict <)
+        # best qualifier of this rank (the first of equals)
         fmin, idx = cand.min(dim=-1)
-        take = fmin < old
-        new_x = gather_rows(x, idx.unsqueeze(-1)).squeeze(-2)
-        out_x.append(torch.where(take.unsqueeze(-1), new_x, leaders[..., r, :]))
-        out_f.append(torch.where(take, fmin, old))
+        best_f.append(fmin)
+        best_i.append(idx)
         if r + 1 < ranks:  # who qualifies for the next rank: above this rank's running score
-            running = torch.minimum(torch.cummin(cand, dim=-1).values, old.unsqueeze(-1))  # (*batch, N)
+            running = torch.minimum(torch.cummin(cand, dim=-1).values, scores[..., r, None])  # (*batch, N)
             inf = torch.full_like(f, math.inf) if inf is None else inf
             cand = torch.where(f > running, cand, inf)
-    return torch.stack(out_x, dim=-2), torch.stack(out_f, dim=-1)
+    # each rank's qualifier against its old leader (the old one wins ties: strict <), all at once
+    fmin = torch.stack(best_f, dim=-1)  # (*batch, ranks)
+    take = fmin < scores
+    new_x = gather_rows(x, torch.stack(best_i, dim=-1))  # (*batch, ranks, D)
+    return torch.where(take.unsqueeze(-1), new_x, leaders), torch.where(take, fmin, scores)
 
 
 def population_leaders(
