@@ -32,6 +32,11 @@ from .scenario import Scenario
 __all__ = ["PlaneEncoding", "FreeEncoding"]
 
 
+def _hashable(index: slice | int) -> tuple[Any, ...] | int:
+    """A UAV index (one UAV, or a slice of them) as part of a cache key."""
+    return index if isinstance(index, int) else (index.start, index.stop, index.step)
+
+
 class _Encoding:
     dim: int
 
@@ -88,12 +93,19 @@ class _Encoding:
         return None
 
     def _assemble(self, wp: Tensor, index: slice | int, extra: int) -> Tensor:
-        s, e = self._endpoints(wp.device, wp.dtype)
-        s, e = s[index], e[index]
-        for _ in range(extra):
-            s, e = s.unsqueeze(-2), e.unsqueeze(-2)
+        def build() -> tuple[Tensor, Tensor]:
+            s, e = self._endpoints(wp.device, wp.dtype)
+            s, e = s[index], e[index]
+            for _ in range(extra + 1):
+                s, e = s.unsqueeze(-2), e.unsqueeze(-2)
+            return s, e
+
+        if torch.compiler.is_compiling():  # a cache filled while tracing would be guarded on
+            s, e = build()
+        else:
+            s, e = self._cached(("ends placed", wp.device, wp.dtype, _hashable(index), extra), build)
         shape = wp.shape[:-2] + (1, 3)
-        return torch.cat([s.unsqueeze(-2).expand(shape), wp, e.unsqueeze(-2).expand(shape)], -2)
+        return torch.cat([s.expand(shape), wp, e.expand(shape)], -2)
 
     def _check(self, x: Tensor, min_dims: int) -> None:
         if x.shape[-1] != self.dim:
@@ -220,8 +232,7 @@ class PlaneEncoding(_Encoding):
             return (s0[..., 0:1] + t * d[..., 0:1], s0[..., 1:2] + t * d[..., 1:2],
                     p[..., 0:1], p[..., 1:2])
 
-        which = index if isinstance(index, int) else (index.start, index.stop, index.step)
-        return self._cached(("plane points", device, dtype, which, extra), build)
+        return self._cached(("plane points", device, dtype, _hashable(index), extra), build)
 
     def _waypoints(self, x: Tensor, index: slice | int, extra: int) -> tuple[Tensor, Tensor | None]:
         n = self.n
