@@ -13,7 +13,7 @@ the planner's history (the representatives' cost) are timed too. Threads: as the
     python experiments/speed/loop.py --before /work/main --repeats 7
     python experiments/speed/loop.py --before /work/main --mode planner --pop 100000 --iters 3
 
-Prints one line per process and the medians, with the ratio before / after.
+Prints one line per process and the medians (and the best run of each tree), with the ratio before / after.
 """
 
 from __future__ import annotations
@@ -84,9 +84,14 @@ def child(args: argparse.Namespace) -> None:
         Planner(Scenario.paper_case(args.case), args.algorithm, args.pop, args.iters, seed=0).run()
     seconds = time.perf_counter() - start
     spent["tell_s"] -= spent["history_s"]  # the planner's history runs as a hook of tell
-    print(json.dumps({"seconds": seconds, "fitness_s": spent.pop("fitness"),
-                      "population_calls": spent.pop("calls"), "threads": torch.get_num_threads(),
-                      **spent}))
+    row = {"seconds": seconds, "fitness_s": spent["fitness"], "population_calls": spent["calls"],
+           "threads": torch.get_num_threads(), **{k: v for k, v in spent.items() if k.endswith("_s")}}
+    warm = []  # the same plan again in this process: the steady state, without first-call costs
+    for _ in range(args.warm):
+        t = time.perf_counter()
+        Planner(Scenario.paper_case(args.case), args.algorithm, args.pop, args.iters, seed=0).run()
+        warm.append(time.perf_counter() - t)
+    print(json.dumps({**row, "warm_s": min(warm) if warm else float("nan")}))
 
 
 def measure(tree: str, args: argparse.Namespace) -> dict[str, float]:
@@ -94,7 +99,8 @@ def measure(tree: str, args: argparse.Namespace) -> dict[str, float]:
     if args.threads is not None:
         env["OMP_NUM_THREADS"] = str(args.threads)
     cmd = [sys.executable, str(HERE), "--child", "--mode", args.mode, "--case", str(args.case),
-           "--pop", str(args.pop), "--iters", str(args.iters), "--algorithm", args.algorithm]
+           "--pop", str(args.pop), "--iters", str(args.iters), "--algorithm", args.algorithm,
+           "--warm", str(args.warm)]
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -110,6 +116,9 @@ def main() -> None:
     ap.add_argument("--algorithm", default="gwo")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--warm", type=int, default=0,
+                    help="plans run again in each process after the timed one (Planner.run); "
+                         "the best of them is reported as the warm time")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
@@ -131,8 +140,12 @@ def main() -> None:
         med[name] = (total, fit, rest)
         split = ", ".join(f"{k[:-2]} {1e3 * statistics.median(r[k] for r in rs) / gens:.2f}"
                           for k in ("ask_s", "tell_s", "decode_s", "history_s"))
-        print(f"{name:6s} median {total:.3f} s: {1e3 * total / gens:.2f} ms/generation = "
-              f"fitness {1e3 * fit / gens:.2f} + rest {1e3 * rest / gens:.2f} (of which {split})")
+        best = min(r["seconds"] for r in rs)  # the least disturbed run, on a VM whose speed drifts
+        warm = ""
+        if args.warm:
+            warm = f"; warm plans median {statistics.median(r['warm_s'] for r in rs):.3f} s"
+        print(f"{name:6s} median {total:.3f} s (best {best:.3f}): {1e3 * total / gens:.2f} ms/generation = "
+              f"fitness {1e3 * fit / gens:.2f} + rest {1e3 * rest / gens:.2f} (of which {split}){warm}")
     b, a = med["before"], med["after"]
     print(f"before / after: whole {b[0] / a[0]:.2f}x, fitness {b[1] / a[1]:.2f}x, "
           f"rest {b[2] / a[2]:.2f}x ({args.mode}, case {args.case}, {args.pop} x {args.iters}, "
