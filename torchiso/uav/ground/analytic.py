@@ -45,6 +45,11 @@ def _tensor(v: Any, like: Tensor | None = None) -> Tensor:
     return torch.as_tensor(v) if like is None else torch.as_tensor(v, dtype=like.dtype, device=like.device)
 
 
+def _broadcast(x: Tensor, y: Tensor) -> tuple[Tensor, Tensor]:
+    """``torch.broadcast_tensors(x, y)``, without an operation where the shapes agree."""
+    return (x, y) if x.shape == y.shape else torch.broadcast_tensors(x, y)
+
+
 __all__ = ["AnalyticSurface", "Peak", "Terrain", "PAPER_COEFFICIENTS", "PAPER_PEAKS", "wants_grad"]
 
 #: From this many points on, :meth:`AnalyticSurface.depth_below` evaluates eq. (1) only where it
@@ -266,7 +271,7 @@ class AnalyticSurface:
 
         ``x_m`` and ``y_m`` broadcast against each other; the result has their broadcast shape.
         """
-        x_m, y_m = torch.broadcast_tensors(_tensor(x_m), _tensor(y_m))
+        x_m, y_m = _broadcast(_tensor(x_m), _tensor(y_m))
         # the surface's 0-dim numbers in its own dtype (a graph being compiled, a gradient and
         # points of another dtype take the Python numbers)
         own = (x_m.dtype == self.dtype and x_m.device == self.device
@@ -288,7 +293,7 @@ class AnalyticSurface:
 
     def peaks_height(self, x_m: Tensor, y_m: Tensor) -> Tensor:
         """Eq. (2): ``z2`` in metres (sum of the Gaussian peaks), broadcast shape of inputs."""
-        x_m, y_m = torch.broadcast_tensors(_tensor(x_m), _tensor(y_m))
+        x_m, y_m = _broadcast(_tensor(x_m), _tensor(y_m))
         if not self.terrain.peaks:
             return torch.zeros_like(x_m)
         centres = self.peak_xy
