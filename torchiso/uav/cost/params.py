@@ -80,16 +80,19 @@ class CostParams:
         """``w_i k_i`` of every path term, ``(U, P)``: ``scale`` times each term's weight (the
         same products as one weight times one column). Made once and kept while ``scale`` keeps
         its values; made anew where it takes a gradient or a graph is being compiled."""
-        weights = [TermTable.weight(row, self.weights) for row in self.terms.path]
         if torch.compiler.is_compiling() or self.scale.requires_grad or self.scale.is_inference():
-            return self.scale * self.scale.new_tensor(weights)
+            return self._weighted_scale()
         key = (self.scale.data_ptr(), self.scale._version, self.scale.device, self.scale.dtype)
-        kept = self.__dict__.get("_weighted_scale")
+        kept = self.__dict__.get("_weighted_scale_kept")
         if kept is None or kept[0] != key:
             with torch.inference_mode(False):
-                kept = (key, self.scale * self.scale.new_tensor(weights))
-            object.__setattr__(self, "_weighted_scale", kept)  # a cache, not a field
+                kept = (key, self._weighted_scale())
+            object.__setattr__(self, "_weighted_scale_kept", kept)  # a cache, not a field
         return kept[1]
+
+    def _weighted_scale(self) -> Tensor:
+        weights = [TermTable.weight(row, self.weights) for row in self.terms.path]
+        return self.scale * self.scale.new_tensor(weights)
 
 
 def normalisation(
