@@ -49,6 +49,25 @@ def test_angles_by_hand():
     assert C.angle_cost(glide).item() == pytest.approx(math.pi / 6)
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_a_climb_angle_does_not_depend_on_its_place_in_the_batch(dtype):
+    g = torch.Generator().manual_seed(0)
+    paths = torch.rand(7, 53, 12, 3, generator=g, dtype=dtype) * torch.tensor([5e4, 5e4, 3e3], dtype=dtype)
+    whole = C.climb_angles(paths)
+    flat = paths.reshape(-1, 12, 3)
+    # every start and length of a slice: the ends of a CPU kernel's vector loop fall on each path
+    for lo, hi in [(0, 1), (0, 5), (3, 7), (100, 371), (370, 371), (17, 371), (1, 2)]:
+        assert torch.equal(C.climb_angles(flat[lo:hi].clone()), whole.reshape(-1, 11)[lo:hi])
+    # against atan2: within two units in the last place
+    d = paths[..., 1:, :] - paths[..., :-1, :]
+    ref = torch.atan2(d[..., 2].abs(), torch.hypot(d[..., 0], d[..., 1]))
+    assert ((whole - ref).abs() <= 2 * torch.finfo(dtype).eps * ref).all()
+    # the ends of the range: a vertical segment, a null one
+    p = torch.tensor([[0.0, 0, 0], [0, 0, 5], [0, 0, 5], [1, 0, 5]], dtype=dtype)
+    assert C.climb_angles(p).tolist() == [torch.pi / 2 if dtype == torch.float64 else
+                                          torch.tensor(torch.pi / 2, dtype=dtype).item(), 0.0, 0.0]
+
+
 def test_height_by_hand():
     # along y = 0 the flat terrain is 0, so h_i is the altitude; S and E are excluded
     p = torch.tensor([[0.0, 0, 0], [1e3, 0, 120], [2e3, 0, 80], [3e3, 0, 999]], dtype=torch.float64)
