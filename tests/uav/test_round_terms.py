@@ -1,6 +1,6 @@
 """Each path is evaluated once an evaluation round: the first round's candidates once for their
-scores alone and against the representatives, the representatives once for the planner's history
-and the next round, with the bits of evaluating them anew."""
+scores alone and against the representatives, later the candidates and the representatives in one
+batch; the planner's history when it is read; each with the bits of evaluating it anew."""
 
 import itertools
 
@@ -46,6 +46,22 @@ def test_representatives_breakdown_is_the_breakdown_bit_for_bit(case, dtype):
     assert got._fields == want._fields
     for name, a, b in zip(got._fields, got, want, strict=True):
         assert torch.equal(a, b), name
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_a_paths_terms_do_not_depend_on_its_place_in_the_batch(dtype):
+    pr = PlanningProblem(Scenario.paper_case(3), dtype=dtype)
+    x = _population(pr, (2, 61), seed=5)  # (2 runs, U, 61, D): the sparse eq. (1) route
+    whole = pr.population_terms(x)
+    # (with torch.atan2 for eq. 6's angles, 4 of these comparisons differed in float32)
+    for lo, hi in [(0, 1), (3, 20), (60, 61), (5, 61), (0, 60), (1, 2), (2, 9), (10, 45), (30, 61)]:
+        part = pr.population_terms(x[..., lo:hi, :].contiguous())
+        for name, a, b in zip(whole._fields, whole, part, strict=True):
+            assert torch.equal(a[..., lo:hi], b), (name, lo, hi)
+    for i in range(0, 61, 6):  # a fleet of representatives, evaluated alone
+        alone = pr.representative_terms(x[..., i, :].contiguous())
+        for name, a, b in zip(whole._fields, whole, alone, strict=True):
+            assert torch.equal(a[..., i], b), (name, i)
 
 
 def test_a_round_evaluates_each_path_once(monkeypatch):
@@ -95,17 +111,33 @@ def test_what_changed_in_place_is_evaluated_anew(monkeypatch):
         [fresh.fleet_fitness(c, reps) for c in (y[..., :5, :], y[..., 5:, :])], -1))
 
 
-def test_a_generation_evaluates_the_candidates_and_the_new_best_once(monkeypatch):
+def test_a_generation_makes_one_evaluation_and_the_history_one_when_read(monkeypatch):
     calls = Counted(monkeypatch)
     p = Planner(Scenario.paper_case(3), "gwo", 12, 4, seed=0)
-    seen = []
-    p.register_generation_hook(lambda q: seen.append((calls.population, calls.fleet)))
-    p.run()
-    # the first round: the candidates, the best-alone partners, the best; then two a generation
-    # (the candidates, the new best: none when no part found a better one)
-    assert seen[0] == (1, 2)
+    seen, best = [], []
+    p.register_generation_hook(lambda q: (seen.append((calls.population, calls.fleet)),
+                                          best.append(q.best_x.clone())))
+    result = p.run()
+    # the first round: the candidates alone, then the best-alone partners; after it one call a
+    # generation, the candidates and the representatives in one batch
+    assert seen[0] == (1, 1)
     for (pop0, fleet0), (pop1, fleet1) in itertools.pairwise(seen):
-        assert pop1 - pop0 == 1 and fleet1 - fleet0 in (0, 1)
+        assert (pop1 - pop0, fleet1 - fleet0) == (1, 0)
+    # the four generations' history, read at the end: their representatives in one call
+    assert (calls.population, calls.fleet) == (4, 2)
+    # each row is the breakdown of that generation's representatives, evaluated alone
+    fresh = PlanningProblem(p.scenario)
+    for g, row in enumerate(result.history):
+        assert torch.equal(row, fresh.breakdown(best[g]).total)
+        assert torch.equal(result.uav_history[g], fresh.breakdown(best[g]).single)
+    # a hook that reads the cost each generation gets the same history, bit for bit
+    q = Planner(Scenario.paper_case(3), "gwo", 12, 4, seed=0)
+    costs = []
+    q.register_generation_hook(lambda r: costs.append(r.cost.total.clone()))
+    again = q.run()
+    assert torch.equal(again.history, result.history)
+    assert torch.equal(torch.stack(costs), result.history)
+    assert torch.equal(again.best_x, result.best_x)
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])

@@ -6,9 +6,10 @@ sub-population per UAV in one tensor ``(*runs, U, N, D)``, individual ``i`` of U
 the fleet cost of its path flown with the other UAVs' representatives (their current best; in the
 first generation each UAV's individual of lowest single-path cost). The planner adds what is the
 fleet's: the fleet cost of the representatives after every generation (its history and each UAV's
-own cost), the decoding into paths, the warm starts (``x0``, ``init_paths``), the gradient polish
-of the final plan (:func:`polish_plan`, guarded by :func:`dense_check`) and the
-:class:`PlanResult`; the chunk length follows from :data:`BYTES_PER_PATH_POINT`.
+own cost, evaluated when read, so that a round makes its one problem call), the decoding into
+paths, the warm starts (``x0``, ``init_paths``), the gradient polish of the final plan
+(:func:`polish_plan`, guarded by :func:`dense_check`) and the :class:`PlanResult`; the chunk
+length follows from :data:`BYTES_PER_PATH_POINT`.
 
 Resuming. :meth:`Planner.state_dict` is the loop's (the optimizer's state, the wall time) beside
 the fleet and per-UAV histories, the fleet cost after the last generation, and what the planner was
@@ -158,6 +159,8 @@ class Planner(Observable):
         self._history: list[Tensor] = []
         self._uav_history: list[Tensor] = []
         self._last: CostBreakdown | None = None
+        # the representatives of the generations whose history is not evaluated yet (_settle)
+        self._pending: list[Tensor] = []
         self._init_hooks()
         self.coevolution.register_generation_hook(self._after_generation)
 
@@ -221,6 +224,7 @@ class Planner(Observable):
     @property
     def cost(self) -> CostBreakdown:
         """Fleet cost of the representatives after the last generation."""
+        self._settle()
         if self._last is None:
             raise RuntimeError("no generation has been evaluated yet")
         if any(t.is_inference() for t in self._last):  # as the round made it: copied on first read
@@ -234,10 +238,12 @@ class Planner(Observable):
 
     @property
     def history(self) -> Tensor:
+        self._settle()
         return torch.stack(self._history)
 
     @property
     def uav_history(self) -> Tensor:
+        self._settle()
         return torch.stack(self._uav_history)
 
     def contributions(self) -> dict[str, Tensor]:
@@ -273,16 +279,36 @@ class Planner(Observable):
         return self.cost.total
 
     def _after_generation(self, coevolution: CoEvolution) -> None:
-        # the representatives' terms, which the next round's fitness reuses; the cost as the
-        # round made it (the history stacks and the state clones it, `cost` copies it out)
-        self._last = coevolution.problem.representatives_breakdown(self.best_x, copy=False)
-        self._history.append(self._last.total)
-        self._uav_history.append(self._last.single)
+        # the history is evaluated when it is read: the round made its one problem call
+        self._pending.append(self.best_x.clone())
         self._run_generation_hooks()
+
+    def _settle(self) -> None:
+        """The history rows of the generations run since it was last read: their representatives
+        evaluated together, in as few calls as keep each on the route one generation's would take
+        (a path's terms do not depend on its place in the batch, so the rows have the bits of one
+        evaluation a generation)."""
+        if not self._pending:
+            return
+        problem = self.coevolution.problem
+        per_generation = self.best_x.shape[:-1].numel()  # paths
+        step = len(self._pending)
+        if self.best_x.device.type == "cpu":
+            # below the fused kernel's size rule, unless one generation's call takes the kernel
+            one_by_one = fused.wanted(per_generation, problem.fused)
+            step = 1 if one_by_one else max(1, (fused.MIN_PATHS - 1) // per_generation)
+        pending, self._pending = self._pending, []
+        for i in range(0, len(pending), step):
+            # as the round makes it (the history stacks and the state clones it, `cost` copies it)
+            cost = problem.representatives_breakdown(torch.stack(pending[i : i + step]), copy=False)
+            self._history.extend(cost.total.unbind(0))
+            self._uav_history.extend(cost.single.unbind(0))
+            self._last = type(cost)(*(t[-1] for t in cost))
 
     def polish(self, steps: int = 200, **options: Any) -> PolishResult:
         """Polish the fleet plan of every run (:func:`polish_plan`); the representatives become the
         polished plan, each UAV scored by its fleet total."""
+        self._settle()
         out = polish_plan(self.problem, self.best_x, steps, **options)
         best = out.x.squeeze(-2).reshape(self.best_x.shape)
         total = out.f.squeeze(-1)  # (*runs,)
@@ -307,11 +333,12 @@ class Planner(Observable):
     def consistent(self) -> bool:
         """Whether the planner's state is whole: every completed generation of the optimizer has
         its planner rows (false only when a generation failed between the two)."""
-        return len(self._history) == self.optimizer.generation
+        return len(self._history) + len(self._pending) == self.optimizer.generation
 
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue the run exactly (see the module docstring): plain
         Python values and tensors, so ``torch.load(weights_only=True)`` reads it."""
+        self._settle()
         if not self.consistent:
             raise RuntimeError(f"the planner's state is not whole: generation {self.generation} "
                                f"has {len(self._history)} history rows")
@@ -339,6 +366,7 @@ class Planner(Observable):
                              f"for {generations} generations")
         self.coevolution.load_state_dict(state_dict)
         device = self.optimizer.device
+        self._pending = []
         self._history = [h.to(device).clone() for h in state_dict["history"]]
         self._uav_history = [h.to(device).clone() for h in state_dict["uav_history"]]
         last = state_dict["last"]

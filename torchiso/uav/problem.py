@@ -166,6 +166,7 @@ class PlanningProblem:
         #: call's size; :meth:`routed`)
         self.fused: bool | None = None
         self._population_kernel = self.population_terms
+        self._compiled = False  # the candidates' terms through torch.compile (compiled)
         # the representatives of the running round and their terms and fitness (see fitness)
         self._round: tuple[Tensor, int, Tensor, _Representatives] | None = None
         # the first round's terms of the candidates scored alone, kept for their second call
@@ -275,10 +276,11 @@ class PlanningProblem:
         :meth:`representatives_fitness`). ``representatives=None``, the first round: each
         individual's :meth:`single_costs` (its path alone), and ``None``.
 
-        No path is evaluated twice in a round: the candidates' terms of a first-round call are
-        kept for the call that scores the same tensor against the representatives, and the
-        representatives' terms for every call given the same tensor (the chunks of a round, and
-        :meth:`representatives_breakdown` of the round before).
+        One evaluation a round: the representatives' terms come from the same call as the
+        candidates' (one batch; a path's terms do not depend on its place in it), and serve every
+        call given the same tensor (the chunks of a round). The first round's candidates, scored
+        alone, keep their terms for the call that scores the same tensor against the
+        representatives.
 
         Without autograd the round runs in ``torch.inference_mode`` (its few hundred small
         operations skip autograd's bookkeeping: the same kernels, the same bits), and what it
@@ -298,46 +300,88 @@ class PlanningProblem:
                 self._alone[key] = (x, own)  # x held: its memory cannot be reused while kept
             return own.single, None
         kept = self._alone.pop(_key(x), None) if self._alone else None
-        if kept is None:
-            self._alone.clear()  # a new round: what the first round kept is stale
-            own = self._population_kernel(x)
+        if kept is not None:
+            own, rep = kept[1], self._representatives(representatives)
         else:
-            own = kept[1]
-        rep = self._representatives(representatives)
+            self._alone.clear()  # a new round: what the first round kept is stale
+            rep = self._kept_representatives(representatives)
+            if rep is None and self._joins(x, representatives):
+                return self._joined_round(x, representatives)
+            own = self._population_kernel(x)
+            rep = rep if rep is not None else self._representatives(representatives)
         return fleet_totals(own, rep.terms, self.params, others=rep.others), rep.fitness
+
+    def _joined_round(self, x: Tensor, representatives: Tensor) -> tuple[Tensor, Tensor]:
+        """A round's scores from one evaluation of the candidates with the representatives
+        appended to each part, ``(*batch, U, N+1)``: a path's terms do not depend on its place in
+        the batch, so the representatives' are those of evaluating them alone, and their own
+        fitness is their column of the fleet totals (each scored as a candidate of its part)."""
+        self._check("representatives", representatives)
+        both = self._population_kernel(torch.cat([x, representatives.unsqueeze(-2)], -2))
+        terms = type(both)(*(t[..., -1] for t in both))
+        others = fleet_others(terms, self.params)
+        f = fleet_totals(both, terms, self.params, others=others)
+        self._keep(representatives, _Representatives(terms, f[..., -1], others))
+        return f[..., :-1], f[..., -1]
+
+    def _joins(self, x: Tensor, representatives: Tensor) -> bool:
+        """Whether the representatives' terms may come from the candidates' call: the same batch,
+        evaluated by torch eagerly (a compiled graph is made for the candidates' shape alone, and
+        the fused kernel's bits follow its blocks of paths)."""
+        if self._compiled or self.fused is True or representatives.shape[:-1] != x.shape[:-2]:
+            return False
+        paths = representatives.shape[:-1].numel() * (x.shape[-2] + 1)
+        return self.fused is False or x.device.type != "cpu" or not fused_route.wanted(paths)
+
+    def _kept_representatives(self, representatives: Tensor) -> _Representatives | None:
+        """What :meth:`_representatives` made for the same tensor or the same values, else None."""
+        version = -1 if representatives.is_inference() else representatives._version
+        cached = self._round
+        if cached is None:
+            return None
+        if cached[0] is representatives and cached[1] == version >= 0:
+            return cached[3]
+        if cached[2].shape == representatives.shape and torch.equal(cached[2], representatives):
+            # no part found a better best: the same values, the same terms
+            self._round = (representatives, version, cached[2], cached[3])
+            return cached[3]
+        return None
 
     def _representatives(self, representatives: Tensor) -> _Representatives:
         """The terms, the others' contributions and the fitness of ``representatives``, computed
         once for the same values."""
-        version = -1 if representatives.is_inference() else representatives._version
-        cached = self._round
-        if cached is not None and cached[0] is representatives and cached[1] == version >= 0:
-            return cached[3]
+        rep = self._kept_representatives(representatives)
+        if rep is not None:
+            return rep
         self._check("representatives", representatives)
-        if (cached is not None and cached[2].shape == representatives.shape
-                and torch.equal(cached[2], representatives)):
-            # no part found a better best: the same values in the same batch, the same bits
-            rep = cached[3]
-        else:
-            terms = self.representative_terms(representatives)
-            others = fleet_others(terms, self.params)
-            rep = _Representatives(terms, self.representatives_fitness(terms, others=others), others)
+        terms = self.representative_terms(representatives)
+        others = fleet_others(terms, self.params)
+        return self._keep(representatives,
+                          _Representatives(terms, self.representatives_fitness(terms, others=others), others))
+
+    def _keep(self, representatives: Tensor, rep: _Representatives) -> _Representatives:
+        """``rep`` kept for the calls given the same tensor or the same values."""
+        version = -1 if representatives.is_inference() else representatives._version
         # a copy of the values: the caller's tensor may change in place
         self._round = (representatives, version, representatives.clone(), rep)
         return rep
 
     def representatives_breakdown(self, representatives: Tensor, *, copy: bool = True) -> CostBreakdown:
         """The fleet cost of eq. (4) of ``representatives (*batch, U, D)``, equal to
-        :meth:`breakdown` bit for bit, from the terms that the next round's :meth:`fitness`
-        against the same tensor then reuses (the planner's history: one evaluation of the
-        representatives a generation), in inference mode as a round is. ``copy=False``: its
-        tensors as the round made them, inference tensors without autograd, which can be read,
-        stacked and cloned but not edited in place outside inference mode."""
+        :meth:`breakdown` bit for bit, in inference mode as a round is (the planner's history;
+        the terms of the round's representatives where they are given again). ``copy=False``:
+        its tensors as the round made them, inference tensors without autograd, which can be
+        read, stacked and cloned but not edited in place outside inference mode."""
+        def cost() -> CostBreakdown:
+            kept = self._kept_representatives(representatives)
+            terms = self.representative_terms(representatives) if kept is None else kept.terms
+            return fleet_breakdown(terms, self.params)
+
         if wants_grad(representatives):
-            return fleet_breakdown(self._representatives(representatives).terms, self.params)
+            return cost()
         with torch.inference_mode():
-            cost = fleet_breakdown(self._representatives(representatives).terms, self.params)
-        return type(cost)(*(_normal(t) for t in cost)) if copy else cost
+            made = cost()
+        return type(made)(*(_normal(t) for t in made)) if copy else made
 
     def routed(self, fused: bool | None) -> PlanningProblem:
         """This problem with every evaluation taking the fused CPU kernel (``True``, wherever
@@ -349,6 +393,7 @@ class PlanningProblem:
         twin = copy.copy(self)
         twin.fused = fused
         twin._population_kernel = twin.population_terms
+        twin._compiled = False
         twin._round = None
         twin._alone = {}
         return twin
@@ -366,6 +411,7 @@ class PlanningProblem:
         self.population_terms(self.bounds()[0].unsqueeze(-2))
         twin = copy.copy(self)
         twin._population_kernel = maybe_compile(self.population_terms, True)
+        twin._compiled = True
         twin._round = None
         twin._alone = {}
         return twin
