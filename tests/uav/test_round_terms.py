@@ -140,6 +140,28 @@ def test_a_generation_makes_one_evaluation_and_the_history_one_when_read(monkeyp
     assert torch.equal(again.best_x, result.best_x)
 
 
+def test_the_history_is_each_generations_breakdown_on_the_test_device(device):
+    # on the CPU the generations are evaluated together, elsewhere one by one: either way each
+    # row is that generation's representatives evaluated alone, whether or not a hook reads it
+    scenario = Scenario.paper_case(2)
+
+    def planner():
+        return Planner(PlanningProblem(scenario, device=device), "pso", 10, 5, runs=2, seed=3)
+
+    p, best = planner(), []
+    p.register_generation_hook(lambda q: best.append(q.best_x.clone()))
+    result = p.run()
+    fresh = PlanningProblem(scenario, device=device)
+    for g, row in enumerate(result.history):
+        assert torch.equal(row.cpu(), fresh.breakdown(best[g]).total.cpu()), g
+    q, costs = planner(), []
+    q.register_generation_hook(lambda r: costs.append(r.cost.total.clone()))
+    again = q.run()
+    assert torch.equal(again.history, result.history)
+    assert torch.equal(torch.stack(costs).cpu(), result.history.cpu())
+    assert torch.equal(again.best_x, result.best_x)
+
+
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_a_round_in_inference_mode_gives_normal_tensors_of_the_same_bits(dtype):
     pr = PlanningProblem(Scenario.paper_case(3), dtype=dtype)  # caches empty: the round fills them

@@ -284,19 +284,18 @@ class Planner(Observable):
         self._run_generation_hooks()
 
     def _settle(self) -> None:
-        """The history rows of the generations run since it was last read: their representatives
-        evaluated together, in as few calls as keep each on the route one generation's would take
-        (a path's terms do not depend on its place in the batch, so the rows have the bits of one
-        evaluation a generation)."""
+        """The history rows of the generations run since it was last read: on the CPU their
+        representatives evaluated together, in as few calls as keep each on the route one
+        generation's would take (a path's terms there do not depend on its place in the batch, so
+        the rows have the bits of one evaluation a generation); elsewhere one call a generation."""
         if not self._pending:
             return
         problem = self.coevolution.problem
         per_generation = self.best_x.shape[:-1].numel()  # paths
-        step = len(self._pending)
-        if self.best_x.device.type == "cpu":
-            # below the fused kernel's size rule, unless one generation's call takes the kernel
-            one_by_one = fused.wanted(per_generation, problem.fused)
-            step = 1 if one_by_one else max(1, (fused.MIN_PATHS - 1) // per_generation)
+        step = 1
+        if self.best_x.device.type == "cpu" and not fused.wanted(per_generation, problem.fused):
+            # below the fused kernel's size rule, as one generation's call is
+            step = max(1, (fused.MIN_PATHS - 1) // per_generation)
         pending, self._pending = self._pending, []
         for i in range(0, len(pending), step):
             # as the round makes it (the history stacks and the state clones it, `cost` copies it)

@@ -326,12 +326,14 @@ class PlanningProblem:
 
     def _joins(self, x: Tensor, representatives: Tensor) -> bool:
         """Whether the representatives' terms may come from the candidates' call: the same batch,
-        evaluated by torch eagerly (a compiled graph is made for the candidates' shape alone, and
-        the fused kernel's bits follow its blocks of paths)."""
-        if self._compiled or self.fused is True or representatives.shape[:-1] != x.shape[:-2]:
+        evaluated by torch eagerly on the CPU (a compiled graph is made for the candidates' shape
+        alone, the fused kernel's bits follow its blocks of paths, and a GPU's reductions may
+        order a sum by where its row lies in memory: there they are evaluated apart)."""
+        if (self._compiled or self.fused is True or x.device.type != "cpu"
+                or representatives.shape[:-1] != x.shape[:-2]):
             return False
         paths = representatives.shape[:-1].numel() * (x.shape[-2] + 1)
-        return self.fused is False or x.device.type != "cpu" or not fused_route.wanted(paths)
+        return self.fused is False or not fused_route.wanted(paths)
 
     def _kept_representatives(self, representatives: Tensor) -> _Representatives | None:
         """What :meth:`_representatives` made for the same tensor or the same values, else None."""
