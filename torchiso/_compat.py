@@ -3,9 +3,10 @@
 ``import torchiso.iso`` (and the rest of :data:`MOVED`, the flat 0.1 layout) loads the module's new
 home and registers it under the old name too. A 0.2 module that was split into several
 (:data:`SPLIT`) becomes a stand-in module whose names are looked up in its new homes, in order.
-The warning names the new path. The old names are aliases of the new objects, so they cannot
-drift apart; the one exception is the 0.1 recorder (:func:`recorder_01`), whose planning methods
-forward to their new homes.
+A name that moved out of a 0.2 module that stays (:data:`MOVED_NAMES`) is found by that module's
+``__getattr__`` through :func:`moved_name`. The warning names the new path. The old names are
+aliases of the new objects, so they cannot drift apart; the one exception is the 0.1 recorder
+(:func:`recorder_01`), whose planning methods forward to their new homes.
 """
 
 from __future__ import annotations
@@ -110,6 +111,38 @@ SPLIT.update({
 })
 
 
+#: 0.2 module that stays -> its names that moved: name -> the new home, and the function that makes
+#: the old object where it is not an alias (removed in 0.4).
+MOVED_NAMES: dict[str, dict[str, tuple[str, Callable[[], object]]]] = {
+    "torchiso.uav.planner": {
+        "available_memory": ("torchiso.core.memory", lambda: _attribute("torchiso.core.memory",
+                                                                          "available_memory")),
+    },
+    # the 0.2 planning recorder, a subclass of the one in torchiso.monitors.rerun
+    "torchiso.uav.recording": {
+        name: ("torchiso.monitors.rerun (its planning: torchiso.uav.recording.scene, PlanRows)",
+               lambda name=name: recorder_01()[name])
+        for name in ("RerunRecorder", "PlanRecorder")
+    },
+}
+
+
+def _attribute(module: str, name: str) -> object:
+    return getattr(importlib.import_module(module), name)
+
+
+def moved_name(module: str, name: str) -> object:
+    """``module.name`` for a name of :data:`MOVED_NAMES`, with a ``DeprecationWarning`` naming its
+    new home (a module's ``__getattr__``); else the ``AttributeError`` of a missing name."""
+    moved = MOVED_NAMES.get(module, {}).get(name)
+    if moved is None:
+        raise AttributeError(f"module {module!r} has no attribute {name!r}")
+    home, make = moved
+    warnings.warn(f"{module}.{name} moved to {home}; the old path goes in torchiso 0.4",
+                  DeprecationWarning, stacklevel=3)
+    return make()
+
+
 def _split_module(name: str, homes: tuple[str, ...], own: dict[str, object] | None = None) -> ModuleType:
     """A module whose names are ``own``, then those of ``homes`` in order."""
     module = ModuleType(name, f"Moved to {', '.join(homes)}.")
@@ -127,8 +160,33 @@ def _split_module(name: str, homes: tuple[str, ...], own: dict[str, object] | No
     return module
 
 
+class _WithMovedNames:
+    """The loader of a module of :data:`MOVED_NAMES`: the module's own, which then gives the
+    module a ``__getattr__`` for its names that moved (the rest of the loader's interface, such as
+    its source and resources, is the wrapped loader's)."""
+
+    def __init__(self, loader: importlib.abc.Loader) -> None:
+        self._loader = loader
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._loader, name)
+
+    def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType | None:
+        return self._loader.create_module(spec)
+
+    def exec_module(self, module: ModuleType) -> None:
+        self._loader.exec_module(module)
+        name = module.__name__
+        module.__getattr__ = lambda attr: moved_name(name, attr)  # type: ignore[method-assign]
+
+
 class _Alias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
     def find_spec(self, fullname: str, path: object, target: object = None):  # noqa: ANN201
+        if fullname in MOVED_NAMES:
+            spec = importlib.machinery.PathFinder.find_spec(fullname, path)  # type: ignore[arg-type]
+            if spec is not None and spec.loader is not None:
+                spec.loader = _WithMovedNames(spec.loader)  # type: ignore[assignment]
+            return spec
         if fullname not in MOVED and fullname not in SPLIT:
             return None
         return importlib.machinery.ModuleSpec(fullname, self)
@@ -152,5 +210,7 @@ class _Alias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
 
 
 def install() -> None:
+    """The finder of the old paths, first on ``sys.meta_path`` (a module of :data:`MOVED_NAMES`
+    exists on disk, so it must be found before the path finder finds it plain)."""
     if not any(isinstance(f, _Alias) for f in sys.meta_path):
-        sys.meta_path.append(_Alias())
+        sys.meta_path.insert(0, _Alias())

@@ -30,7 +30,12 @@ def test_bad_values_are_one_line_errors(kwargs, message):
 def test_the_planner_keeps_its_names_and_model():
     from torchiso.uav import planner
 
-    assert planner.available_memory is available_memory
+    # its 0.2 name of the memory model, now in torchiso.core.memory
+    with pytest.warns(DeprecationWarning, match=r"^torchiso.uav.planner.available_memory moved to "
+                                                r"torchiso.core.memory;"):
+        assert planner.available_memory is available_memory
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        planner.nothing  # noqa: B018
     # 160 B a point, 12 points, 6 paths an individual, float64 counts double
     n = planner.resolve_chunk_size(None, 10**6, paths_per_individual=6, points=12,
                                    device=torch.device("cpu"), dtype=torch.float64)

@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -439,6 +440,24 @@ COMPAT = """
           old.to_numpy is rec.to_numpy, old.PlanRecorder is old.RerunRecorder,
           issubclass(old.RerunRecorder, rec.RerunRecorder), old.RerunRecorder is not rec.RerunRecorder)
 """
+
+
+def test_the_0_2_planning_recorder_warns_and_is_the_0_1_one():
+    import torchiso.uav.recording as new
+
+    with pytest.warns(DeprecationWarning, match=r"^torchiso.uav.recording.RerunRecorder moved to "
+                                                r"torchiso.monitors.rerun"):
+        old = new.RerunRecorder
+    with pytest.warns(DeprecationWarning, match="torchiso.uav.recording.PlanRecorder moved"):
+        assert new.PlanRecorder is old
+    assert issubclass(old, RerunRecorder) and old is not RerunRecorder
+    assert callable(old.log_scene) and callable(old.attach_planner)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        from torchiso.uav.recording import RerunRecorder as imported
+    assert imported is old
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        new.nothing  # noqa: B018
 
 
 def test_old_recording_path_warns_and_still_records(tmp_path, run_script):

@@ -29,7 +29,7 @@ from torch import Tensor
 
 from ..core.compile import CompileStats
 from ..core.hooks import Observable
-from ..core.memory import available_memory, items_per_chunk  # noqa: F401 - the 0.2 home of available_memory
+from ..core.memory import items_per_chunk
 from ..core.optimizer import Optimizer
 from ..core.stop import StopFlag
 from ..monitors.progress import ProgressBar
