@@ -29,17 +29,17 @@ def cache_home(monkeypatch, tmp_path):
 
 
 def test_prepare_compile_sets_the_cache_and_warns(cache_home, capsys):
-    prepare_compile(argparse.Namespace(compile=True), 30_000)
+    prepare_compile(True, 30_000)
     assert os.environ["TORCHINDUCTOR_CACHE_DIR"] == str(cache_home)
     err = capsys.readouterr().err
     assert err == compile_warning(30_000) + "\n"
-    prepare_compile(argparse.Namespace(compile=True), BREAK_EVEN_EVALUATIONS)
-    prepare_compile(argparse.Namespace(compile=True))  # no estimate: no warning
+    prepare_compile(True, BREAK_EVEN_EVALUATIONS)
+    prepare_compile(True)  # no estimate: no warning
     assert capsys.readouterr().err == ""
 
 
 def test_prepare_compile_does_nothing_without_compile(cache_home, capsys):
-    prepare_compile(argparse.Namespace(compile=False), 30_000)
+    prepare_compile(False, 30_000)
     assert "TORCHINDUCTOR_CACHE_DIR" not in os.environ
     assert capsys.readouterr().err == ""
 

@@ -169,10 +169,10 @@ def compile_warning(evaluations: int) -> str | None:
             "this run will likely take longer than without --compile")
 
 
-def prepare_compile(args: argparse.Namespace, evaluations: int | None = None) -> None:
-    """With ``--compile``, before any work: the persistent compile cache, and on rank 0 the
-    warning of :func:`compile_warning` (stderr) when ``evaluations`` is given."""
-    if not getattr(args, "compile", False):
+def prepare_compile(compile: bool, evaluations: int | None = None) -> None:
+    """With ``--compile`` (``compile``), before any work: the persistent compile cache, and on
+    rank 0 the warning of :func:`compile_warning` (stderr) when ``evaluations`` is given."""
+    if not compile:
         return
     use_persistent_cache()
     message = None if evaluations is None else compile_warning(evaluations)

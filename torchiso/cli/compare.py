@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     save = StudySaver(checkpoint_target(args, "generations"), "compare", settings_of(args, SETTINGS),
                       {"scenario": sc.to_dict()})
     check_resumed_recording(args)
-    prepare_compile(args)
+    prepare_compile(args.compile)
     with stopping() as stop, recorder(args, f"compare {sc.name or args.scenario} seed {args.seed}",
                                       stop) as rec:
         study = run_comparison(

@@ -184,7 +184,7 @@ def read_options(args: argparse.Namespace) -> PlanOptions:
 
 def run(args: argparse.Namespace) -> int:
     opts = read_options(args)
-    prepare_compile(args, opts.pop * opts.iters * opts.scenario.n_uavs)
+    prepare_compile(opts.compile, opts.pop * opts.iters * opts.scenario.n_uavs)
     planner = opts.planner()
     checkpointer = None if opts.checkpoint is None else Checkpointer(
         opts.checkpoint, opts.checkpoint_every, opts.settings, planner)
