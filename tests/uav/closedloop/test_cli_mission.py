@@ -162,3 +162,15 @@ def test_sigterm_ends_with_the_result_so_far_and_resume_continues_bit_for_bit(tm
         for d in s["decisions"]:
             d.pop("wall_s", None)
     assert a == b
+
+
+def test_an_update_holds_every_per_uav_format_of_the_registry():
+    from torchiso.uav.closedloop.updates import update_formats
+    from torchiso.uav.mission import registry
+
+    assert update_formats() == ["qgc-plan", "wpl"]  # not the fleet's GeoJSON
+    registry.register(registry.Format("csv", "{uav}.csv", lambda mission, uav: "", "a test format"))
+    try:
+        assert update_formats() == ["qgc-plan", "wpl", "csv"]
+    finally:
+        del registry.FORMATS["csv"]

@@ -4,7 +4,7 @@
 it (take-off to landing); ``<dir>/<NN>-t<switch>s/`` decision ``NN``'s plan: per UAV it flies the
 remaining items only, from where the aircraft is at the switch (the ground speed of each leg of
 the new schedule, the waypoints, the landing; no take-off, it is in the air), with the home of its
-launch site, in the ``.plan`` and ``.waypoints`` formats (the registry's writers) and with every
+launch site, in every per-UAV format of the registry (``.plan``, ``.waypoints``) and with every
 zone known then as fences. ``manifest.json`` lists the updates in order (time, UAVs, status,
 actions, files). Every re-plan's update is built (:func:`~torchiso.uav.mission.build_mission`, all
 checks) before any file is written; each directory is written all or nothing
@@ -26,16 +26,18 @@ from ..geo import require_pymap3d
 from ..mission import ExportError, build_mission, check_export_dir, export_plan, write_files
 from ..mission.items import CMD_CHANGE_SPEED, CMD_WAYPOINT
 from ..mission.json_text import dump_json
-from ..mission.registry import render, resolve
+from ..mission.registry import FORMATS, render, resolve
 from ..scenario import Scenario
 
 if TYPE_CHECKING:
     from .mission import Mission
 
-__all__ = ["UPDATE_FORMATS", "check_updates", "export_updates", "update_name"]
+__all__ = ["check_updates", "export_updates", "update_formats", "update_name"]
 
-#: The per-UAV formats of an update.
-UPDATE_FORMATS = ("qgc-plan", "wpl")
+def update_formats() -> list[str]:
+    """The formats of an update: the per-UAV ones of the registry, in its order (an update is
+    uploaded to each vehicle; a fleet file such as GeoJSON describes the whole plan)."""
+    return [f.name for f in FORMATS.values() if f.per_uav]
 
 
 def check_updates(scenario: Scenario, directory: str | os.PathLike) -> Path:
@@ -63,7 +65,7 @@ def export_updates(mission: Mission, directory: str | os.PathLike, *,
     kinds = sorted({e.kind for e in envs if e is not None})
     vehicle = kinds[0] if kinds else "multirotor"
     surface = sc.terrain.surface("cpu", torch.float64)
-    formats = resolve(list(UPDATE_FORMATS))
+    formats = resolve(update_formats())
     first = mission.plans[0]
     name0 = update_name(0, 0.0)
     manifest = [{"update": 0, "name": name0, "t_s": 0.0, "uavs": [u + 1 for u in first.uavs],
@@ -93,7 +95,7 @@ def export_updates(mission: Mission, directory: str | os.PathLike, *,
                          "actions": list(plan.actions)})
     written = export_plan(sc, first.paths, directory / name0,
                           arrival_time_s=first.arrival_s - first.t0_s, firmware=firmware,  # type: ignore[arg-type]
-                          formats=list(UPDATE_FORMATS))
+                          formats=[f.name for f in formats])
     manifest[0]["files"] = [f"{name0}/{p.name}" for p in written]
     for m in manifest[1:]:
         write_files(directory / m["name"], updates[m["name"]])
