@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from ....core.optional import require
 from ...geo import GeoOrigin
 from .aircraft import AIRCRAFT, aircraft_root
 from .autopilot import Autopilot, State
@@ -175,8 +176,6 @@ def fly_mission(
     if float(np.min(pts[:, 2])) <= ground:
         raise FlightError(f"ground_elevation_m: {ground:g} m is not below the lowest waypoint "
                           f"({float(np.min(pts[:, 2])):g} m)")
-
-    from ....core.optional import require
 
     jsbsim = require("jsbsim", "flying a mission in JSBSim", "sim")
     # the run-in: a leg on the first leg's line, at its slope and speed, ending at waypoint 0

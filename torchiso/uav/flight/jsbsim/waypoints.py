@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ....core.optional import require
 from ...geo import GeoOrigin
 from .errors import FlightError
 
@@ -50,8 +51,6 @@ class MissionLegs:
 
 def legs_from_waypoints(path: str | os.PathLike, origin: GeoOrigin | None = None) -> MissionLegs:
     """The :class:`MissionLegs` of the ``.waypoints`` file at ``path``."""
-    from ....core.optional import require
-
     mavwp = require("pymavlink.mavwp", "reading .waypoints files", "mission")
     loader = mavwp.MAVWPLoader()
     try:
