@@ -140,6 +140,20 @@ def test_a_generation_makes_one_evaluation_and_the_history_one_when_read(monkeyp
     assert torch.equal(again.best_x, result.best_x)
 
 
+def test_the_generations_kept_for_the_history_fill_one_evaluation_at_most(monkeypatch):
+    # case 3's six UAVs: 682 generations below the fused kernel's 4096 paths; 700 runs: one
+    assert Planner(Scenario.paper_case(3), "gwo", 4, 2, seed=0)._history_batch() == 682
+    assert Planner(Scenario.paper_case(3), "gwo", 2, 2, runs=700, seed=0)._history_batch() == 1
+    result = Planner(Scenario.paper_case(3), "gwo", 12, 7, seed=0).run()
+    monkeypatch.setattr(Planner, "_history_batch", lambda self: 3)
+    p, kept = Planner(Scenario.paper_case(3), "gwo", 12, 7, seed=0), []
+    p.register_generation_hook(lambda q: kept.append(len(q._pending)))
+    again = p.run()
+    assert kept == [1, 2, 0, 1, 2, 0, 1]  # evaluated as the third generation is kept
+    assert torch.equal(again.history, result.history)
+    assert torch.equal(again.uav_history, result.uav_history)
+
+
 def test_the_history_is_each_generations_breakdown_on_the_test_device(device):
     # on the CPU the generations are evaluated together, elsewhere one by one: either way each
     # row is that generation's representatives evaluated alone, whether or not a hook reads it

@@ -279,23 +279,31 @@ class Planner(Observable):
         return self.cost.total
 
     def _after_generation(self, coevolution: CoEvolution) -> None:
-        # the history is evaluated when it is read: the round made its one problem call
+        # the history is evaluated when it is read (the round made its one problem call), or when
+        # the generations kept fill one evaluation, so that what is kept stays small
         self._pending.append(self.best_x.clone())
+        if len(self._pending) >= self._history_batch():
+            self._settle()
         self._run_generation_hooks()
 
+    def _history_batch(self) -> int:
+        """Generations whose history one evaluation takes: on the CPU as many as stay below the
+        fused kernel's size rule, where one generation's does (a path's terms there do not depend
+        on its place in the batch, so the rows have the bits of one evaluation a generation);
+        else one."""
+        opt = self.optimizer
+        per_generation = math.prod(opt.batch_shape)  # the representatives' paths, runs x U
+        if opt.device.type != "cpu" or fused.wanted(per_generation, self.coevolution.problem.fused):
+            return 1
+        return max(1, (fused.MIN_PATHS - 1) // per_generation)
+
     def _settle(self) -> None:
-        """The history rows of the generations run since it was last read: on the CPU their
-        representatives evaluated together, in as few calls as keep each on the route one
-        generation's would take (a path's terms there do not depend on its place in the batch, so
-        the rows have the bits of one evaluation a generation); elsewhere one call a generation."""
+        """The history rows of the generations run since it was last read, in evaluations of
+        :meth:`_history_batch` generations."""
         if not self._pending:
             return
         problem = self.coevolution.problem
-        per_generation = self.best_x.shape[:-1].numel()  # paths
-        step = 1
-        if self.best_x.device.type == "cpu" and not fused.wanted(per_generation, problem.fused):
-            # below the fused kernel's size rule, as one generation's call is
-            step = max(1, (fused.MIN_PATHS - 1) // per_generation)
+        step = self._history_batch()
         pending, self._pending = self._pending, []
         for i in range(0, len(pending), step):
             # as the round makes it (the history stacks and the state clones it, `cost` copies it)
