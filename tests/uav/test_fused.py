@@ -14,6 +14,8 @@ pytest.importorskip("numba")
 
 from torchiso.uav import PlanningProblem, Scenario, fused  # noqa: E402
 from torchiso.uav.cost import path_terms  # noqa: E402
+from torchiso.uav.fused import kernels  # noqa: E402
+from torchiso.uav.ground.analytic import Peak  # noqa: E402
 from torchiso.uav.ground.elevation import RasterTerrain  # noqa: E402
 from torchiso.uav.ground.grid import ElevationGrid  # noqa: E402
 from torchiso.uav.planner import plan  # noqa: E402
@@ -42,6 +44,19 @@ def _grid_case() -> Scenario:
     h = sc.terrain.height(torch.tensor(gx), torch.tensor(gy)).numpy() - sc.clearance_m - 5.0
     grid = ElevationGrid.regular(h, xs[0] - step / 2, ys[0] - step / 2, step, step)
     return dataclasses.replace(sc, terrain=RasterTerrain(grid))
+
+
+def _anisotropic_case() -> Scenario:
+    """Case 3 with peaks wider along x than along y: the cones then stand apart from eq. (2)'s
+    bound (the kernel's branch of separate cones and peaks)."""
+    sc = Scenario.paper_case(3)
+    peaks = tuple(Peak(p.height, p.center, (1.3 * p.slope_km[0], 0.8 * p.slope_km[1]))
+                  for p in sc.terrain.peaks)
+    return dataclasses.replace(sc, terrain=dataclasses.replace(sc.terrain, peaks=peaks))
+
+
+CASES = {"analytic": lambda: Scenario.paper_case(3), "grid": lambda: _grid_case(),
+         "anisotropic": _anisotropic_case}
 
 
 def _random(problem: PlanningProblem, n: int, seed: int) -> torch.Tensor:
@@ -84,12 +99,12 @@ def _compare(a, b, dtype) -> None:
 
 
 @pytest.mark.parametrize("dtype", DTYPES)
-@pytest.mark.parametrize("case", ["analytic", "grid"])
+@pytest.mark.parametrize("case", ["analytic", "grid", "anisotropic"])
 def test_fused_terms_agree_with_torch_on_random_and_planned_fleets(dtype, case):
-    sc = Scenario.paper_case(3) if case == "analytic" else _grid_case()
+    sc = CASES[case]()
     problem = PlanningProblem(sc, dtype=dtype)
     fleets = [_random(problem, 700, 1)]
-    if case == "analytic":
+    if case != "grid":
         fleets.append(_planned(problem, sc, 700, 2))
     for x in fleets:
         paths, ground = problem._decoded(x, population=True)
@@ -118,10 +133,13 @@ def test_fleet_fitness_agrees_with_torch(dtype, monkeypatch):
     assert rel[: int(0.999 * rel.numel())].max().item() <= 10 * PER_PATH[dtype]
 
 
-def test_a_paths_value_does_not_depend_on_the_batch_around_it():
-    sc = Scenario.paper_case(3)
+@pytest.mark.parametrize("case", ["analytic", "anisotropic"])
+def test_a_paths_value_does_not_depend_on_the_batch_around_it(case):
+    # a converged swarm beside random paths: the blocks of the one skip most cones, segment by
+    # segment, those of the other few, and a shuffle mixes them; no path's bits may change
+    sc = CASES[case]()
     problem = PlanningProblem(sc, dtype=torch.float32)
-    x = _random(problem, 300, 4)  # 1800 paths: 28 blocks and a padded one
+    x = torch.cat([_random(problem, 150, 4), _planned(problem, sc, 150, 6)], dim=2)  # 28 blocks + 1
     paths, ground = problem._decoded(x, population=True)
     flat, gflat = paths.reshape(-1, *paths.shape[-2:]), ground.reshape(-1, ground.shape[-1])
 
@@ -145,6 +163,40 @@ def test_a_paths_value_does_not_depend_on_the_batch_around_it():
         assert torch.equal(getattr(shuffled, name), f[perm]), name
         assert torch.equal(getattr(one_thread, name), f), name
         assert torch.equal(torch.cat([getattr(p, name) for p in parts]), f), name
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_a_cone_judged_out_of_reach_of_a_box_reaches_no_point_of_it(dtype):
+    """``_far_cone`` against the threat of eq. (10) in exact arithmetic at points of the box: at
+    its nearest point to the axis, at its corners and inside, from its lowest height up. A cone
+    judged out of reach has ``t <= 0`` or lies below every point there; and the test is not
+    vacuous: some boxes are judged out of reach, and most that are not are reached."""
+    rng = np.random.default_rng(7)
+    t = dtype
+    zero, d_min, cot = t(0.0), t(1000.0), t(114.58865012930961)
+    far = reached = near = 0
+    for _ in range(3000):
+        x0, y0 = rng.uniform(0, 1e5, 2)
+        w, hgt = rng.exponential(8e3, 2)
+        box = tuple(t(v) for v in (x0, x0 + w, y0, y0 + hgt, rng.uniform(0, 500)))
+        h = t(rng.uniform(50, 400))
+        cx, cy = t(x0 + rng.uniform(-2e4, 2e4 + w)), t(y0 + rng.uniform(-2e4, 2e4 + hgt))
+        px = np.concatenate([[min(max(float(cx), box[0]), box[1])], [box[0], box[1]],
+                             rng.uniform(box[0], box[1], 30)])
+        py = np.concatenate([[min(max(float(cy), box[2]), box[3])], [box[2], box[3]],
+                             rng.uniform(box[2], box[3], 30)])
+        pz = np.concatenate([[box[4]] * 3, rng.uniform(box[4], 600, 30)])
+        dist = np.hypot(px - float(cx), py - float(cy))
+        reach = float(d_min) - dist + float(cot) * (float(h) - pz)  # eq. (10)'s t, exact
+        adds = (reach > 0) & (pz < float(h))
+        if kernels._far_cone(box, h, cx, cy, d_min, cot, zero):
+            far += 1
+            assert not adds.any(), (box, h, cx, cy)
+        else:
+            near += 1
+            reached += bool(adds.any())
+    assert far > 300 and near > 300
+    assert reached > 0.9 * near
 
 
 def test_torch_runs_where_the_kernel_must_not(monkeypatch):

@@ -13,7 +13,12 @@ The ground's exact height (eq. 1's five sines and cosines, eq. 2's exponentials)
 sample only if the sample lies below the clearance over the highest the ground can be there:
 ``|z1| <= 1 + |b| + |c| + |e + g| + |f|`` and ``z2 <= sum_k h_k / sum_{i<=6} q_k^i / i!``, a
 bound of ``exp(-q_k)`` from its series. Everywhere else the depth is exactly 0 and the exact ground is
-not evaluated. Derivation and measurements: ``docs/MODEL.md``, "The fused CPU kernel".
+not evaluated. Likewise per segment of a block: a cone of eq. (10) that no sample in the
+segment's box can reach (every sample above its summit, or farther from its axis than its radius
+at the box's lowest height plus ``d_Tmin``) adds exactly 0 to the threat and is skipped, its
+peak's bound taken once at the box's nearest point (as is a peak's that does not carry a cone, from
+:data:`FAR_PEAK_Q` on). Derivation and measurements:
+``docs/MODEL.md``, "The fused CPU kernel".
 """
 
 from __future__ import annotations
@@ -25,8 +30,8 @@ import numpy as np
 from numba import njit, prange, types
 from numba.extending import overload
 
-__all__ = ["FASTMATH", "LANES", "analytic_height", "analytic_terms", "atan2_pos", "exp_neg", "grid_height",
-           "grid_terms", "plane_paths", "sincos"]
+__all__ = ["FAR_PEAK_Q", "FASTMATH", "LANES", "analytic_height", "analytic_terms", "atan2_pos", "exp_neg",
+           "grid_height", "grid_terms", "plane_paths", "sincos"]
 
 # -- exp and sin/cos that vectorise ---------------------------------------------------------------
 # LLVM calls libm once per lane for math.exp and math.sin (numba has no vector math library here);
@@ -125,6 +130,14 @@ def _atan2_pos(a, b):
     return impl64
 
 
+def _whole(f32):
+    """The integer type a range reduction's count converts to: int32 for float32, which AVX2
+    converts eight lanes at a time (it has no vector conversion to int64, so an int64 count kept
+    the loops of eq. 1 scalar: the decoding ran 1.4x slower); int64 for float64, whose four-lane
+    conversion to int32 measured no faster than the scalar loop."""
+    return np.int32 if f32 else np.int64
+
+
 def _taylor_exp(degree):
     return [1.0 / math.factorial(i) for i in range(degree + 1)]
 
@@ -150,11 +163,12 @@ def _exp_neg(q):
     ln2_hi, ln2_lo = t(0.693145751953125), t(1.42860682030941723212e-6)
     half, one = t(0.5), t(1.0)
     b0, b1, b2, b3, b4, b5, b6 = (t(2.0 ** -(2 ** j)) for j in range(7))
+    whole = _whole(f32)
 
     def impl(q):
         k = np.floor(q * log2e + half)
         r = (k * ln2_hi - q) + k * ln2_lo
-        return _horner(r, top, rest) * _pow2_neg(int(k), b0, b1, b2, b3, b4, b5, b6, one)
+        return _horner(r, top, rest) * _pow2_neg(whole(k), b0, b1, b2, b3, b4, b5, b6, one)
     return impl
 
 
@@ -163,6 +177,7 @@ def _sincos(v):
     f32 = v == types.float32
     t = np.float32 if f32 else np.float64
     two_over_pi, half, one = t(2.0 / math.pi), t(0.5), t(1.0)
+    whole = _whole(f32)
     if f32:
         p1, p2, p3 = t(1.5703125), t(4.837512969970703125e-4), t(7.549789948768648e-8)
     else:
@@ -179,7 +194,7 @@ def _sincos(v):
         r2 = r * r
         sr = r + r * (_horner(r2, s_top, s_rest) * r2)
         cr = one + _horner(r2, c_top, c_rest) * r2
-        q = int(k) & 3
+        q = whole(k) & 3
         sw = sr if q & 1 == 0 else cr
         cw = cr if q & 1 == 0 else sr
         sn = sw if q & 2 == 0 else -sw
@@ -230,10 +245,16 @@ def _ground(x, y, coef, peaks):
 
 
 @njit(inline="always", fastmath=FASTMATH, error_model="numpy")
-def _exp_series(q, one, coef):
-    """``sum_{i<=6} q^i / i!  <=  exp(q)`` for ``q >= 0``: ``h / this`` bounds ``h exp(-q)``."""
-    return one + q * (one + q * (coef[14] + q * (coef[18] + q * (coef[19] + q * (coef[20]
-                                                                            + q * coef[21])))))
+def _exp_series(q, one, c):
+    """``sum_{i<=6} q^i / i!  <=  exp(q)`` for ``q >= 0``: ``h / this`` bounds ``h exp(-q)``;
+    ``c``: 1/2!, ..., 1/6! as scalars (:func:`_series`)."""
+    return one + q * (one + q * (c[0] + q * (c[1] + q * (c[2] + q * (c[3] + q * c[4])))))
+
+
+@njit(inline="always")
+def _series(coef):
+    """The factors of :func:`_exp_series` out of ``coef``, as scalars."""
+    return coef[14], coef[18], coef[19], coef[20], coef[21]
 
 
 @njit(fastmath=FASTMATH, error_model="numpy")
@@ -241,9 +262,15 @@ def _ground_lanes(xs, ys, out, z2, coef, peaks):
     """:func:`_ground` at the points ``xs, ys (LANES,)`` into ``out``, the loops over the lanes
     innermost so that they vectorise (``z2``: scratch of the same size)."""
     lanes = xs.shape[0]
+    # eq. (1)'s numbers as scalars: loads from an array the loop stores beside would need
+    # run-time alias checks, which keep LLVM from vectorising the loop
+    c = (coef[0], coef[1], coef[2], coef[3], coef[4], coef[5], coef[6], coef[7], coef[8], coef[9],
+         coef[10], coef[11], coef[12], coef[13], coef[14], coef[15], coef[16], coef[17])
     for lane in range(lanes):
-        out[lane] = _z1(xs[lane], ys[lane], coef)
-        z2[lane] = coef[12]
+        out[lane] = _z1(xs[lane], ys[lane], c)
+    zero = coef[12]
+    for lane in range(lanes):
+        z2[lane] = zero
     for k in range(peaks.shape[0]):
         h, cx, cy, ix, iy = peaks[k, 0], peaks[k, 1], peaks[k, 2], peaks[k, 3], peaks[k, 4]
         for lane in range(lanes):
@@ -436,6 +463,55 @@ def _start_block(px, py, pz, gw, acc, no_fly, nf_margin, d, parity, near, zero, 
                        near, zero, one)
 
 
+#: A peak whose scaled squared distance ``q`` from a segment's box is at least this (three
+#: e-folding widths) enters eq. (2)'s bound once for the segment, at the box's nearest point:
+#: ``h / sum_{i<=6} q^i / i! <= 6e-4 h`` there.
+FAR_PEAK_Q = 9.0
+#: Relative safety of the segment tests (:func:`_far_cone`): far above float64's and float32's
+#: rounding of the distances and heights they compare.
+_CULL_SLACK = 1e-4
+
+
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
+def _segment_box(px, py, pz, s, zero):
+    """The box of segment ``s`` over a block's lanes: ``x, y`` bounds and the lowest height
+    (metres); every sample between its ends lies in it, up to the rounding of the samples."""
+    lanes = px.shape[1]
+    xlo, xhi = px[s, 0], px[s, 0]
+    ylo, yhi = py[s, 0], py[s, 0]
+    zlo = pz[s, 0]
+    for e in range(s, s + 2):
+        for lane in range(lanes):
+            xlo = min(xlo, px[e, lane])
+            xhi = max(xhi, px[e, lane])
+            ylo = min(ylo, py[e, lane])
+            yhi = max(yhi, py[e, lane])
+            zlo = min(zlo, pz[e, lane])
+    return xlo, xhi, ylo, yhi, zlo
+
+
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
+def _box_offsets(box, cx, cy, zero):
+    """The offsets ``(|dx|, |dy|)`` from ``(cx, cy)`` to the nearest point of ``box``."""
+    xlo, xhi, ylo, yhi = box[0], box[1], box[2], box[3]
+    return max(max(xlo - cx, cx - xhi), zero), max(max(ylo - cy, cy - yhi), zero)
+
+
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
+def _far_cone(box, h, cx, cy, d_min, cot, zero):
+    """Whether cone ``(h, cx, cy)`` of eq. (10) adds nothing at any sample of ``box``: every sample
+    lies above its summit, or farther from its axis than its radius at the box's lowest height
+    plus ``d_Tmin``, with :data:`_CULL_SLACK` to spare. Its terms there are then exactly 0."""
+    zlo = box[4]
+    if zlo - h > _CULL_SLACK * (abs(h) + abs(zlo)):
+        return True
+    ox, oy = _box_offsets(box, cx, cy, zero)
+    dist = math.sqrt(ox * ox + oy * oy)
+    reach = d_min + cot * max(h - zlo, zero)
+    scale = dist + reach + abs(cx) + abs(cy) + abs(box[0]) + abs(box[1]) + abs(box[2]) + abs(box[3])
+    return dist - reach > _CULL_SLACK * scale
+
+
 @njit(parallel=True, fastmath=FASTMATH, error_model="numpy", cache=True)
 def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, shared, sites, no_fly,
                    nf_margin, out):
@@ -450,17 +526,45 @@ def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, sha
     n_blocks = (n_paths + LANES - 1) // LANES
     margin, cot, d_min, z1_max = coef[7], coef[8], coef[9], coef[10]
     zero, one, slack = coef[12], coef[13], coef[15]
+    series = _series(coef)
     any_sites, any_no_fly, zone_ground = _has(sites), _has(no_fly), _zone_ground(sites, no_fly)
     for blk in prange(n_blocks):
         b0 = blk * LANES
         px, py, pz, gw, sf, acc, sx, sy, sz, gs, d, near, parity = _scratch(n_pts, dt)
         thr = np.empty(LANES, dt)
         top = np.empty(LANES, dt)
+        near_cones = np.empty(cones.shape[0], np.int64)
+        near_peaks = np.empty(peaks.shape[0], np.int64)
         _load(pts, ground, safe, b0, px, py, pz, gw, sf, have_ground)
         _polyline(px, py, pz, acc[0], acc[1])
         _waypoints(px, py, pz, gw, sf, margin, coef, peaks, have_ground, acc[2], acc[4], thr)
         _start_block(px, py, pz, gw, acc, no_fly, nf_margin, d, parity, near, zero, one)
         for s in range(n_pts - 1):
+            # the cones that can add to a sample of this segment, and the part of eq. (2)'s
+            # bound that the others give at the box's nearest point (module docstring)
+            box = _segment_box(px, py, pz, s, zero)
+            base = zero
+            n_near = 0
+            for k in range(cones.shape[0]):
+                h, cx, cy = cones[k, 0], cones[k, 1], cones[k, 2]
+                if _far_cone(box, h, cx, cy, d_min, cot, zero):
+                    if shared:
+                        ox, oy = _box_offsets(box, cx, cy, zero)
+                        base += h / _exp_series((ox * ox + oy * oy) * cones[k, 3], one, series)
+                else:
+                    near_cones[n_near] = k
+                    n_near += 1
+            n_peaks = 0
+            if not shared:
+                for k in range(peaks.shape[0]):
+                    ox, oy = _box_offsets(box, peaks[k, 1], peaks[k, 2], zero)
+                    u, v = ox * peaks[k, 3], oy * peaks[k, 4]
+                    q = u * u + v * v
+                    if q >= FAR_PEAK_Q:
+                        base += peaks[k, 0] / _exp_series(q, one, series)
+                    else:
+                        near_peaks[n_peaks] = k
+                        n_peaks += 1
             for j in range(frac.shape[0]):
                 f = frac[j]
                 for lane in range(LANES):
@@ -468,11 +572,12 @@ def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, sha
                     sy[lane] = py[s, lane] + (py[s + 1, lane] - py[s, lane]) * f
                     sz[lane] = pz[s, lane] + (pz[s + 1, lane] - pz[s, lane]) * f
                     thr[lane] = zero
-                    top[lane] = zero
+                    top[lane] = base
                 # the threat cones of eqs. (9)-(10), and where they stand on the peaks the bound
                 # of eq. (2) from the same squared distances
                 if shared:
-                    for k in range(cones.shape[0]):
+                    for c in range(n_near):
+                        k = near_cones[c]
                         h, cx, cy, i2 = cones[k, 0], cones[k, 1], cones[k, 2], cones[k, 3]
                         for lane in range(LANES):
                             dx = sx[lane] - cx
@@ -482,9 +587,10 @@ def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, sha
                             t = d_min - math.sqrt(d2) + cot * below
                             t = t if t > zero else zero
                             thr[lane] += t if below > zero else zero
-                            top[lane] += h / _exp_series(d2 * i2, one, coef)
+                            top[lane] += h / _exp_series(d2 * i2, one, series)
                 else:
-                    for k in range(cones.shape[0]):
+                    for c in range(n_near):
+                        k = near_cones[c]
                         h, cx, cy = cones[k, 0], cones[k, 1], cones[k, 2]
                         for lane in range(LANES):
                             dx = sx[lane] - cx
@@ -493,12 +599,13 @@ def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, sha
                             t = d_min - math.sqrt(dx * dx + dy * dy) + cot * below
                             t = t if t > zero else zero
                             thr[lane] += t if below > zero else zero
-                    for k in range(peaks.shape[0]):
+                    for c in range(n_peaks):
+                        k = near_peaks[c]
                         h, cx, cy, ix, iy = peaks[k, 0], peaks[k, 1], peaks[k, 2], peaks[k, 3], peaks[k, 4]
                         for lane in range(LANES):
                             u = (sx[lane] - cx) * ix
                             v = (sy[lane] - cy) * iy
-                            top[lane] += h / _exp_series(u * u + v * v, one, coef)
+                            top[lane] += h / _exp_series(u * u + v * v, one, series)
                 if zone_ground:  # a zone's agl limit: the exact ground at every sample
                     _ground_lanes(sx, sy, gs, d, coef, peaks)
                 if any_sites:

@@ -1,0 +1,158 @@
+"""The fused kernels of this checkout against another commit's, side by side in one process.
+
+    python experiments/speed/kernel_ab.py --base 073b5b6 [--per-uav 16666] [--repeats 15]
+                                          [--cases case3 planned anisotropic zoned]
+
+Each case's arguments are captured from a real ``fleet_fitness`` call of this checkout (the
+decoding's ``plane_paths`` and the terms' ``analytic_terms``), then replayed on both modules
+alternately, call by call, so that a loaded machine slows both alike; the other commit's
+``torchiso/uav/fused/kernels.py`` is loaded from git into a temporary folder (numba compiles it
+once there). Reported per kernel: medians and bests of the repeats, their ratios, and whether the
+two modules wrote the same bits. Cases: ``case3`` (random decision vectors within the bounds),
+``planned`` (a converged swarm: a short GWO plan's best fleet, perturbed by 2% of the box),
+``anisotropic`` (case 3's peaks wider along x than y: the cones stand apart from eq. 2's bound)
+and ``zoned`` (case 3 with two no-fly zones and a threat site, ``fused.py``'s ``zoned_case``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib.util
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from torchiso.uav import PlanningProblem, Scenario, fused
+from torchiso.uav.fused import kernels
+from torchiso.uav.ground.analytic import Peak
+from torchiso.uav.planner import plan
+
+HERE = Path(__file__).parent
+ROOT = HERE.parents[1]
+sys.path.insert(0, str(HERE))
+from fused import machine, population, zoned_case  # noqa: E402
+
+
+def base_kernels(commit: str, folder: Path):
+    """The other commit's kernels module, imported from a copy in ``folder``."""
+    src = subprocess.run(["git", "show", f"{commit}:torchiso/uav/fused/kernels.py"], cwd=ROOT,
+                         check=True, capture_output=True, text=True).stdout
+    path = folder / "kernels_base.py"
+    path.write_text(src)
+    spec = importlib.util.spec_from_file_location("kernels_base", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def anisotropic_case() -> Scenario:
+    sc = Scenario.paper_case(3)
+    peaks = tuple(Peak(p.height, p.center, (1.3 * p.slope_km[0], 0.8 * p.slope_km[1]))
+                  for p in sc.terrain.peaks)
+    return dataclasses.replace(sc, terrain=dataclasses.replace(sc.terrain, peaks=peaks))
+
+
+def planned(problem: PlanningProblem, n: int, seed: int = 2) -> torch.Tensor:
+    best = plan(problem.scenario, "gwo", pop_size=20, iters=15, seed=seed, dtype=problem.dtype).best_x
+    lo, hi = problem.bounds()
+    g = torch.Generator().manual_seed(seed)
+    noise = torch.randn((1, problem.n_uavs, n, lo.shape[-1]), generator=g, dtype=lo.dtype)
+    x = best.reshape(1, problem.n_uavs, 1, -1) + 0.02 * (hi - lo)[:, None] * noise
+    return torch.minimum(torch.maximum(x, lo[:, None]), hi[:, None])
+
+
+CASES = {"case3": (lambda: Scenario.paper_case(3), population),
+         "planned": (lambda: Scenario.paper_case(3), planned),
+         "anisotropic": (anisotropic_case, population),
+         "zoned": (zoned_case, population)}
+
+
+def captured_calls(scenario: Scenario, fleet, dtype: torch.dtype, per_uav: int) -> list[tuple[str, tuple]]:
+    """The kernels' names and arguments of one ``fleet_fitness`` call."""
+    calls: list[tuple[str, tuple]] = []
+    real = fused.timed_first
+
+    def grab(name, fn, *args):
+        calls.append((name, args))
+        return real(name, fn, *args)
+
+    problem = PlanningProblem(scenario, dtype=dtype)
+    x = fleet(problem, per_uav)
+    reps = x[:, :, 0]
+    rep = problem.representative_terms(reps)
+    fused.timed_first = grab
+    try:
+        problem.fleet_fitness(x, reps, rep_terms=rep)
+    finally:
+        fused.timed_first = real
+    return calls
+
+
+def compare(name: str, args: tuple, modules: dict, repeats: int) -> dict:
+    outs = {}
+    for side, module in modules.items():
+        copied = [np.array(a, copy=True) if isinstance(a, np.ndarray) else a for a in args]
+        getattr(module, name)(*copied)
+        outs[side] = copied
+    same = all(np.array_equal(a, b) for a, b in zip(outs["base"], outs["this"], strict=True)
+               if isinstance(a, np.ndarray))
+    times: dict[str, list[float]] = {side: [] for side in modules}
+    for _ in range(repeats):
+        for side, module in modules.items():
+            t0 = time.perf_counter()
+            getattr(module, name)(*outs[side])
+            times[side].append(time.perf_counter() - t0)
+    med = {side: statistics.median(v) for side, v in times.items()}
+    best = {side: min(v) for side, v in times.items()}
+    return {"same_bits": same, "median_s": med, "best_s": best,
+            "ratio_median": med["base"] / med["this"], "ratio_best": best["base"] / best["this"]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--base", required=True, help="the commit to compare against")
+    ap.add_argument("--per-uav", type=int, default=16666, help="individuals per UAV (6 UAVs)")
+    ap.add_argument("--repeats", type=int, default=15)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
+    ap.add_argument("--out", help="write the results as JSON to this file")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    fused.load()
+    import numba
+
+    numba.set_num_threads(args.threads)
+    with tempfile.TemporaryDirectory() as tmp:
+        modules = {"base": base_kernels(args.base, Path(tmp)), "this": kernels}
+        print(machine(), f"base {args.base}", flush=True)
+        rows = []
+        for case in args.cases:
+            make, fleet = CASES[case]
+            for dtype in (torch.float32, torch.float64):
+                for name, call in captured_calls(make(), fleet, dtype, args.per_uav):
+                    got = compare(name, call, modules, args.repeats)
+                    row = {"case": case, "dtype": str(dtype).removeprefix("torch."), "kernel": name,
+                           "paths": 6 * args.per_uav, **got}
+                    rows.append(row)
+                    med = got["median_s"]
+                    bits = "same" if got["same_bits"] else "DIFFER"
+                    print(f"{case:12s} {row['dtype']:8s} {name:15s} bits {bits}"
+                          f"  base {med['base'] * 1e3:7.1f} ms  this {med['this'] * 1e3:7.1f} ms"
+                          f"  {got['ratio_median']:.2f}x (best {got['ratio_best']:.2f}x)", flush=True)
+    print(f"load average {os.getloadavg()[0]:.2f}")
+    if args.out:
+        report = {"machine": machine(), "base": args.base, "rows": rows}
+        Path(args.out).write_text(json.dumps(report, indent=1))
+
+
+if __name__ == "__main__":
+    main()
