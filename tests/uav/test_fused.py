@@ -199,6 +199,43 @@ def test_a_cone_judged_out_of_reach_of_a_box_reaches_no_point_of_it(dtype):
     assert reached > 0.9 * near
 
 
+@pytest.mark.parametrize("kind", ["no_fly", "threat"])
+def test_zones_judged_out_of_reach_of_a_box_reach_no_point_of_it(kind):
+    """``_zones_reach`` against ``ZoneSet.horizontal_depth`` (float64; the limits only lower a
+    depth) at points of the box: its corners, the points nearest the circles' centres, and inside.
+    Where the zones are judged out of reach, ``depth + plus <= 0`` at all of them; and some boxes
+    are judged so, and most of the others are reached."""
+    from torchiso.uav.zones import ZoneSet
+
+    zones = ZoneSet([z for z in _zoned(Scenario.paper_case(3)).zones if z.kind == kind],
+                    dtype=torch.float64)
+    arrays = zones.kernel_arrays()
+    boxes = np.empty((arrays[1].shape[0], 4))
+    kernels._polygon_boxes(arrays, boxes)
+    plus = 1000.0 if kind == "no_fly" else 0.0
+    centres = [z.center_m for z in zones.circles]
+    rng = np.random.default_rng(8)
+    out = reached = inside = 0
+    for _ in range(1500):
+        x0, y0 = rng.uniform(0, 1e5, 2)
+        w, hgt = rng.exponential(5e3, 2)
+        box = (x0, x0 + w, y0, y0 + hgt, 0.0)
+        px = [box[0], box[1], box[0], box[1], *rng.uniform(box[0], box[1], 40)]
+        py = [box[2], box[2], box[3], box[3], *rng.uniform(box[2], box[3], 40)]
+        for cx, cy in centres:
+            px.append(min(max(cx, box[0]), box[1]))
+            py.append(min(max(cy, box[2]), box[3]))
+        depth = zones.horizontal_depth(torch.tensor(np.stack([px, py], -1))).amax(-1) + plus
+        if kernels._zones_reach(box, arrays, boxes, plus, 0.0):
+            inside += 1
+            reached += bool((depth > 0).any())
+        else:
+            out += 1
+            assert (depth <= 0).all(), box
+    assert out > 200 and inside > 200
+    assert reached > 0.5 * inside  # a polygon's box is looser than the polygon
+
+
 def test_torch_runs_where_the_kernel_must_not(monkeypatch):
     sc = Scenario.paper_case(3)
     problem = PlanningProblem(sc, dtype=torch.float64)

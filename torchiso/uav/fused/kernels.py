@@ -17,8 +17,8 @@ not evaluated. Likewise per segment of a block: a cone of eq. (10) that no sampl
 segment's box can reach (every sample above its summit, or farther from its axis than its radius
 at the box's lowest height plus ``d_Tmin``) adds exactly 0 to the threat and is skipped, its
 peak's bound taken once at the box's nearest point (as is a peak's that does not carry a cone, from
-:data:`FAR_PEAK_Q` on). Derivation and measurements:
-``docs/MODEL.md``, "The fused CPU kernel".
+:data:`FAR_PEAK_Q` on); and a set of declared zones none of which reaches the box. Derivation
+and measurements: ``docs/MODEL.md``, "The fused CPU kernel".
 """
 
 from __future__ import annotations
@@ -512,6 +512,48 @@ def _far_cone(box, h, cx, cy, d_min, cot, zero):
     return dist - reach > _CULL_SLACK * scale
 
 
+@njit(fastmath=FASTMATH, error_model="numpy")
+def _polygon_boxes(zones, out):
+    """``out (P, 4)``: each polygon's box ``x``, ``y`` bounds from its real edges' starts (every
+    vertex starts one edge; a padding edge has no ``y`` range below :data:`_BIG`)."""
+    edges = zones[1]
+    for q in range(edges.shape[0]):
+        out[q, 0], out[q, 1], out[q, 2], out[q, 3] = _BIG, -_BIG, _BIG, -_BIG
+        for e in range(edges.shape[1]):
+            if edges[q, e, 7] < _BIG * 0.5:
+                ax, ay = edges[q, e, 0], edges[q, e, 1]
+                out[q, 0] = min(out[q, 0], ax)
+                out[q, 1] = max(out[q, 1], ax)
+                out[q, 2] = min(out[q, 2], ay)
+                out[q, 3] = max(out[q, 3], ay)
+
+
+@njit(inline="always", fastmath=FASTMATH, error_model="numpy")
+def _zones_reach(box, zones, polygon_boxes, plus, zero):
+    """Whether a zone of ``zones`` can give ``depth + plus > 0`` at a point of ``box``: a circle
+    whose radius plus ``plus`` reaches the box, or a polygon whose box does, with
+    :data:`_CULL_SLACK` to spare. Outside every zone's reach ``max(depth + plus, 0)`` is exactly 0
+    (a floor or ceiling only lowers the depth)."""
+    circles = zones[0]
+    size = abs(box[0]) + abs(box[1]) + abs(box[2]) + abs(box[3])
+    for k in range(circles.shape[0]):
+        ox, oy = _box_offsets(box, circles[k, 0], circles[k, 1], zero)
+        gap = math.sqrt(ox * ox + oy * oy) - circles[k, 2] - plus
+        scale = size + abs(circles[k, 0]) + abs(circles[k, 1]) + abs(circles[k, 2]) + abs(plus)
+        if not gap > _CULL_SLACK * scale:
+            return True
+    for q in range(polygon_boxes.shape[0]):
+        pb = polygon_boxes[q]
+        xlo, xhi, ylo, yhi = pb[0], pb[1], pb[2], pb[3]
+        ox = max(max(xlo - box[1], box[0] - xhi), zero)
+        oy = max(max(ylo - box[3], box[2] - yhi), zero)
+        gap = math.sqrt(ox * ox + oy * oy) - plus
+        scale = size + abs(xlo) + abs(xhi) + abs(ylo) + abs(yhi) + abs(plus)
+        if not gap > _CULL_SLACK * scale:
+            return True
+    return False
+
+
 @njit(parallel=True, fastmath=FASTMATH, error_model="numpy", cache=True)
 def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, shared, sites, no_fly,
                    nf_margin, out):
@@ -528,6 +570,9 @@ def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, sha
     zero, one, slack = coef[12], coef[13], coef[15]
     series = _series(coef)
     any_sites, any_no_fly, zone_ground = _has(sites), _has(no_fly), _zone_ground(sites, no_fly)
+    site_boxes, no_fly_boxes = np.empty((sites[1].shape[0], 4), dt), np.empty((no_fly[1].shape[0], 4), dt)
+    _polygon_boxes(sites, site_boxes)
+    _polygon_boxes(no_fly, no_fly_boxes)
     for blk in prange(n_blocks):
         b0 = blk * LANES
         px, py, pz, gw, sf, acc, sx, sy, sz, gs, d, near, parity = _scratch(n_pts, dt)
@@ -543,6 +588,8 @@ def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, sha
             # the cones that can add to a sample of this segment, and the part of eq. (2)'s
             # bound that the others give at the box's nearest point (module docstring)
             box = _segment_box(px, py, pz, s, zero)
+            sites_here = any_sites and _zones_reach(box, sites, site_boxes, zero, zero)
+            no_fly_here = any_no_fly and _zones_reach(box, no_fly, no_fly_boxes, nf_margin, zero)
             base = zero
             n_near = 0
             for k in range(cones.shape[0]):
@@ -606,11 +653,11 @@ def analytic_terms(pts, ground, have_ground, safe, frac, coef, peaks, cones, sha
                             u = (sx[lane] - cx) * ix
                             v = (sy[lane] - cy) * iy
                             top[lane] += h / _exp_series(u * u + v * v, one, series)
-                if zone_ground:  # a zone's agl limit: the exact ground at every sample
+                if zone_ground and (sites_here or no_fly_here):  # an agl limit: the exact ground
                     _ground_lanes(sx, sy, gs, d, coef, peaks)
-                if any_sites:
+                if sites_here:
                     _add_depth(sx, sy, sz, gs, sites, zero, thr, d, parity, near, zero, one)
-                if any_no_fly:
+                if no_fly_here:
                     _add_depth(sx, sy, sz, gs, no_fly, nf_margin, acc[5], d, parity, near, zero, one)
                 # the exact ground only below the clearance over its bound (module docstring);
                 # counted first, so that the branchy loop runs only where a lane needs it
@@ -681,6 +728,9 @@ def grid_terms(pts, ground, have_ground, safe, frac, coef, grid, geo, highest, n
     n_blocks = (n_paths + LANES - 1) // LANES
     margin, zero, one = coef[7], coef[12], coef[13]
     any_sites, any_no_fly, zone_ground = _has(sites), _has(no_fly), _zone_ground(sites, no_fly)
+    site_boxes, no_fly_boxes = np.empty((sites[1].shape[0], 4), dt), np.empty((no_fly[1].shape[0], 4), dt)
+    _polygon_boxes(sites, site_boxes)
+    _polygon_boxes(no_fly, no_fly_boxes)
     for blk in prange(n_blocks):
         b0 = blk * LANES
         px, py, pz, gw, sf, acc, sx, sy, sz, gs, d, near, parity = _scratch(n_pts, dt)
@@ -693,6 +743,9 @@ def grid_terms(pts, ground, have_ground, safe, frac, coef, grid, geo, highest, n
         _waypoints(px, py, pz, gw, sf, margin, coef, no_peaks, True, acc[2], acc[4], sf)
         _start_block(px, py, pz, gw, acc, no_fly, nf_margin, d, parity, near, zero, one)
         for s in range(n_pts - 1):
+            box = _segment_box(px, py, pz, s, zero)
+            sites_here = any_sites and _zones_reach(box, sites, site_boxes, zero, zero)
+            no_fly_here = any_no_fly and _zones_reach(box, no_fly, no_fly_boxes, nf_margin, zero)
             for j in range(frac.shape[0]):
                 f = frac[j]
                 low = 0
@@ -707,12 +760,12 @@ def grid_terms(pts, ground, have_ground, safe, frac, coef, grid, geo, highest, n
                     for lane in range(LANES):
                         g = _bilinear(sx[lane], sy[lane], grid, geo)
                         acc[4, lane] += max(g + margin - sz[lane], zero)
-                if any_sites or any_no_fly:
+                if sites_here or no_fly_here:
                     if zone_ground:
                         _bilinear_lanes(sx, sy, gs, grid, geo)
-                    if any_sites:
+                    if sites_here:
                         _add_depth(sx, sy, sz, gs, sites, zero, acc[3], d, parity, near, zero, one)
-                    if any_no_fly:
+                    if no_fly_here:
                         _add_depth(sx, sy, sz, gs, no_fly, nf_margin, acc[5], d, parity, near, zero, one)
         for lane in range(min(LANES, n_paths - b0)):
             for t in range(6):
