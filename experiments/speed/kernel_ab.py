@@ -6,19 +6,22 @@
 Each case's arguments are captured from a real ``fleet_fitness`` call of this checkout (the
 decoding's ``plane_paths`` and the terms' ``analytic_terms``), then replayed on both modules
 alternately, call by call, so that a loaded machine slows both alike; the other commit's
-``torchiso/uav/fused/kernels.py`` is loaded from git into a temporary folder (numba compiles it
-once there). Reported per kernel: medians and bests of the repeats, their ratios, and whether the
-two modules wrote the same bits. Cases: ``case3`` (random decision vectors within the bounds),
+``torchiso/uav/fused/kernels.py`` is loaded from git into a temporary folder. Both modules are first
+compiled into numba's disk cache by a subprocess (``--warm``), and the measuring process loads them
+from there, as a run after the first does: a kernel compiled in the measuring process itself ran up
+to 3x slower than the same kernel loaded from the cache (073b5b6's float32 decoding: 44 against 18
+ms). Reported per kernel: medians and bests of the repeats, their ratios, and whether the two
+modules wrote the same bits. Cases: ``case3`` (random decision vectors within the bounds),
 ``planned`` (a converged swarm: a short GWO plan's best fleet, perturbed by 2% of the box),
-``anisotropic`` (case 3's peaks wider along x than y: the cones stand apart from eq. 2's bound)
-and ``zoned`` (case 3 with two no-fly zones and a threat site, ``fused.py``'s ``zoned_case``).
+``anisotropic`` (case 3's peaks wider along x than y: the cones stand apart from eq. 2's bound) and
+``zoned`` (case 3 with two no-fly zones and a threat site, ``fused.py``'s ``zoned_case``).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib.util
+import importlib
 import json
 import os
 import statistics
@@ -43,15 +46,15 @@ from fused import machine, population, zoned_case  # noqa: E402
 
 
 def base_kernels(commit: str, folder: Path):
-    """The other commit's kernels module, imported from a copy in ``folder``."""
-    src = subprocess.run(["git", "show", f"{commit}:torchiso/uav/fused/kernels.py"], cwd=ROOT,
-                         check=True, capture_output=True, text=True).stdout
+    """The other commit's kernels module, imported from a copy in ``folder`` (written once)."""
     path = folder / "kernels_base.py"
-    path.write_text(src)
-    spec = importlib.util.spec_from_file_location("kernels_base", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    if not path.exists():
+        src = subprocess.run(["git", "show", f"{commit}:torchiso/uav/fused/kernels.py"], cwd=ROOT,
+                             check=True, capture_output=True, text=True).stdout
+        path.write_text(src)
+    # imported by name (numba's cache finds a kernel's module again by its name)
+    sys.path.insert(0, str(folder))
+    return importlib.import_module("kernels_base")
 
 
 def anisotropic_case() -> Scenario:
@@ -97,6 +100,18 @@ def captured_calls(scenario: Scenario, fleet, dtype: torch.dtype, per_uav: int) 
     return calls
 
 
+def warm(args: argparse.Namespace, folder: Path) -> None:
+    """Compile both modules' kernels for every case's signatures into numba's disk caches."""
+    modules = {"base": base_kernels(args.base, folder), "this": kernels}
+    for case in args.cases:
+        make, fleet = CASES[case]
+        for dtype in (torch.float32, torch.float64):
+            for name, call in captured_calls(make(), fleet, dtype, 700):
+                for module in modules.values():
+                    getattr(module, name)(*[np.array(a, copy=True) if isinstance(a, np.ndarray) else a
+                                            for a in call])
+
+
 def compare(name: str, args: tuple, modules: dict, repeats: int) -> dict:
     outs = {}
     for side, module in modules.items():
@@ -125,13 +140,19 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
     ap.add_argument("--out", help="write the results as JSON to this file")
+    ap.add_argument("--warm", help=argparse.SUPPRESS)  # the folder to compile into (subprocess)
     args = ap.parse_args()
+    if args.warm:
+        warm(args, Path(args.warm))
+        return
     torch.set_num_threads(args.threads)
     fused.load()
     import numba
 
     numba.set_num_threads(args.threads)
     with tempfile.TemporaryDirectory() as tmp:
+        subprocess.run([sys.executable, __file__, "--base", args.base, "--cases", *args.cases,
+                        "--warm", tmp], check=True)
         modules = {"base": base_kernels(args.base, Path(tmp)), "this": kernels}
         print(machine(), f"base {args.base}", flush=True)
         rows = []
