@@ -257,20 +257,35 @@ def _series(coef):
     return coef[14], coef[18], coef[19], coef[20], coef[21]
 
 
+def eq1_numbers(coef):  # pragma: no cover - typed by numba
+    """``coef``'s numbers as eq. (1)'s loop reads them."""
+    raise NotImplementedError
+
+
+@overload(eq1_numbers)
+def _eq1_numbers(coef):
+    # float32: as scalars, since loads from an array beside the loop's stores need run-time alias
+    # checks, which keep LLVM from vectorising the loop (with the int32 count of the reductions
+    # it vectorises on AVX2); float64, whose loop stays scalar, reads the array (0.91-0.96x as
+    # fast with scalars)
+    if coef.dtype != types.float32:
+        return lambda coef: coef
+
+    def impl(coef):
+        return (coef[0], coef[1], coef[2], coef[3], coef[4], coef[5], coef[6], coef[7], coef[8],
+                coef[9], coef[10], coef[11], coef[12], coef[13], coef[14], coef[15], coef[16], coef[17])
+    return impl
+
+
 @njit(fastmath=FASTMATH, error_model="numpy")
 def _ground_lanes(xs, ys, out, z2, coef, peaks):
     """:func:`_ground` at the points ``xs, ys (LANES,)`` into ``out``, the loops over the lanes
     innermost so that they vectorise (``z2``: scratch of the same size)."""
     lanes = xs.shape[0]
-    # eq. (1)'s numbers as scalars: loads from an array the loop stores beside would need
-    # run-time alias checks, which keep LLVM from vectorising the loop
-    c = (coef[0], coef[1], coef[2], coef[3], coef[4], coef[5], coef[6], coef[7], coef[8], coef[9],
-         coef[10], coef[11], coef[12], coef[13], coef[14], coef[15], coef[16], coef[17])
+    c = eq1_numbers(coef)
     for lane in range(lanes):
         out[lane] = _z1(xs[lane], ys[lane], c)
-    zero = coef[12]
-    for lane in range(lanes):
-        z2[lane] = zero
+        z2[lane] = coef[12]
     for k in range(peaks.shape[0]):
         h, cx, cy, ix, iy = peaks[k, 0], peaks[k, 1], peaks[k, 2], peaks[k, 3], peaks[k, 4]
         for lane in range(lanes):
