@@ -6,10 +6,12 @@ The reference implementation of "Coordinated Path Planning for UAVs Based on She
 recordings of every generation. The rooms of the package are described in ``docs/ARCHITECTURE.md``.
 """
 
-# first, before torch's first allocation: huge pages for large tensors, freed memory kept for reuse
+# first, before torch loads: huge pages for large tensors, freed memory kept for reuse, OpenMP
+# workers that sleep soon after a parallel region
 from . import (
     _allocator,  # noqa: F401  (configures the process's allocator when imported)
     _compat,
+    _openmp,  # noqa: F401  (sets the OpenMP workers' spin before torch loads its runtime)
 )
 from ._version import __version__
 from .algorithms import (

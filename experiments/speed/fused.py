@@ -17,6 +17,10 @@ torch's), and the first call's time with a cold and a warm numba cache (subproce
 
 from __future__ import annotations
 
+# first, as the CLI: its process settings (OpenMP's spin, huge pages) precede torch's load
+import torchiso  # noqa: F401
+
+# isort: split
 import argparse
 import dataclasses
 import os

@@ -1,5 +1,6 @@
-"""Importing torchiso sets glibc to keep freed memory for the next evaluation, unless the user
-chose glibc's thresholds, and PyTorch's huge pages only when imported before torch."""
+"""What importing torchiso sets in the process: glibc keeping freed memory for the next evaluation,
+unless the user chose glibc's thresholds; PyTorch's huge pages and GNU OpenMP's spin rounds only
+when imported before torch, and never over a user's choice."""
 
 import os
 import platform
@@ -24,8 +25,9 @@ rounds(50)
 print(_allocator.glibc_thresholds_set, resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 """
 HUGE = "import os, sys; {first}; print(os.environ.get('THP_MEM_ALLOC_ENABLE'))"
+SPIN = "import os, sys; {first}; print(os.environ.get('GOMP_SPINCOUNT'))"
 KNOBS = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_", "GLIBC_TUNABLES",
-         "THP_MEM_ALLOC_ENABLE")
+         "THP_MEM_ALLOC_ENABLE", "GOMP_SPINCOUNT", "OMP_WAIT_POLICY")
 
 
 def _run(code: str, **env: str) -> list[str]:
@@ -58,3 +60,16 @@ def test_a_users_choice_of_glibc_thresholds_stands(knob):
 def test_torchiso_opts_into_huge_pages_only_before_torch_and_never_over_a_choice(first, preset, want):
     env = {} if preset is None else {"THP_MEM_ALLOC_ENABLE": preset}
     assert _run(HUGE.format(first=first), **env)[-1] == want
+
+
+@pytest.mark.parametrize(("first", "preset", "want"), [
+    ("import torchiso", {}, "30000"),
+    ("import torchiso", {"GOMP_SPINCOUNT": "7"}, "7"),
+    ("import torchiso", {"OMP_WAIT_POLICY": "ACTIVE"}, "None"),
+    ("import torch; import torchiso", {}, "None"),
+])
+def test_openmp_workers_spin_a_tenth_only_before_torch_and_never_over_a_choice(first, preset, want):
+    from torchiso import _openmp
+
+    assert _openmp.SPIN_ROUNDS == 30_000
+    assert _run(SPIN.format(first=first), **preset)[-1] == want
