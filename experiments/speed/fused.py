@@ -1,10 +1,11 @@
 """Case 3's co-evolution fitness on the CPU: eager torch, torch.compile (chunked) and the fused kernel.
 
 Usage: python experiments/speed/fused.py [--threads 2] [--repeat 5] [--sizes 10000 100000 1000000]
-       [--no-compile] [--quick] [--cpu-time]
+       [--min-seconds 1.0] [--no-compile] [--quick] [--cpu-time]
 
 One process, the modes alternating call by call at each size and dtype, so that a loaded machine
-weighs on all of them alike; medians and the ratios to eager. ``PlanningProblem.fleet_fitness`` of
+weighs on all of them alike; medians and the ratios to eager, over ``--repeat`` calls of each mode
+or as many more as the fastest mode needs to add up to ``--min-seconds`` (the count is printed). ``PlanningProblem.fleet_fitness`` of
 a population ``(1, U, N, D)`` against representatives whose terms are computed once (as the
 planner does), paths = ``U N``. Modes: ``eager`` (``TORCHISO_FUSED=0``), ``compiled`` (one
 ``torch.compile`` of the call on fixed chunks of 10,002 paths, looped, as ``run.py`` measures it;
@@ -23,6 +24,7 @@ import torchiso  # noqa: F401
 # isort: split
 import argparse
 import dataclasses
+import math
 import os
 import platform
 import statistics
@@ -112,24 +114,37 @@ def modes(problem: PlanningProblem, x: torch.Tensor, compiled) -> dict:
 
 
 CLOCK = time.perf_counter
+MAX_REPEAT = 200
 
 
-def alternate(calls: dict, repeat: int) -> dict[str, float]:
+def alternate(calls: dict, repeat: int, min_s: float = 0.0) -> dict[str, float]:
+    """Medians of ``repeat`` alternating calls of each, or more: enough that the fastest call's
+    timings add up to ``min_s`` seconds (a 7 ms call's median of three says little)."""
+    fastest = float("inf")
     for fn in calls.values():
         fn()  # warm up (and compile)
+        t0 = CLOCK()
+        fn()
+        fastest = min(fastest, CLOCK() - t0)
+    repeat = max(repeat, min(MAX_REPEAT, math.ceil(min_s / max(fastest, 1e-9))))
     times: dict[str, list[float]] = {k: [] for k in calls}
     for _ in range(repeat):
         for name, fn in calls.items():
             t0 = CLOCK()
             fn()
             times[name].append(CLOCK() - t0)
+    CALLS["last"] = repeat
     return {k: statistics.median(v) for k, v in times.items()}
+
+
+CALLS = {"last": 0}  # how many calls of each mode the last alternation timed
 
 
 def report(label: str, n_paths: int, med: dict[str, float]) -> None:
     base = med["eager"]
     parts = [f"{k} {n_paths / v:.3e}/s ({base / v:.2f}x)" for k, v in med.items()]
-    print(f"{label:28s} paths={n_paths:>8d}  " + "  ".join(parts), flush=True)
+    print(f"{label:28s} paths={n_paths:>8d}  " + "  ".join(parts) + f"  [{CALLS['last']} calls]",
+          flush=True)
 
 
 FIRST_CALL = """
@@ -164,6 +179,8 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--sizes", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
+    ap.add_argument("--min-seconds", type=float, default=1.0,
+                    help="repeat a size's calls until the fastest mode's add up to this (at least --repeat)")
     ap.add_argument("--no-compile", action="store_true", help="skip torch.compile")
     ap.add_argument("--quick", action="store_true", help="10^4 and 10^5 only, 3 repeats")
     ap.add_argument("--cpu-time", action="store_true",
@@ -191,7 +208,8 @@ def main() -> None:
         for size in args.sizes:
             n = size // u
             x = population(problem, n)
-            report(f"case 3 {str(dtype)[6:]}", u * n, alternate(modes(problem, x, compiled), args.repeat))
+            report(f"case 3 {str(dtype)[6:]}", u * n,
+                   alternate(modes(problem, x, compiled), args.repeat, args.min_seconds))
         if compiled is not None:
             torch._dynamo.reset()
 
@@ -205,7 +223,8 @@ def main() -> None:
             for size in [s for s in args.sizes if s <= 100_000]:
                 n = size // u
                 x = population(problem, n)
-                report(f"{label} {str(dtype)[6:]}", u * n, alternate(modes(problem, x, None), args.repeat))
+                report(f"{label} {str(dtype)[6:]}", u * n,
+                       alternate(modes(problem, x, None), args.repeat, args.min_seconds))
 
     # where the kernel starts to pay: forced below the threshold
     for size in (300, 1000, 2000, 4000, 8000):
