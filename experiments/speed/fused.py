@@ -5,15 +5,15 @@ Usage: python experiments/speed/fused.py [--threads 2] [--repeat 5] [--sizes 100
 
 One process, the modes alternating call by call at each size and dtype, so that a loaded machine
 weighs on all of them alike; medians and the ratios to eager, over ``--repeat`` calls of each mode
-or as many more as the fastest mode needs to add up to ``--min-seconds`` (the count is printed). ``PlanningProblem.fleet_fitness`` of
-a population ``(1, U, N, D)`` against representatives whose terms are computed once (as the
-planner does), paths = ``U N``. Modes: ``eager`` (``TORCHISO_FUSED=0``), ``compiled`` (one
-``torch.compile`` of the call on fixed chunks of 10,002 paths, looped, as ``run.py`` measures it;
-compile time excluded), ``fused`` (the default dispatch: the kernel above ``MIN_PATHS``). Also: the
-elevation-grid case (case 3 over a grid sampled from its terrain), case 3 with declared zones
-(:func:`zoned_case`), where the kernel starts to pay
-(small batches, forced), eager measured before any kernel ran against after (numba's threads beside
-torch's), and the first call's time with a cold and a warm numba cache (subprocesses).
+or as many more as the fastest mode needs to add up to ``--min-seconds`` (the count is printed).
+``PlanningProblem.fleet_fitness`` of a population ``(1, U, N, D)`` against representatives whose
+terms are computed once (as the planner does), paths = ``U N``. Modes: ``eager``
+(``TORCHISO_FUSED=0``), ``compiled`` (one ``torch.compile`` of the call on fixed chunks of 10,002
+paths, looped, as ``run.py`` measures it; compile time excluded), ``fused`` (the default dispatch:
+the kernel above ``MIN_PATHS``). Also: the elevation-grid case (case 3 over a grid sampled from
+its terrain), case 3 with declared zones (:func:`zoned_case`), where the kernel starts to pay
+(small batches, forced), eager measured before any kernel ran against after (numba's threads
+beside torch's), and the first call's time with a cold and a warm numba cache (subprocesses).
 """
 
 from __future__ import annotations
