@@ -61,6 +61,24 @@ def test_a_windowed_draw_is_the_whole_draws_rows(shape, draw, dtype):
 def test_a_windowed_draw_wants_the_rows_at_minus_two():
     with random.row_window(10, 0, 4), pytest.raises(RuntimeError, match="dimension -2"):
         random.rand((4,), torch.Generator())
+    with random.row_window(4, 0, 4), pytest.raises(RuntimeError, match="dimension -2"):
+        random.rand((4,), torch.Generator())
+
+
+@pytest.mark.parametrize("draw", [random.rand, random.randn])
+def test_a_window_of_every_row_is_drawn_as_the_whole_draw(draw, monkeypatch):
+    """A process's whole block of a split update draws it as one process does, without cutting
+    it into kept pieces."""
+    shape = (3, 40001, 5)
+    want = draw(shape, torch.Generator().manual_seed(3))
+
+    def cut(*args, **kwargs):
+        raise AssertionError("a window of every row was cut into pieces")
+
+    monkeypatch.setattr(random, "_windowed", cut)
+    with random.row_window(shape[-2], 0, shape[-2]):
+        got = draw(shape, torch.Generator().manual_seed(3))
+    assert torch.equal(got, want)
 
 
 @pytest.mark.parametrize("n,rows,parts", [(100_000, 69_905, 2), (3001, 3001, 2), (1999, 700, 3),

@@ -70,6 +70,13 @@ def _widened(shape: tuple[int, ...]) -> tuple[tuple[int, ...], int, int]:
     return (*shape[:-2], rows, shape[-1]), start, count
 
 
+def _cuts(shape: Sequence[int]) -> bool:
+    """Inside a :func:`row_window`: whether it keeps fewer rows than the draw of ``shape`` has (a
+    window of every row is the whole draw itself, made as it is outside a window)."""
+    full, _, count = _widened(tuple(shape))
+    return count < full[-2]
+
+
 def _kept(shape: tuple[int, ...], start: int, count: int) -> np.ndarray:
     """``(outer, 2)``: the flat ranges of a windowed draw of the whole ``shape``, in order."""
     outer, rows, inner = math.prod(shape[:-2]), shape[-2], shape[-1]
@@ -145,7 +152,7 @@ def rand(
     dtype: torch.dtype | None = None,
 ) -> torch.Tensor:
     """``U[0, 1)`` numbers of ``shape``, like ``torch.rand(shape, generator=generator)``."""
-    if _window is not None:
+    if _window is not None and _cuts(shape):
         return _windowed(tuple(shape), generator, device, dtype, RAND_MIN_NUMEL, torch.rand, _unit_pieces)
     out, seed = _start(shape, generator, device, dtype, RAND_MIN_NUMEL, torch.rand)
     if seed is not None:
@@ -162,7 +169,7 @@ def randn(
     dtype: torch.dtype | None = None,
 ) -> torch.Tensor:
     """Standard normal numbers of ``shape``, like ``torch.randn(shape, generator=generator)``."""
-    if _window is not None:
+    if _window is not None and _cuts(shape):
         return _windowed(tuple(shape), generator, device, dtype, RANDN_MIN_NUMEL, torch.randn,
                          _normal_pieces)
     out, seed = _start(shape, generator, device, dtype, RANDN_MIN_NUMEL, torch.randn)
@@ -193,7 +200,7 @@ def randint(
     device: torch.device | str | None = None,
 ) -> torch.Tensor:
     """``torch.randint(low, high, shape, generator=generator)``, windowed by :func:`row_window`."""
-    if _window is None:
+    if _window is None or not _cuts(shape):
         return torch.randint(low, high, tuple(shape), generator=generator, device=device)
     full, start, count = _widened(tuple(shape))
     return torch.randint(low, high, full, generator=generator, device=device).narrow(-2, start, count)
