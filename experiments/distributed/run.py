@@ -9,7 +9,8 @@ Three configurations: ``1`` (one process), ``2-eval`` (2 ranks, only the evaluat
 update run whole on both) and ``2`` (2 ranks, the update's rows split too). Every process has
 OMP_NUM_THREADS=1. They are measured interleaved (1, 2-eval, 2, 1, ...) so that a change of the
 machine's load falls on all; the 1-minute load average is recorded before each. Each run times
-``--gens`` generations after a first one (the initial population, and the warm-up). The projection
+``--gens`` generations after the initial population and ``--warm`` whole generations (1: the first
+update, which also makes the split's shared buffers, is left out of the timing). The projection
 for an evaluation ``--faster`` times faster divides each run's measured fitness part by it.
 Writes experiments/distributed/results.json (``--results``). Every process runs with
 ``THP_MEM_ALLOC_ENABLE=1`` unless the caller's environment sets it (the worker imports torch
@@ -46,8 +47,10 @@ def worker(args: argparse.Namespace) -> None:
     distributed.init("cpu", timeout=600)
     if args.eval_only:
         blocks.set_row_exchange(None)  # every rank runs the whole update
-    planner = Planner(Scenario.paper_case(3), args.algorithm, args.pop, args.gens + 1, seed=0)
-    planner.step()
+    planner = Planner(Scenario.paper_case(3), args.algorithm, args.pop, args.gens + 1 + args.warm,
+                      seed=0)
+    for _ in range(1 + args.warm):  # the initial population, then whole generations untimed
+        planner.step()
     parts = timed_generations(planner, args.gens)
     digest = hashlib.sha256(planner.best_x.numpy().tobytes()).hexdigest()[:16]
     record = {"rank": distributed.rank(), "world": distributed.world_size(),
@@ -183,7 +186,7 @@ def launch(procs: int, args: argparse.Namespace, out: Path, algorithm: str, eval
     for f in out.glob("rank*.json"):
         f.unlink()
     me = [__file__, "--worker", "--out", str(out), "--pop", str(args.pop), "--gens", str(args.gens),
-          "--algorithm", algorithm, *(["--eval-only"] if eval_only else [])]
+          "--warm", str(args.warm), "--algorithm", algorithm, *(["--eval-only"] if eval_only else [])]
     # the worker imports torch before torchiso: the huge-page switch is set here, as torchiso sets it
     env = {"THP_MEM_ALLOC_ENABLE": "1", **os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
     if procs == 1:
@@ -235,6 +238,9 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--pop", type=int, default=100_000, help="individuals per UAV")
     p.add_argument("--gens", type=int, default=3, help="timed generations per run")
+    p.add_argument("--warm", type=int, default=1,
+                   help="untimed generations after the initial population (the first update makes "
+                        "the exchange's buffers)")
     p.add_argument("--reps", type=int, default=3)
     p.add_argument("--algorithms", nargs="+", default=["gwo", "iso"])
     p.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
@@ -288,6 +294,7 @@ def main() -> None:
         print(json.dumps({alg: summary[alg]}, indent=1), flush=True)
     (HERE / args.results).write_text(json.dumps(
         {"settings": {"case": 3, "algorithms": args.algorithms, "pop_per_uav": args.pop, "gens": args.gens,
+                      "warm": args.warm,
                       "reps": args.reps, "faster": args.faster, "cpus": os.cpu_count(),
                       "torch": torch.__version__, "machine": platform.machine(),
                       "cpu_capability": torch.backends.cpu.get_cpu_capability()},
