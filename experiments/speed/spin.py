@@ -1,4 +1,5 @@
-"""GNU OpenMP's spin after a parallel region: torchiso's setting against the runtime's default.
+"""torchiso's process settings against a baseline: GNU OpenMP's spin after a parallel region
+(torchiso's against the runtime's default), or another setting given with ``--baseline``.
 
 Fresh processes, alternating, each importing torchiso before torch (as ``torchiso plan`` does):
 ``GOMP_SPINCOUNT`` left to torchiso (``torchiso._openmp.SPIN_ROUNDS``) against ``300000``
@@ -13,6 +14,7 @@ measures:
 - ``gen_s``: a GWO generation at 10^5 paths (16,667 per UAV), the mean of 4 after 3.
 
     python experiments/speed/spin.py --rounds 6 [--json spin.json]
+    python experiments/speed/spin.py --baseline NUMBA_THREADING_LAYER=workqueue   # TBB against it
 
 Prints one line a process and the medians of each setting with their ratio.
 """
@@ -46,7 +48,8 @@ def child() -> None:
     from torchiso.uav.planner import Planner
 
     med = statistics.median
-    out: dict[str, float | str] = {"GOMP_SPINCOUNT": os.environ.get("GOMP_SPINCOUNT", "-")}
+    out: dict[str, float | str] = {"GOMP_SPINCOUNT": os.environ.get("GOMP_SPINCOUNT", "-"),
+                                   "layer": "?"}
 
     big = torch.ones(4_000_000)
     for _ in range(5):
@@ -89,6 +92,9 @@ def child() -> None:
     t0 = time.perf_counter()
     Planner(sc, "gwo", 16_667, 4, seed=0).run()
     out["gen_s"] = (time.perf_counter() - t0) / 4
+    import numba
+
+    out["layer"] = numba.threading_layer()
     print(json.dumps(out))
 
 
@@ -96,14 +102,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=6)
     ap.add_argument("--json", type=Path, default=None, help="write every process's line here")
+    ap.add_argument("--baseline", nargs="+", default=[f"GOMP_SPINCOUNT={DEFAULT}"], metavar="KEY=VALUE",
+                    help="the environment of the baseline processes (default: GNU OpenMP's spin)")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
         child()
         return
-    base = {k: v for k, v in os.environ.items() if k not in ("GOMP_SPINCOUNT", "OMP_WAIT_POLICY")}
+    base = {k: v for k, v in os.environ.items()
+            if k not in ("GOMP_SPINCOUNT", "OMP_WAIT_POLICY", "NUMBA_THREADING_LAYER")}
     base["PYTHONPATH"] = str(ROOT)
-    settings = {"torchiso": {}, "default": {"GOMP_SPINCOUNT": DEFAULT}}
+    settings = {"torchiso": {}, "default": dict(kv.split("=", 1) for kv in args.baseline)}
     rows: list[dict] = []
     print(f"load average {os.getloadavg()[0]:.2f}")
     for _ in range(args.rounds):

@@ -9,9 +9,9 @@ The switch: ``TORCHISO_FUSED`` = ``0`` (never), ``1`` (whenever eligible, whatev
 unset/``auto`` (eligible and at least :data:`MIN_PATHS` paths); a route :func:`pinned` for a run
 (the planner pins its population's, so chunks and shards keep the bits of the whole) and a
 caller's ``fused=`` argument win over the size rule. :data:`routes` counts which way each
-evaluation went. numba runs on its ``workqueue`` threading layer (an OpenMP runtime beside
-torch's spins against it) with torch's thread count; the kernels compile on first use, cached on
-disk (``docs/MODEL.md``, "The fused CPU kernel").
+evaluation went. numba runs on TBB where its wheel is installed, else on its ``workqueue``
+threading layer, never OpenMP (:mod:`.layer`), with torch's thread count; the kernels compile on
+first use, cached on disk (``docs/MODEL.md``, "The fused CPU kernel").
 """
 
 from __future__ import annotations
@@ -121,9 +121,9 @@ def load() -> ModuleType:
         import numba
         from numba.core.errors import NumbaIRAssumptionWarning
 
-        # before the first parallel launch; a user's explicit choice stands
-        if "NUMBA_THREADING_LAYER" not in os.environ:
-            numba.config.THREADING_LAYER = "workqueue"
+        from . import layer
+
+        layer.choose()  # before the first parallel launch; a user's explicit choice stands
         # a pedantic internal check of numba's that the selects of the range reductions trip
         warnings.filterwarnings("ignore", category=NumbaIRAssumptionWarning)
         t0 = time.perf_counter()
