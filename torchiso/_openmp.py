@@ -3,9 +3,10 @@
 GNU OpenMP (the runtime of PyTorch's CPU wheels) keeps each worker spinning on its core after a
 parallel region, for ``GOMP_SPINCOUNT`` rounds, 300,000 by default when neither it nor
 ``OMP_WAIT_POLICY`` is set: about 10 ms of a core on the machines measured here, after every
-parallel torch operation. The fused kernel's numba threads (TBB's or numba's own ``workqueue``,
-a thread pool of their own) then share a core with a spinning worker; so does the next process
-of a 2-core machine. Set when this module is imported (torchiso's first import, before its first of torch):
+parallel torch operation. The fused kernel's numba threads (TBB's or numba's own ``workqueue``, a
+thread pool of their own) then share a core with a spinning worker; so does the next process of a
+2-core machine. Set when this module is imported (torchiso's first import, before its first of
+torch):
 
 - ``GOMP_SPINCOUNT`` = :data:`SPIN_ROUNDS`, about 2 ms of spinning, then the worker sleeps until the
   next region wakes it.

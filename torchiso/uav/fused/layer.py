@@ -25,7 +25,7 @@ import importlib.metadata
 import os
 import sys
 
-__all__ = ["TBB_INTERFACE_MIN", "choose", "tbb_loaded"]
+__all__ = ["TBB_INTERFACE_MIN", "choose", "load_tbb"]
 
 #: TBB's runtime interface version from which numba runs on it (TBB 2021 update 6).
 TBB_INTERFACE_MIN = 12060
@@ -39,13 +39,13 @@ def choose() -> str:
 
     if "NUMBA_THREADING_LAYER" in os.environ:
         return str(numba.config.THREADING_LAYER)
-    layer = "tbb" if tbb_loaded() else "workqueue"
+    layer = "tbb" if load_tbb() else "workqueue"
     numba.config.THREADING_LAYER = layer
     return layer
 
 
-def tbb_loaded() -> bool:
-    """TBB's runtime is loaded process-wide with an interface numba accepts, and numba's TBB
+def load_tbb() -> bool:
+    """Load TBB's runtime process-wide; whether it has an interface numba accepts and numba's TBB
     layer imports against it."""
     name = _LIBRARY.get(sys.platform)
     if name is None:
