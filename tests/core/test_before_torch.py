@@ -11,7 +11,7 @@ import pytest
 
 GLIBC = platform.libc_ver()[0] == "glibc"
 # fresh tensors of 0.2-8 MB, made and freed as an evaluation's temporaries are; prints the flag
-# and the minor page faults of the last 50 rounds
+# and the minor page faults of each of three windows of 20 rounds
 FAULTS = """
 import resource, torchiso, torch
 from torchiso import _allocator
@@ -19,10 +19,15 @@ def rounds(n):
     for _ in range(n):
         kept = [torch.ones(k * 50_000) for k in (1, 3, 9, 27, 40)]
         del kept
+def faults():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
 rounds(5)
-before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-rounds(50)
-print(_allocator.glibc_thresholds_set, resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+windows = []
+for _ in range(3):
+    before = faults()
+    rounds(20)
+    windows.append(faults() - before)
+print(_allocator.glibc_thresholds_set, *windows)
 """
 HUGE = "import os, sys; {first}; print(os.environ.get('THP_MEM_ALLOC_ENABLE'))"
 SPIN = "import os, sys; {first}; print(os.environ.get('GOMP_SPINCOUNT'))"
@@ -39,10 +44,15 @@ def _run(code: str, **env: str) -> list[str]:
 
 @pytest.mark.skipif(not GLIBC, reason="glibc's thresholds")
 def test_freed_memory_is_kept_for_the_next_evaluation():
-    flag, faults = _run(FAULTS)
+    flag, *kept = _run(FAULTS)
+    # a glibc.malloc tunable that changes nothing: torchiso stands back, glibc's defaults rule
+    _, *default = _run(FAULTS, GLIBC_TUNABLES="glibc.malloc.perturb=0")
     assert flag == "True"
-    # 50 rounds of 12 MB of fresh tensors: without the thresholds, thousands of faults
-    assert int(faults) < 50, faults
+    # 20 rounds of 16 MB of fresh tensors: glibc's defaults fault in about 8,000 pages. One window
+    # in several runs, never two, has a one-time event of about 440 first-touch faults (seen more
+    # often under other processes' memory traffic), so the steady state is the quietest window.
+    assert min(map(int, default)) > 1000, default
+    assert min(map(int, kept)) < 50, kept
 
 
 @pytest.mark.skipif(not GLIBC, reason="glibc's thresholds")
