@@ -21,7 +21,7 @@ tensor's: docs/MODEL.md, "Optimizer core", "Row blocks", and "One run across pro
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Protocol
 
 import torch
@@ -114,18 +114,26 @@ def _split(n: int) -> RowExchange | None:
     return ex if ex is not None and ex.parts > 1 and n >= ex.parts * MIN_SPLIT_ROWS else None
 
 
-def _local_moves(move: Callable[[slice], Outputs], n: int, rows: int, lo: int, hi: int) -> list[Outputs]:
+def _local_moves(move: Callable[[slice], Outputs], n: int, rows: int, lo: int,
+                 hi: int) -> Iterator[tuple[Outputs, int, int]]:
     """``move`` on this process's rows ``lo .. hi`` of each block, inside a :func:`random.row_window`
     of the block, so that it draws what the whole block draws; a block without rows here is moved
-    over no rows, for its draws."""
-    got = []
+    over no rows, for its draws. Yields each block's result and its rows ``a .. b``, one block at
+    a time, so that its outputs can be placed while they are in the cache."""
     for s in row_blocks(n, rows):
         b0, b1 = (0, n) if s.start is None else (s.start, s.stop)
         a = min(max(b0, lo), b1)
         b = max(min(b1, hi), a)
         with random.row_window(b1 - b0, a - b0, b - a):
-            got.append((move(slice(a, b)), b - a))
-    return [g for g, k in got if k] or [got[-1][0]]
+            got = move(slice(a, b))
+        yield got, a, b
+
+
+def _rows_like(part: torch.Tensor, dim: int, n: int) -> torch.Tensor:
+    """An empty tensor shaped as ``part`` with ``n`` rows along ``dim``."""
+    shape = list(part.shape)
+    shape[dim] = n
+    return part.new_empty(shape)
 
 
 def map_rows(move: Callable[[slice], Outputs], n: int, rows: int, *, dims: Sequence[int] = (-2,),
@@ -176,24 +184,23 @@ def _dims(dims: Sequence[int], k: int) -> tuple[int, ...]:
 def _map_rows_split(move: Callable[[slice], Outputs], n: int, rows: int, dims: Sequence[int],
                     ex: RowExchange) -> Outputs:
     bounds = split_bounds(n, rows, ex.parts)
-    lo, hi = bounds[ex.rank], bounds[ex.rank + 1]
-    got = _local_moves(move, n, rows, lo, hi)
-    single = isinstance(got[0], torch.Tensor)
-    parts = [(g,) if single else tuple(g) for g in got]
-    dims = _dims(dims, len(parts[0]))
-    outs = []
-    for k, dim in enumerate(dims):
-        first = parts[0][k]
-        shape = list(first.shape)
-        shape[dim] = n
-        out = first.new_empty(shape)
-        at = lo
-        for p in parts:
-            size = p[k].shape[dim]
-            out.narrow(dim, at, size).copy_(p[k])
-            at += size
-        outs.append(out)
-    del got, parts
+    outs: list[torch.Tensor] = []
+    single, empty = True, None
+    for got, a, b in _local_moves(move, n, rows, bounds[ex.rank], bounds[ex.rank + 1]):
+        single = isinstance(got, torch.Tensor)
+        parts = (got,) if single else tuple(got)
+        if b == a:  # a block's draws only; its shapes serve a process without rows
+            empty = parts
+            continue
+        if not outs:
+            dims = _dims(dims, len(parts))
+            outs = [_rows_like(p, d, n) for p, d in zip(parts, dims, strict=True)]
+        for out, p, dim in zip(outs, parts, dims, strict=True):
+            out.narrow(dim, a, b - a).copy_(p)  # while the block is in the cache
+        del got, parts
+    if not outs and empty is not None:  # no rows here: the others' come through the exchange
+        dims = _dims(dims, len(empty))
+        outs = [_rows_like(p, d, n) for p, d in zip(empty, dims, strict=True)]
     ex.share(outs, dims, bounds)
     return outs[0] if single else tuple(outs)
 
@@ -209,5 +216,6 @@ def update_rows(move: Callable[[slice], object], x: torch.Tensor, rows: int, *, 
             move(s)
         return
     bounds = split_bounds(n, rows, ex.parts)
-    _local_moves(move, n, rows, bounds[ex.rank], bounds[ex.rank + 1])
+    for _ in _local_moves(move, n, rows, bounds[ex.rank], bounds[ex.rank + 1]):
+        pass
     ex.share([x], (-2,), bounds)
