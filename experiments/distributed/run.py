@@ -9,9 +9,10 @@ Three configurations: ``1`` (one process), ``2-eval`` (2 ranks, only the evaluat
 update run whole on both) and ``2`` (2 ranks, the update's rows split too). Every process has
 OMP_NUM_THREADS=1. They are measured interleaved (1, 2-eval, 2, 1, ...) so that a change of the
 machine's load falls on all; the 1-minute load average is recorded before each. Each run times
-``--gens`` generations after the initial population and ``--warm`` whole generations (1: the first
-update, which also makes the split's shared buffers, is left out of the timing). The projection
-for an evaluation ``--faster`` times faster divides each run's measured fitness part by it.
+``--gens`` generations after the initial population and ``--warm`` whole generations (2: the first
+two updates, in which the split makes its two shared buffers, are left out of the timing; GWO's
+update exchanges its rows once, so its second update makes the second buffer, ISO's twice). The
+projection for an evaluation ``--faster`` times faster divides each run's measured fitness part by it.
 Writes experiments/distributed/results.json (``--results``). Every process runs with
 ``THP_MEM_ALLOC_ENABLE=1`` unless the caller's environment sets it (the worker imports torch
 first, so torchiso's own default would come too late).
@@ -108,7 +109,9 @@ class OneRank:
         lo, hi = bounds[self.rank], bounds[self.rank + 1]
         for o, dim in zip(outs, dims, strict=True):
             key = (tuple(o.shape), o.dtype)  # kept, as the shared buffers are
-            buf = self.buffers[key] = self.buffers.get(key, torch_empty_like(o))
+            if key not in self.buffers:
+                self.buffers[key] = torch_empty_like(o)
+            buf = self.buffers[key]
             buf.narrow(dim, lo, hi - lo).copy_(o.narrow(dim, lo, hi - lo))
             for r in range(self.parts):
                 a, b = bounds[r], bounds[r + 1]
@@ -238,9 +241,9 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--pop", type=int, default=100_000, help="individuals per UAV")
     p.add_argument("--gens", type=int, default=3, help="timed generations per run")
-    p.add_argument("--warm", type=int, default=1,
-                   help="untimed generations after the initial population (the first update makes "
-                        "the exchange's buffers)")
+    p.add_argument("--warm", type=int, default=2,
+                   help="untimed generations after the initial population (the first two updates "
+                        "make the exchange's two buffers)")
     p.add_argument("--reps", type=int, default=3)
     p.add_argument("--algorithms", nargs="+", default=["gwo", "iso"])
     p.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
