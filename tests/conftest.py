@@ -1,4 +1,5 @@
 import os
+import signal
 import subprocess
 import sys
 import textwrap
@@ -64,6 +65,17 @@ def run_script():
                               capture_output=True, text=True, timeout=120)
 
     return run
+
+
+@pytest.fixture
+def sigint_default():
+    """``preexec_fn`` for a child that a test stops with SIGINT: Ctrl-C's default action back.
+    A shell without job control starts its background jobs with SIGINT ignored, their children
+    inherit that, and Python (as torchiso's CLI) leaves an inherited SIG_IGN alone."""
+    def restore() -> None:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+    return restore
 
 
 @pytest.fixture

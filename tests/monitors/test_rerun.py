@@ -227,11 +227,12 @@ def test_keyboard_interrupt_leaves_valid_file(tmp_path, mode, run_script, has_fo
     assert all(math.isfinite(r[0]) for r in rows)
 
 
-def test_sigint_mid_run_leaves_valid_file(tmp_path, has_footer):
+def test_sigint_mid_run_leaves_valid_file(tmp_path, has_footer, sigint_default):
     path = tmp_path / "sig.rrd"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(INTERRUPTED), str(path), "wait", "5"],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=sigint_default)
     try:
         assert proc.stdout.readline().strip() == "ready"
         proc.send_signal(signal.SIGINT)

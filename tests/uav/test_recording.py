@@ -362,13 +362,13 @@ def test_cli_plan_rrd_verifies(tmp_path, capsys):
     assert props["user"]["case"] == 1 and props["user"]["iters"] == 4
 
 
-def test_cli_plan_sigint_keeps_recording_and_result(tmp_path):
+def test_cli_plan_sigint_keeps_recording_and_result(tmp_path, sigint_default):
     rrd, out = tmp_path / "R.rrd", tmp_path / "J.json"
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
     proc = subprocess.Popen(
         [sys.executable, "-m", "torchiso", "plan", "--case", "3", "--iters", "100000", "--rrd",
          str(rrd), "--out", str(out), "--quiet"],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=sigint_default)
     try:
         deadline = time.monotonic() + 60  # wait until a few generations are in the file
         while time.monotonic() < deadline and (
