@@ -139,10 +139,10 @@ def _run(args, **kw):
 def test_sigterm_ends_with_the_result_so_far_and_resume_continues_bit_for_bit(tmp_path, files):
     sc, ev = files
     whole = tmp_path / "whole.json"
-    p = _run(["mission", str(sc), "--events", str(ev), "--out", str(whole), "--dt", "0.01", *QUICK])
+    p = _run(["mission", str(sc), "--events", str(ev), "--out", str(whole), *QUICK])
     assert p.wait(timeout=600) == 0, p.stderr.read()
     ck, part, rest = tmp_path / "m.ckpt", tmp_path / "part.json", tmp_path / "rest.json"
-    p = _run(["mission", str(sc), "--events", str(ev), "--out", str(part), "--dt", "0.01",
+    p = _run(["mission", str(sc), "--events", str(ev), "--out", str(part),
               "--checkpoint", str(ck), *QUICK])
     deadline = time.monotonic() + 300
     while not ck.exists() and p.poll() is None and time.monotonic() < deadline:
