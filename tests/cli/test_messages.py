@@ -2,16 +2,17 @@
 and one line on stderr that names the flag or the file, with no traceback, no warning of a library
 (its site-packages path), no terminal escape code, and nothing on stdout.
 
-The commands run side by side (each fails while starting), so the whole table costs about one
-interpreter start per core."""
+Each command runs in a child forked from one interpreter that has imported the command line
+(``cli_forks.py``), as ``python -m torchiso`` runs it, so the whole table costs one interpreter
+start; what that import prints, which every start would print, must be nothing."""
 
 from __future__ import annotations
 
+import json
 import os
 import pickle
 import subprocess
 import sys
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import NamedTuple
 
@@ -154,20 +155,26 @@ def files(tmp_path_factory) -> Path:
     return d
 
 
-def _run(c: Case, d: Path) -> subprocess.CompletedProcess:
-    path = [str(d / "missing")] if c.missing else []
-    path += [str(ROOT), os.environ.get("PYTHONPATH", "")]
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in path if p)}
-    argv = [a.format(d=d) for a in c.argv]
-    return subprocess.run([sys.executable, "-m", "torchiso", *argv], capture_output=True, text=True,
-                          env=env, cwd=d, timeout=300)
+class Ran(NamedTuple):
+    returncode: int
+    stdout: str
+    stderr: str
 
 
 @pytest.fixture(scope="module")
-def results(files) -> dict[str, subprocess.CompletedProcess]:
-    with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
-        runs = {name: pool.submit(_run, c, files) for name, c in CASES.items()}
-        return {name: run.result() for name, run in runs.items()}
+def results(files) -> dict[str, Ran]:
+    cases = [{"name": name, "argv": [a.format(d=files) for a in c.argv], "cwd": str(files),
+              "path_first": str(files / "missing") if c.missing else None, "missing": c.missing}
+             for name, c in CASES.items()]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH"))
+                                                       if p)}
+    proc = subprocess.run([sys.executable, str(Path(__file__).with_name("cli_forks.py"))],
+                          input=json.dumps(cases), capture_output=True, text=True, env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    ran = json.loads(proc.stdout)
+    assert ran["startup_stderr"] == ""  # the command line's import says nothing
+    assert ran["imported_before_fork"] == []  # the stand-ins of missing modules are what loads
+    return {name: Ran(**r) for name, r in ran["results"].items()}
 
 
 @pytest.mark.parametrize("name", list(CASES))
