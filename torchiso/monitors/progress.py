@@ -1,16 +1,20 @@
 """Progress bars on stderr (tqdm) as a :class:`~torchiso.core.hooks.Monitor`.
 
 One bar may follow several runs (a study): give ``total`` and attach it to each. The status text
-(the current best) is read every :data:`POSTFIX_EVERY` generations only, since each read is a
-device-to-host copy.
+(the current best) is read at the first generation and then at most once every
+:data:`STATUS_EVERY_S` seconds: each read is a device-to-host copy, and for a planner an
+evaluation of the representatives' history, which it otherwise batches over many generations.
+A short plan (case 3's default takes a third of a second) read it every tenth generation, 11
+evaluations for a bar nobody could read that fast.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
-POSTFIX_EVERY = 10
+STATUS_EVERY_S = 0.5
 
 
 class ProgressBar:
@@ -28,6 +32,7 @@ class ProgressBar:
         self.status = status
         self.total = total
         self.bar: Any = None
+        self._status_at = -float("inf")  # time.monotonic() of the last status read
 
     def on_attach(self, run: Any) -> None:
         if self.bar is None:
@@ -40,7 +45,11 @@ class ProgressBar:
 
     def on_generation(self, run: Any) -> None:
         self.bar.update(1)
-        if self.status is not None and (run.generation == 1 or run.generation % POSTFIX_EVERY == 0):
+        if self.status is None:
+            return
+        now = time.monotonic()
+        if run.generation == 1 or now - self._status_at >= STATUS_EVERY_S:
+            self._status_at = now
             self.bar.set_postfix_str(self.status(run))
 
     def close(self) -> None:
