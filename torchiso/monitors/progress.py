@@ -3,9 +3,8 @@
 One bar may follow several runs (a study): give ``total`` and attach it to each. The status text
 (the current best) is read at the first generation and then at most once every
 :data:`STATUS_EVERY_S` seconds: each read is a device-to-host copy, and for a planner an
-evaluation of the representatives' history, which it otherwise batches over many generations.
-A short plan (case 3's default takes a third of a second) read it every tenth generation, 11
-evaluations for a bar nobody could read that fast.
+evaluation of the representatives' history, which it otherwise batches over many generations
+(case 3's default plan, under half a second, reads it once).
 """
 
 from __future__ import annotations
