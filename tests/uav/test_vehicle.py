@@ -332,3 +332,39 @@ def test_a_rounds_scores_are_the_fleets_with_envelopes(fleet):
                 want[u, i] = pr.objective(fleet_x)
         torch.testing.assert_close(f, want, rtol=1e-12, atol=0.0)
         torch.testing.assert_close(f_reps, pr.objective(reps).expand(pr.n_uavs), rtol=1e-12, atol=0.0)
+
+
+def test_a_round_with_envelopes_makes_no_tensor_from_host_data():
+    """The cost of a scenario with vehicle envelopes (Jacksboro's) makes every constant on the
+    candidates' device: a round has no ``lift_fresh`` (a tensor from Python data, on a GPU a
+    host-to-device copy that blocks the host), on the torch path the GPU takes."""
+    import collections
+    from pathlib import Path
+
+    from torch.utils._python_dispatch import TorchDispatchMode
+
+    from torchiso.uav.problem import PlanningProblem
+    from torchiso.uav.scenario import Scenario
+
+    class Ops(TorchDispatchMode):
+        def __init__(self):
+            super().__init__()
+            self.count = collections.Counter()
+
+        def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+            self.count[str(func)] += 1
+            return func(*args, **(kwargs or {}))
+
+    sc = Scenario.from_file(Path(__file__).resolve().parents[2] / "examples" / "jacksboro.toml")
+    assert sc.envelopes is not None
+    problem = PlanningProblem(sc)
+    problem.fused = False  # the route a GPU takes
+    lo, hi = problem.bounds()
+    g = torch.Generator().manual_seed(0)
+    x = lo[:, None] + (hi - lo)[:, None] * torch.rand(sc.n_uavs, 40, lo.shape[-1], generator=g)
+    problem.fitness(x, None)
+    problem.fitness(x, x[:, 0])
+    with Ops() as ops:
+        problem.fitness(x.clone(), x[:, 1].clone())
+    assert ops.count["aten.where.self"] > 0  # the envelopes' margins were computed
+    assert ops.count["aten.lift_fresh.default"] == 0

@@ -139,7 +139,7 @@ def segment_speeds(paths: Tensor, vp: VehicleParams) -> SegmentSpeeds:
     g, holds = _ground_speed(a, *args)
     gamma = torch.asin((args[0] * g / a).clamp(-1.0, 1.0))
     margin = torch.minimum(vp.climb_rad.unsqueeze(-2) - gamma, vp.descent_rad.unsqueeze(-2) + gamma)
-    margin = torch.where(holds, margin, margin.new_tensor(-math.pi))
+    margin = torch.where(holds, margin, -math.pi)  # a scalar: no tensor made from host data
     a_lo, a_hi, best = _flyable_ends(a.expand_as(margin), margin)
     g_lo, _ = _ground_speed(a_lo.unsqueeze(-1), *args)
     g_hi, _ = _ground_speed(a_hi.unsqueeze(-1), *args)
