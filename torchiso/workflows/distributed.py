@@ -162,7 +162,7 @@ def evaluate(fn: Evaluator, x: Tensor) -> Tensor:
     rows = _all_gather(torch.cat([local.reshape(-1), flag]))
     if error is not None:
         raise error
-    failed = [r for r in range(parts) if rows[r, -1].item() != 0]
+    failed = [r for r, flag in enumerate(rows[:, -1].tolist()) if flag != 0]  # one copy to the host
     if failed:
         names = ", ".join(map(str, failed))
         raise DistributedError(f"rank {me} of {parts}: rank {names} failed evaluating its share of the "
