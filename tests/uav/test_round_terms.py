@@ -89,6 +89,28 @@ def test_a_round_evaluates_each_path_once(monkeypatch):
     assert torch.equal(h_best, g_best)
 
 
+def test_a_round_looks_its_representatives_up_by_value_once(monkeypatch):
+    """Where the representatives are evaluated apart from the candidates (a GPU, the fused
+    kernel), a round compares them by value with the kept ones once: on a GPU each comparison
+    waits for the device."""
+    pr = PlanningProblem(Scenario.paper_case(3))
+    pr.fused = True  # the route that does not join the representatives to the candidates' batch
+    fresh = PlanningProblem(pr.scenario)
+    fresh.fused = True
+    x = _population(pr, (9,), seed=5)
+    pr.fitness(x, None)
+    pr.fitness(x, x[..., 0, :].clone())
+    compared = []
+    inner = torch.equal
+    monkeypatch.setattr(problem_module.torch, "equal", lambda a, b: compared.append(1) or inner(a, b))
+    reps = x[..., 1, :].clone()  # a part improved: new values
+    f, f_reps = pr.fitness(x.clone(), reps)
+    assert len(compared) == 1
+    monkeypatch.undo()
+    assert torch.equal(f, fresh.fleet_fitness(x, reps))
+    assert torch.equal(f_reps, fresh.representatives_fitness(fresh.representative_terms(reps)))
+
+
 def test_what_changed_in_place_is_evaluated_anew(monkeypatch):
     pr = PlanningProblem(Scenario.paper_case(3))
     fresh = PlanningProblem(pr.scenario)

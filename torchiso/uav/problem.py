@@ -308,7 +308,8 @@ class PlanningProblem:
             if rep is None and self._joins(x, representatives):
                 return self._joined_round(x, representatives)
             own = self._population_kernel(x)
-            rep = rep if rep is not None else self._representatives(representatives)
+            # looked up just above: on a GPU each look-up by value waits for the device
+            rep = rep if rep is not None else self._representatives(representatives, looked_up=True)
         return fleet_totals(own, rep.terms, self.params, others=rep.others), rep.fitness
 
     def _joined_round(self, x: Tensor, representatives: Tensor) -> tuple[Tensor, Tensor]:
@@ -349,10 +350,10 @@ class PlanningProblem:
             return cached[3]
         return None
 
-    def _representatives(self, representatives: Tensor) -> _Representatives:
+    def _representatives(self, representatives: Tensor, *, looked_up: bool = False) -> _Representatives:
         """The terms, the others' contributions and the fitness of ``representatives``, computed
-        once for the same values."""
-        rep = self._kept_representatives(representatives)
+        once for the same values (``looked_up``: the caller found none kept for them)."""
+        rep = None if looked_up else self._kept_representatives(representatives)
         if rep is not None:
             return rep
         self._check("representatives", representatives)
