@@ -6,7 +6,8 @@ own working directory, its own stdout and stderr, and a folder of stand-in modul
 its import path. It prints one JSON object: its own import's stderr (which the command line would
 print on every start), and each child's exit code, stdout and stderr.
 
-Forking before any torch operation leaves no OpenMP thread pool behind to hang a child. POSIX only.
+Forking before any torch operation leaves no OpenMP thread pool behind to hang a child. Where
+there is no ``fork`` (Windows), each command line starts its own interpreter instead.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import contextlib
 import json
 import os
 import runpy
+import subprocess
 import sys
 import tempfile
 
@@ -34,7 +36,18 @@ def run_child(argv: list[str], cwd: str, path_first: str | None) -> int:
         return 1
 
 
+def start_one(argv: list[str], cwd: str, path_first: str | None) -> dict:
+    """The command line in an interpreter of its own: where ``fork`` is missing."""
+    path = [p for p in (path_first, *sys.path) if p]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(path)}
+    proc = subprocess.run([sys.executable, "-m", "torchiso", *argv], capture_output=True, text=True,
+                          env=env, cwd=cwd, timeout=300)
+    return {"returncode": proc.returncode, "stdout": proc.stdout, "stderr": proc.stderr}
+
+
 def fork_one(argv: list[str], cwd: str, path_first: str | None) -> dict:
+    if not hasattr(os, "fork"):
+        return start_one(argv, cwd, path_first)
     with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
         sys.stdout.flush()
         sys.stderr.flush()
