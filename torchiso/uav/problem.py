@@ -27,6 +27,7 @@ import torch
 from torch import Tensor
 
 from ..core.compile import CompileStats, maybe_compile
+from ..core.devices import resolve_device
 from . import fused as fused_route
 from .cost import (
     COST_TERMS,
@@ -155,7 +156,7 @@ class PlanningProblem:
         if not dtype.is_floating_point:
             raise ValueError(f"dtype must be a floating-point dtype, got {dtype}")
         self.scenario = scenario
-        self.device = torch.device(device) if device is not None else torch.device("cpu")
+        self.device = resolve_device(device)
         self.dtype = dtype
         self.encoding = PlaneEncoding(scenario) if encoding is None else encoding
         if self.encoding.scenario is not scenario:

@@ -29,6 +29,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from ..core.devices import resolve_device
 from ..core.messages import plain, prefixed
 from .geo import LAT_RANGE_DEG, LON_RANGE_DEG, GeoOrigin
 
@@ -438,7 +439,7 @@ class ZoneSet:
         dtype: torch.dtype = torch.float32,
     ) -> None:
         self.zones = tuple(zones)
-        self.device = torch.device(device) if device is not None else torch.device("cpu")
+        self.device = resolve_device(device)
         self.dtype = dtype
         circles = [z for z in self.zones if isinstance(z, CircleZone)]
         polys = [z for z in self.zones if isinstance(z, PolygonZone)]

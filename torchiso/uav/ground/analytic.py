@@ -25,6 +25,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from ...core.devices import resolve_device
 from ...core.messages import fail, number, vector
 from .. import fused
 from .protocol import GroundError
@@ -217,7 +218,7 @@ class AnalyticSurface:
 
     def __init__(self, terrain: Terrain, device: torch.device | str | None = None,
                  dtype: torch.dtype = torch.float32) -> None:
-        dev = torch.device(device) if device is not None else torch.device("cpu")
+        dev = resolve_device(device)
         self.terrain = terrain
         self.device, self.dtype = dev, dtype
         for name in PAPER_COEFFICIENTS:

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from ...core.devices import resolve_device
 from ...core.messages import plain
 from .. import fused
 from .checks import check_georef, check_shape, label, real_heights, require_finite, within
@@ -167,7 +168,7 @@ class RasterSurface:
         if not dtype.is_floating_point:
             raise RasterError(f"{label(grid.source)}: dtype must be floating point, got {dtype}")
         self.grid = grid
-        self.device = torch.device(device) if device is not None else torch.device("cpu")
+        self.device = resolve_device(device)
         self.dtype = dtype
         self.flat = torch.as_tensor(grid.heights.reshape(-1).copy(), device=self.device).to(dtype)
         self.rows, self.cols = grid.rows, grid.cols
