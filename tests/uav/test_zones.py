@@ -261,3 +261,34 @@ def test_gradcheck_through_the_padded_layout():
     centre = torch.tensor([[500.0, 0.0, 10.0]], dtype=torch.float64, requires_grad=True)
     zs.penetration(centre).sum().backward()
     assert torch.equal(centre.grad, torch.zeros_like(centre))
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_points_in_blocks_give_the_depths_of_one_block(dtype, monkeypatch):
+    """A polygon of many edges (a real airspace's) takes its points in blocks: the same bits and
+    gradients as all points at once, and no (P, E, N) temporary beyond a block."""
+    import torchiso.uav.zones as zones_module
+
+    k = 700  # a wavy outer ring and a square hole
+    ring = tuple((3000 * (1 + 0.1 * math.sin(14 * math.pi * i / k)) * math.cos(2 * math.pi * i / k),
+                  3000 * (1 + 0.1 * math.sin(14 * math.pi * i / k)) * math.sin(2 * math.pi * i / k))
+                 for i in range(k))
+    hole = ((-500, -500), (-500, 500), (500, 500), (500, -500))
+    zs = ZoneSet([PolygonZone((ring, hole), floor_m=0.0, ceiling_m=300.0), SQUARE], dtype=dtype)
+    g = torch.Generator().manual_seed(3)
+    pts = (torch.rand(5000, 3, generator=g, dtype=dtype) * torch.tensor([8000.0, 8000.0, 400.0], dtype=dtype)
+           - torch.tensor([4000.0, 4000.0, 50.0], dtype=dtype))
+    rows = zones_module.block_rows((2,), 704, pts.device)
+    assert rows < pts.shape[0]  # several blocks
+
+    def depths():
+        p = pts.clone().requires_grad_(True)
+        d = zs.depth(p)
+        d.clamp(min=-100.0).sum().backward()
+        return d.detach(), p.grad
+
+    blocked, blocked_grad = depths()
+    monkeypatch.setattr(zones_module, "block_rows", lambda *a: 10**9)
+    whole, whole_grad = depths()
+    assert torch.equal(blocked, whole) and torch.equal(blocked_grad, whole_grad)
+    assert 0 < (blocked[:, 0] > 0).sum() < pts.shape[0]  # points inside and outside the airspace

@@ -29,6 +29,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from ..core.blocks import block_rows, row_blocks
 from ..core.devices import resolve_device
 from ..core.messages import plain, prefixed
 from .geo import LAT_RANGE_DEG, LON_RANGE_DEG, GeoOrigin
@@ -542,9 +543,22 @@ class ZoneSet:
         return [self._c_r - d]
 
     def _polygon_depth(self, x: Tensor, y: Tensor) -> list[Tensor]:
-        """``[(P, N)]`` from points ``x, y (N,)``, or ``[]`` without polygons."""
+        """``[(P, N)]`` from points ``x, y (N,)``, or ``[]`` without polygons.
+
+        The points go in blocks of :func:`~torchiso.core.blocks.block_rows` for ``(P, E)``
+        numbers a point, so that the ``(P, E, N)`` temporaries stay bounded (a real airspace's
+        polygon has hundreds of edges, a GPU's chunk millions of points) and, on the CPU, in the
+        cache. Each point's depth is its own, the same bits in any block."""
         if not self.polygons:
             return []
+        p, e = self._ax.shape[:2]
+        blocks = row_blocks(x.shape[0], block_rows((p,), e, x.device))
+        if len(blocks) == 1:
+            return [self._polygon_block(x, y)]
+        return [torch.cat([self._polygon_block(x[b], y[b]) for b in blocks], dim=1)]
+
+    def _polygon_block(self, x: Tensor, y: Tensor) -> Tensor:
+        """``(P, N)`` signed horizontal depth in each polygon of points ``x, y (N,)``."""
         vx, vy = x - self._ax, y - self._ay  # (P, E, N) from each edge's start
         # even-odd: the edge spans the point's horizontal line (half-open, so that a ray through a
         # vertex counts one of its two edges) and crosses it east of the point
@@ -560,7 +574,7 @@ class ZoneSet:
         ry = vy.addcmul_(t, self._ey, value=-1.0)
         # squared distances, one root per polygon (the root is monotone)
         dist = torch.mul(rx, rx).addcmul_(ry, ry).amin(1).sqrt()  # (P, N)
-        return [torch.where(inside, dist, -dist)]
+        return torch.where(inside, dist, -dist)
 
     def _horizontal(self, x: Tensor, y: Tensor, terrain: Any) -> Tensor | None:
         """Signed horizontal depth ``(Z, N)`` of points ``x, y (N,)``, or None without zones."""
