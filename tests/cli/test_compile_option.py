@@ -65,3 +65,33 @@ def test_help_states_the_cost_and_the_float_differences(command):
     assert "one-time compilation" in text
     assert "warm" in text and "cold" in text and "~/.cache/torchiso/inductor" in text
     assert "rounding level" in text and "may differ from eager" in text
+
+
+def test_compare_warns_for_the_whole_study_before_any_work(cache_home, monkeypatch, capsys):
+    from torchiso.cli import compare as compare_cli
+
+    def no_study(*args, **kwargs):  # the work would start here
+        raise ValueError("stopped before the study")
+
+    monkeypatch.setattr(compare_cli, "run_comparison", no_study)
+    with pytest.raises(ValueError, match="stopped before the study"):
+        main(["compare", "--case", "3", "--algorithms", "gwo,pso", "--runs", "2", "--pop", "7",
+              "--iters", "11", "--compile", "--quiet"])
+    # the graph is compiled once, for the first algorithm, and serves the others
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == compile_warning(2 * 2 * 7 * 11 * 6, "algorithms x runs x pop x iters x UAVs")
+
+
+def test_a_compiled_study_reports_each_algorithms_compilation(capsys):
+    from torchiso.cli.common import report_study_compile
+    from torchiso.core.compile import CompileStats
+    from torchiso.studies.comparison import _compile_record
+
+    assert _compile_record(None) == {}  # eager records keep their keys
+    first = _compile_record(CompileStats(seconds=12.5, graphs=1, cache_misses=1))
+    assert first == {"compile": {"seconds": 12.5, "graphs": 1, "cache": "cold"}}
+    later = _compile_record(CompileStats())  # the graph of the first served it
+    report_study_compile({"algorithms": {"gwo": first, "pso": later, "iso+polish": {}}})
+    assert capsys.readouterr().err == "compiled the fitness: gwo 12.5 s (cold)\n"
+    report_study_compile({"algorithms": {"gwo": {}}})
+    assert capsys.readouterr().err == ""

@@ -7,7 +7,7 @@ import argparse
 import contextlib
 import dataclasses
 import sys
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -154,28 +154,30 @@ COMPILE_HELP = (
     "run the fitness through torch.compile (eager fallback with a warning). It costs a one-time "
     "compilation in every process: 1-2 min with a cold cache, 5-20 s with a warm one, on a 2-core "
     "CPU (the on-disk cache: $TORCHINDUCTOR_CACHE_DIR, default ~/.cache/torchiso/inductor); it "
-    f"repays that only from about {BREAK_EVEN_EVALUATIONS:,} evaluations (pop x iters x UAVs; plan "
-    "warns below). Its floats differ from eager's at rounding level, so the plan found may differ "
-    "from eager's")
+    f"repays that only from about {BREAK_EVEN_EVALUATIONS:,} evaluations (pop x iters x UAVs, a "
+    "study's algorithms and runs included; it warns below). Its floats differ from eager's at "
+    "rounding level, so the plan found may differ from eager's")
 
 
-def compile_warning(evaluations: int) -> str | None:
-    """The one-line warning for a ``--compile`` run of ``evaluations`` candidate evaluations that
-    cannot repay its compilation (:func:`~torchiso.core.compile.repays_compile`), else ``None``."""
+def compile_warning(evaluations: int, counted: str = "pop x iters x UAVs") -> str | None:
+    """The one-line warning for a ``--compile`` run of ``evaluations`` candidate evaluations
+    (``counted``: the product they are) that cannot repay its compilation
+    (:func:`~torchiso.core.compile.repays_compile`), else ``None``."""
     if repays_compile(evaluations):
         return None
-    return (f"warning: --compile: {evaluations:,} evaluations (pop x iters x UAVs) are too few to "
+    return (f"warning: --compile: {evaluations:,} evaluations ({counted}) are too few to "
             f"repay the one-time compilation (break-even about {BREAK_EVEN_EVALUATIONS:,}); "
             "this run will likely take longer than without --compile")
 
 
-def prepare_compile(compile: bool, evaluations: int | None = None) -> None:
+def prepare_compile(compile: bool, evaluations: int | None = None,
+                    counted: str = "pop x iters x UAVs") -> None:
     """With ``--compile`` (``compile``), before any work: the persistent compile cache, and on
     rank 0 the warning of :func:`compile_warning` (stderr) when ``evaluations`` is given."""
     if not compile:
         return
     use_persistent_cache()
-    message = None if evaluations is None else compile_warning(evaluations)
+    message = None if evaluations is None else compile_warning(evaluations, counted)
     if message is not None and is_main():
         print(message, file=sys.stderr)
 
@@ -184,6 +186,16 @@ def report_compile(stats: CompileStats | None) -> None:
     """On rank 0, one line on stderr: what compiling the fitness cost and the cache's state."""
     if stats is not None and stats.graphs and is_main():
         print(stats.summary(), file=sys.stderr)
+
+
+def report_study_compile(study: Mapping[str, Any]) -> None:
+    """On rank 0, one line on stderr for a compiled study: each algorithm's compile time and
+    cache state (its record's ``compile``; a resumed study's earlier algorithms keep theirs)."""
+    parts = [f"{name} {r['compile']['seconds']:.1f} s ({r['compile']['cache']})"
+             for name, r in study["algorithms"].items()
+             if r.get("compile", {}).get("graphs")]
+    if parts and is_main():
+        print(f"compiled the fitness: {', '.join(parts)}", file=sys.stderr)
 
 
 def add_scenario_args(p: argparse.ArgumentParser, default_case: int | None = None) -> None:

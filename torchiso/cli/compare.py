@@ -34,6 +34,7 @@ from .common import (
     positive_int,
     prepare_compile,
     recorder,
+    report_study_compile,
     resume_from,
     settings_of,
     validated,
@@ -81,7 +82,9 @@ def run(args: argparse.Namespace) -> int:
     save = StudySaver(checkpoint_target(args, "generations"), "compare", settings_of(args, SETTINGS),
                       {"scenario": sc.to_dict()})
     check_resumed_recording(args)
-    prepare_compile(args.compile)
+    # the first algorithm's planner compiles the graph, the others' reuse it: the whole study repays it
+    prepare_compile(args.compile, len(args.algorithms) * args.runs * args.pop * args.iters * sc.n_uavs,
+                    "algorithms x runs x pop x iters x UAVs")
     with stopping() as stop, recorder(args, f"compare {sc.name or args.scenario} seed {args.seed}",
                                       stop) as rec:
         study = run_comparison(
@@ -93,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
     if args.scenario is None:
         study["case"] = args.case
     print(format_comparison(study))
+    report_study_compile(study)
     if args.out:
         write_json_atomic(args.out, study)
         print(f"wrote {args.out}")

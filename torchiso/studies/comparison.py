@@ -22,6 +22,7 @@ from typing import Any
 import torch
 
 from ..algorithms.registry import ALGORITHMS, get_algorithm
+from ..core.compile import CompileStats
 from ..core.optional import require
 from ..core.stop import StopFlag
 from ..monitors.progress import ProgressBar
@@ -194,7 +195,16 @@ def _record(scenario: Scenario, planner: Planner, result: Any, runs: int) -> dic
         "seconds": result.seconds,
         "evaluations_per_uav": result.evaluations,
         "interrupted": result.interrupted,
+        **_compile_record(planner.compile_stats),
     }
+
+
+def _compile_record(stats: CompileStats | None) -> dict[str, Any]:
+    """``{"compile": {seconds, graphs, cache}}`` for a compiled run (its seconds include them),
+    else nothing (the records of eager runs keep their keys)."""
+    if stats is None:
+        return {}
+    return {"compile": {"seconds": stats.seconds, "graphs": stats.graphs, "cache": stats.cache}}
 
 
 def check_state(scenario: Scenario, state: Mapping[str, Any], algorithms: Sequence[str], *,
