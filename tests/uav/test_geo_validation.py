@@ -256,6 +256,37 @@ def test_segments_meet():
     assert segments_meet(p, q, r, s).tolist() == [c[4] for c in cases]
 
 
+
+@pytest.mark.parametrize("pairs_per_block", [64, 1 << 20])
+def test_the_first_meeting_pair_is_the_one_of_every_pair_tested(pairs_per_block, monkeypatch):
+    """The bounding-box filter keeps the first pair (row-major) that the exact test of every pair
+    finds: random zig-zag rings, on integer vertices so that touching and collinear pairs occur."""
+    import torchiso.uav.zones as zones_module
+
+    monkeypatch.setattr(zones_module, "_PAIRS_PER_BLOCK", pairs_per_block)
+    rng = np.random.default_rng(5)
+    found = 0
+    for trial in range(60):
+        n = int(rng.integers(4, 60))
+        angle = np.sort(rng.uniform(0, 2 * np.pi, n))
+        radius = rng.uniform(20, 100, n) if trial % 2 else 60 + rng.uniform(-3, 3, n)
+        a = np.round(np.stack([radius * np.cos(angle), radius * np.sin(angle)], 1))
+        if trial % 3 == 0:  # a vertex pulled across the ring: crossings
+            a[rng.integers(n)] *= -0.5
+        b = np.roll(a, -1, axis=0)
+        i, j = np.arange(n)[:, None], np.arange(n)[None, :]
+
+        def adjacent(i, j, n=n):
+            step = (j - i) % n
+            return (step == 1) | (step == n - 1)
+
+        every = segments_meet(a[:, None], b[:, None], a[None], b[None]) & (j > i) & ~adjacent(i, j)
+        want = tuple(int(v) for v in np.argwhere(every)[0]) if every.any() else None
+        assert zones_module._first_meeting(a, b, adjacent) == want, trial
+        found += want is not None
+    assert 10 < found < 60  # simple rings and crossed ones both
+
+
 def test_polygon_problems_name_the_feature(tmp_path):
     bow = [[0.0, 0.0], [500.0, 500.0], [500.0, 0.0], [0.0, 500.0]]
     msg = refused(lambda d: d["no_fly"].append({"polygon": bow}))

@@ -172,16 +172,27 @@ def _ring_name(k: int) -> str:
 
 def _first_meeting(a: np.ndarray, b: np.ndarray, skip: np.ndarray) -> tuple[int, int] | None:
     """First pair ``(i, j)``, ``i < j``, of edges ``a[i]-b[i]`` and ``a[j]-b[j]`` that meet,
-    ignoring pairs where ``skip(i, j)``; blocks of rows bound the memory."""
+    ignoring pairs where ``skip(i, j)``; blocks of rows bound the memory.
+
+    Edges that meet have overlapping bounding boxes, so the exact test runs only on the pairs
+    whose boxes overlap (four comparisons a pair, where the test takes dozens of operations):
+    the same first pair, in row-major order."""
     n = len(a)
     rows = max(1, _PAIRS_PER_BLOCK // max(n, 1))
-    j = np.arange(n)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)  # (n, 2) each edge's box
     for start in range(0, n, rows):
         i = np.arange(start, min(n, start + rows))[:, None]
-        hit = segments_meet(a[i], b[i], a[None, :], b[None, :]) & (j > i) & ~skip(i, j)
+        near = ((lo[i, 0] <= hi[None, :, 0]) & (lo[None, :, 0] <= hi[i, 0])
+                & (lo[i, 1] <= hi[None, :, 1]) & (lo[None, :, 1] <= hi[i, 1]))
+        near &= np.arange(n) > i
+        r, c = np.nonzero(near)  # row-major
+        if r.size == 0:
+            continue
+        ri, c = i[r, 0], c
+        hit = segments_meet(a[ri], b[ri], a[c], b[c]) & ~skip(ri, c)
         if hit.any():
-            r, c = np.argwhere(hit)[0]
-            return int(i[r, 0]), int(c)
+            k = int(np.argmax(hit))
+            return int(ri[k]), int(c[k])
     return None
 
 
