@@ -292,3 +292,17 @@ def test_points_in_blocks_give_the_depths_of_one_block(dtype, monkeypatch):
     whole, whole_grad = depths()
     assert torch.equal(blocked, whole) and torch.equal(blocked_grad, whole_grad)
     assert 0 < (blocked[:, 0] > 0).sum() < pts.shape[0]  # points inside and outside the airspace
+
+
+def test_a_graph_being_compiled_takes_the_points_at_once(monkeypatch):
+    """Compiled, the block loop would be unrolled into the graph: one block, whatever the size."""
+    zs = ZoneSet([SQUARE])
+    x = torch.linspace(-50.0, 150.0, 200_000)
+    calls = []
+    block = zs._polygon_block
+    monkeypatch.setattr(zs, "_polygon_block", lambda x, y: calls.append(x.shape[0]) or block(x, y))
+    eager = zs._polygon_depth(x, x)[0]
+    assert len(calls) > 1  # eager: blocks
+    calls.clear()
+    monkeypatch.setattr(torch.compiler, "is_compiling", lambda: True)
+    assert torch.equal(zs._polygon_depth(x, x)[0], eager) and calls == [200_000]

@@ -559,12 +559,13 @@ class ZoneSet:
         The points go in blocks of :func:`~torchiso.core.blocks.block_rows` for ``(P, E)``
         numbers a point, so that the ``(P, E, N)`` temporaries stay bounded (a real airspace's
         polygon has hundreds of edges, a GPU's chunk millions of points) and, on the CPU, in the
-        cache. Each point's depth is its own, the same bits in any block."""
+        cache. Each point's depth is its own, the same bits in any block. A graph being compiled
+        takes the points at once: its loop would be unrolled, and the compiler fuses the passes."""
         if not self.polygons:
             return []
         p, e = self._ax.shape[:2]
         blocks = row_blocks(x.shape[0], block_rows((p,), e, x.device))
-        if len(blocks) == 1:
+        if len(blocks) == 1 or torch.compiler.is_compiling():
             return [self._polygon_block(x, y)]
         return [torch.cat([self._polygon_block(x[b], y[b]) for b in blocks], dim=1)]
 
