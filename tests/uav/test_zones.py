@@ -265,8 +265,9 @@ def test_gradcheck_through_the_padded_layout():
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_points_in_blocks_give_the_depths_of_one_block(dtype, monkeypatch):
-    """A polygon of many edges (a real airspace's) takes its points in blocks: the same bits and
-    gradients as all points at once, and no (P, E, N) temporary beyond a block."""
+    """A polygon of many edges (a real airspace's) takes its points in blocks: the depths of all
+    points at once bit for bit, their gradients to rounding (the backward sums each point's
+    share over the polygons' edges in an order that follows the block's size)."""
     import torchiso.uav.zones as zones_module
 
     k = 700  # a wavy outer ring and a square hole
@@ -284,25 +285,38 @@ def test_points_in_blocks_give_the_depths_of_one_block(dtype, monkeypatch):
     def depths():
         p = pts.clone().requires_grad_(True)
         d = zs.depth(p)
-        d.clamp(min=-100.0).sum().backward()
+        d.sum().backward()
         return d.detach(), p.grad
 
     blocked, blocked_grad = depths()
     monkeypatch.setattr(zones_module, "block_rows", lambda *a: 10**9)
     whole, whole_grad = depths()
-    assert torch.equal(blocked, whole) and torch.equal(blocked_grad, whole_grad)
+    assert torch.equal(blocked, whole)
+    torch.testing.assert_close(blocked_grad, whole_grad)
+    assert blocked_grad.abs().sum() > 0
     assert 0 < (blocked[:, 0] > 0).sum() < pts.shape[0]  # points inside and outside the airspace
 
 
-def test_a_graph_being_compiled_takes_the_points_at_once(monkeypatch):
-    """Compiled, the block loop would be unrolled into the graph: one block, whatever the size."""
+def test_no_points_give_no_depths():
+    zs = ZoneSet([SQUARE, CIRCLE])
+    assert zs.depth(torch.zeros(0, 3)).shape == (0, 2)
+    assert zs.horizontal_depth(torch.zeros(0, 2)).shape == (0, 2)
+    assert zs.inside(torch.zeros(0, 3)).shape == (0,)
+
+
+def test_a_graph_being_compiled_takes_the_points_at_once():
+    """Compiled, the points go in one block: the block loop, and the block arithmetic before it,
+    would make a graph for each count of points (a guard on N). Dynamo with its eager backend
+    (no code generation): one graph, then one with a dynamic size, however many points."""
+    from torch._dynamo.utils import counters
+
     zs = ZoneSet([SQUARE])
-    x = torch.linspace(-50.0, 150.0, 200_000)
-    calls = []
-    block = zs._polygon_block
-    monkeypatch.setattr(zs, "_polygon_block", lambda x, y: calls.append(x.shape[0]) or block(x, y))
-    eager = zs._polygon_depth(x, x)[0]
-    assert len(calls) > 1  # eager: blocks
-    calls.clear()
-    monkeypatch.setattr(torch.compiler, "is_compiling", lambda: True)
-    assert torch.equal(zs._polygon_depth(x, x)[0], eager) and calls == [200_000]
+    torch._dynamo.reset()
+    counters.clear()
+    compiled = torch.compile(zs.depth, backend="eager")
+    g = torch.Generator().manual_seed(0)
+    for n in (1000, 1200, 100_000, 150_000, 170_000):  # from 65,536 points eager takes blocks
+        p = torch.rand(n, 3, generator=g) * 200
+        torch.testing.assert_close(compiled(p), zs.depth(p))
+    assert counters["stats"]["unique_graphs"] == 2
+    torch._dynamo.reset()

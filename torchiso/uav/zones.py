@@ -174,9 +174,11 @@ def _first_meeting(a: np.ndarray, b: np.ndarray, skip: np.ndarray) -> tuple[int,
     """First pair ``(i, j)``, ``i < j``, of edges ``a[i]-b[i]`` and ``a[j]-b[j]`` that meet,
     ignoring pairs where ``skip(i, j)``; blocks of rows bound the memory.
 
-    Edges that meet have overlapping bounding boxes, so the exact test runs only on the pairs
-    whose boxes overlap (four comparisons a pair, where the test takes dozens of operations):
-    the same first pair, in row-major order."""
+    Edges that meet have overlapping bounding boxes, so the segment test runs only on the pairs
+    whose boxes overlap (four comparisons a pair, where the test takes dozens of operations), in
+    the same row-major order. The first pair is the segment test's of every pair, except where
+    float rounding made that test see two disjoint, nearly collinear edges cross: their boxes
+    apart, such a pair is no longer reported."""
     n = len(a)
     rows = max(1, _PAIRS_PER_BLOCK // max(n, 1))
     lo, hi = np.minimum(a, b), np.maximum(a, b)  # (n, 2) each edge's box
@@ -541,7 +543,7 @@ class ZoneSet:
         if not parts:
             return xy.new_zeros(lead + (0,))
         h = parts[0] if len(parts) == 1 else torch.cat(parts)
-        return h.reshape((-1,) + lead).movedim(0, -1)
+        return h.reshape(h.shape[:1] + lead).movedim(0, -1)
 
     def _circle_depth(self, x: Tensor, y: Tensor) -> list[Tensor]:
         """``[(K, N)]`` from points ``x, y (N,)``, or ``[]`` without circles."""
@@ -563,9 +565,11 @@ class ZoneSet:
         takes the points at once: its loop would be unrolled, and the compiler fuses the passes."""
         if not self.polygons:
             return []
+        if torch.compiler.is_compiling():  # before any block arithmetic, which would guard on N
+            return [self._polygon_block(x, y)]
         p, e = self._ax.shape[:2]
         blocks = row_blocks(x.shape[0], block_rows((p,), e, x.device))
-        if len(blocks) == 1 or torch.compiler.is_compiling():
+        if len(blocks) == 1:
             return [self._polygon_block(x, y)]
         return [torch.cat([self._polygon_block(x[b], y[b]) for b in blocks], dim=1)]
 
@@ -640,7 +644,7 @@ class ZoneSet:
         d = self._signed(x, y, z, terrain)
         if d is None:
             return points.new_zeros(lead + (0,))
-        return d.reshape((-1,) + lead).movedim(0, -1)
+        return d.reshape(d.shape[:1] + lead).movedim(0, -1)
 
     def deepest(self, x: Tensor, y: Tensor, z: Tensor, terrain: Any = None) -> Tensor:
         """Largest signed depth over zones of the points ``(x, y, z)`` (equal shapes ``(...)``),
