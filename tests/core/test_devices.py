@@ -10,15 +10,16 @@ from torchiso.core.devices import resolve_device
 
 @pytest.fixture
 def accelerator(monkeypatch: pytest.MonkeyPatch) -> None:
-    """This process sees CUDA with device 1 current (torch.accelerator's answers, as on a GPU)."""
-    monkeypatch.setattr(torch.accelerator, "current_accelerator",
-                        lambda check_available=False: torch.device("cuda"))
-    monkeypatch.setattr(torch.accelerator, "current_device_index", lambda: 1)
+    """This process sees CUDA with device 1 current (torch.cuda's answers, as on a GPU)."""
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "current_device", lambda: 1)
 
 
-def test_the_cpu_and_indexed_devices_stay_as_given(accelerator: None) -> None:
+def test_the_cpu_and_indexed_devices_are_named_as_their_tensors(accelerator: None) -> None:
     assert resolve_device(None) == torch.device("cpu")
     assert resolve_device("cpu") == torch.device("cpu")
+    assert torch.device("cpu:0") != torch.zeros(1).device  # the same mismatch on the CPU
+    assert resolve_device("cpu:0") == torch.zeros(1).device
     assert resolve_device(torch.device("cuda:0")) == torch.device("cuda", 0)
     assert resolve_device("meta") == torch.device("meta")
 
@@ -29,13 +30,10 @@ def test_an_accelerator_without_index_gets_the_current_one(accelerator: None) ->
     assert resolve_device(torch.device("cuda")) == torch.device("cuda", 1)
 
 
-def test_a_device_of_another_kind_than_the_accelerator_stays_as_given(accelerator: None) -> None:
-    assert resolve_device("xpu") == torch.device("xpu")
-
-
-def test_without_an_accelerator_a_device_stays_for_torch_to_refuse(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(torch.accelerator, "current_accelerator", lambda check_available=False: None)
+def test_without_the_accelerator_a_device_stays_for_torch_to_refuse(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     assert resolve_device("cuda") == torch.device("cuda")
+    assert resolve_device("hpu") == torch.device("hpu")  # a device module this torch lacks
 
 
 def test_the_uav_objects_resolve_the_device_they_are_given(monkeypatch: pytest.MonkeyPatch) -> None:
