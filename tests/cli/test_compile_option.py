@@ -91,7 +91,8 @@ def test_a_compiled_study_reports_each_algorithms_compilation(capsys):
     first = _compile_record(CompileStats(seconds=12.5, graphs=1, cache_misses=1))
     assert first == {"compile": {"seconds": 12.5, "graphs": 1, "cache": "cold"}}
     later = _compile_record(CompileStats())  # the graph of the first served it
-    report_study_compile({"algorithms": {"gwo": first, "pso": later, "iso+polish": {}}})
+    polished = {**first, "polish": {"steps": 5}}  # as _polished_record makes it
+    report_study_compile({"algorithms": {"gwo": first, "pso": later, "gwo+polish": polished}})
     assert capsys.readouterr().err == "compiled the fitness: gwo 12.5 s (cold)\n"
     report_study_compile({"algorithms": {"gwo": {}}})
     assert capsys.readouterr().err == ""

@@ -190,10 +190,11 @@ def report_compile(stats: CompileStats | None) -> None:
 
 def report_study_compile(study: Mapping[str, Any]) -> None:
     """On rank 0, one line on stderr for a compiled study: each algorithm's compile time and
-    cache state (its record's ``compile``; a resumed study's earlier algorithms keep theirs)."""
+    cache state (its record's ``compile``; a resumed study's earlier algorithms keep theirs). A
+    polished row repeats its search's record, and its compilation is not named again."""
     parts = [f"{name} {r['compile']['seconds']:.1f} s ({r['compile']['cache']})"
              for name, r in study["algorithms"].items()
-             if r.get("compile", {}).get("graphs")]
+             if r.get("compile", {}).get("graphs") and "polish" not in r]
     if parts and is_main():
         print(f"compiled the fitness: {', '.join(parts)}", file=sys.stderr)
 
